@@ -1,0 +1,283 @@
+"""AST of RRL programs: frozen dataclasses, each carrying the span it came from.
+
+The parser builds these; the checker, the interpreter and the teach session read them.
+Nothing here knows about lark. Units are those of the language: mm, degrees, seconds,
+N, Nm (see docs/language.md).
+
+Names (variables, locations given by identifier) are stored upper-case: RRL, like VAL,
+is case-insensitive. Locations named by a number are stored as the decimal digits
+("1", "20").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Union
+
+from rrl.errors import Source, Span
+
+# ---------------------------------------------------------------- expressions
+
+
+@dataclass(frozen=True, slots=True)
+class Number:
+    value: float
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Variable:
+    name: str  # upper-case
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Negate:
+    operand: "Expr"
+    span: Span
+
+
+BinaryOperator = Literal["+", "-", "*", "/"]
+
+
+@dataclass(frozen=True, slots=True)
+class Binary:
+    op: BinaryOperator
+    left: "Expr"
+    right: "Expr"
+    span: Span
+
+
+Expr = Union[Number, Variable, Negate, Binary]
+
+Comparison = Literal["=", "<>", "<", ">", "<=", ">="]
+
+# ---------------------------------------------------------------- statements
+
+
+@dataclass(frozen=True, slots=True)
+class LocationRef:
+    """A location named by a number ("1") or an identifier ("START")."""
+
+    name: str
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Maxsp:
+    """MAXSP = v_lin v_rot: maximal speeds, mm/s and deg/s."""
+
+    linear: Expr
+    rotational: Expr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Speed:
+    """SPEED = pct: actual speed, percent of MAXSP."""
+
+    percent: Expr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Tcp:
+    """TCP n = x y z roll pitch yaw: tool n in the flange frame (mm, deg); makes it active."""
+
+    tool: int
+    tool_span: Span
+    pose: tuple[Expr, ...]  # 6
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Point:
+    """POINT p = x y z roll pitch yaw (base frame, mm, deg), or POINT p = q (copy)."""
+
+    location: LocationRef
+    pose: tuple[Expr, ...] | None  # 6 values, or None for a copy
+    copy_of: LocationRef | None
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Here:
+    """HERE p: record the current TCP pose as location p."""
+
+    location: LocationRef
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Move:
+    """MOVE TO p (joint-interpolated) or MOVES TO p (straight line, straight=True)."""
+
+    target: LocationRef
+    straight: bool
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Appro:
+    """APPRO TO p FOR dx dy dz [droll dpitch dyaw]: p shifted in tool coordinates."""
+
+    target: LocationRef
+    offset: tuple[Expr, ...]  # 3 or 6
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Depart:
+    """DEPART FOR dx dy dz [droll dpitch dyaw]: from the current pose, in tool coordinates."""
+
+    offset: tuple[Expr, ...]  # 3 or 6
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Home:
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Calibrate:
+    """CALIBRATE FS: zero the force sensor; activates the adaptation."""
+
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Fsel:
+    """FSEL s1..s6: 0 = position control, |s| = A/D channel, s < 0 = reversed sign."""
+
+    selection: tuple[int, ...]  # 6
+    value_spans: tuple[Span, ...]  # 6, one per value, for channel errors
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class UntilSignal:
+    signal: int
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class UntilTime:
+    seconds: Expr
+    span: Span
+
+
+Until = Union[UntilSignal, UntilTime]
+
+
+@dataclass(frozen=True, slots=True)
+class Ftrack:
+    """FTRACK c1..c6 [UNTIL ...]: mm/s or deg/s where position-, N or Nm where force-controlled."""
+
+    values: tuple[Expr, ...]  # 6
+    until: Until | None
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Delay:
+    seconds: Expr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Signal:
+    """SIGNAL n (output n on) / SIGNAL -n (off)."""
+
+    signal: int
+    on: bool
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class WaitSignal:
+    """WAIT SIG n (wait until input n is on) / WAIT SIG -n (until it is off)."""
+
+    signal: int
+    on: bool
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Goto:
+    label: int
+    label_span: Span
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class IfGoto:
+    """IF left op right THEN GOTO label."""
+
+    left: Expr
+    op: Comparison
+    right: Expr
+    label: int
+    label_span: Span
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Assign:
+    """name = expr: a numeric variable."""
+
+    name: str  # upper-case
+    value: Expr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class End:
+    span: Span
+
+
+Statement = Union[
+    Maxsp, Speed, Tcp, Point, Here, Move, Appro, Depart, Home, Calibrate, Fsel,
+    Ftrack, Delay, Signal, WaitSignal, Goto, IfGoto, Assign, End,
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Line:
+    """One executable line: its optional listing label and its statement."""
+
+    label: int | None
+    statement: Statement
+
+    @property
+    def line(self) -> int:
+        """1-based physical source line."""
+        return self.statement.span.line
+
+
+@dataclass(frozen=True, slots=True)
+class Program:
+    """A parsed program. ``lines`` holds only lines with a statement, in source order.
+
+    ``labels`` maps each listing label to the index in ``lines`` where execution goes on
+    (a label on a comment or blank line points at the next statement).
+    """
+
+    source: Source
+    lines: tuple[Line, ...]
+    labels: dict[int, int]
+
+
+# Which statement keyword names each node, for messages and the trace.
+KEYWORD: dict[type, str] = {
+    Maxsp: "MAXSP", Speed: "SPEED", Tcp: "TCP", Point: "POINT", Here: "HERE",
+    Appro: "APPRO", Depart: "DEPART", Home: "HOME", Calibrate: "CALIBRATE FS",
+    Fsel: "FSEL", Ftrack: "FTRACK", Delay: "DELAY", Signal: "SIGNAL",
+    WaitSignal: "WAIT", Goto: "GOTO", IfGoto: "IF", Assign: "=", End: "END",
+}
+
+
+def keyword(statement: Statement) -> str:
+    if isinstance(statement, Move):
+        return "MOVES" if statement.straight else "MOVE"
+    return KEYWORD[type(statement)]
