@@ -1,0 +1,256 @@
+"""The single-joint servo of the RIKO 106 (paper section 2.1), discretised exactly.
+
+One joint is a DC motor behind a gear, an analog PI velocity loop with a tachometer on
+the motor shaft, and the axis computer's digital position loop (P gain plus velocity
+feed-forward) sampled every 1.6 ms::
+
+    H θ'' + B θ' = K_i i + n τ_ext        motor, θ motor angle (rad)
+    i = (V − K_b θ') / R                  armature current (A)
+    V = K_v e + K_vi ∫e                   analog PI velocity controller (V)
+    e = u − K_t θ'                        velocity error (V)
+    q = n θ                               joint angle (rad)
+    u = K_p (q_d − q) + K_u q̇_d           digital position loop, held between samples
+
+``τ_ext`` is the external torque acting on the joint, joint side, in Nm, positive in
+the direction of +q (a contact that pushes back on the joint gives τ_ext < 0 when
+q > q_c). The gear passes ``n τ_ext`` to the motor shaft. The paper writes the load
+as ``−n τ``, with τ the torque the joint exerts; the two are the same physics.
+
+The continuous plant has state ``x = [θ, θ', ∫e]`` and inputs ``[u, τ_ext]``. It is
+linear, so with u and τ_ext held over a step the exact solution is the zero-order-hold
+discretisation ``x(t+h) = Φ(h) x(t) + Γ(h) [u, τ]``, computed once with the matrix
+exponential for every step length ``k · 0.4 ms``, k = 1..max_ticks.
+
+How the ambiguous parameters of the paper are read is documented in docs/model.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+TICK_S = 0.0004
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """Parameters of one joint servo, SI units (symbols of the paper, section 2.1).
+
+    Fields and units:
+      gear         n, joint rad per motor rad (1/70)
+      k_p          position gain, V/rad of joint error (printed "1100 1/s")
+      k_u          velocity feed-forward gain, V per rad/s of desired joint speed
+      k_v          P gain of the velocity loop, V/V (printed "Vs/rad")
+      k_vi         I gain of the velocity loop, V/(V s) = 1/s (printed "V/rad")
+      k_t          tachometer gain, V s/rad of motor speed (printed "V/rad3")
+      k_i          torque constant, Nm/A
+      k_b          back-EMF constant, V s/rad
+      resistance   armature resistance, Ohm
+      damping      effective viscous damping at the motor, Nm s/rad
+      inertia      effective inertia at the motor, kg m^2 (= Nm s^2/rad)
+    """
+
+    gear: float = 1.0 / 70.0
+    k_p: float = 1100.0
+    k_u: float = 0.031831 * 70.0
+    k_v: float = 1000.0
+    k_vi: float = 5000.0
+    k_t: float = 0.031831
+    k_i: float = 0.23
+    k_b: float = 0.101
+    resistance: float = 0.91
+    damping: float = 0.0003
+    inertia: float = 0.00046
+
+    def __post_init__(self) -> None:
+        for name in ("gear", "k_v", "k_vi", "k_t", "k_i", "resistance", "inertia"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"ServoParams.{name} must be > 0, got {getattr(self, name)!r}")
+
+
+def paper_joint3() -> ServoParams:
+    """Joint 3 of the paper's table, with K_u read as perfect feed-forward K_t / n."""
+    return ServoParams()
+
+
+# --- continuous model -------------------------------------------------------------
+
+
+def plant_matrices(p: ServoParams) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the plant, state [θ rad, θ' rad/s, ∫e V s], inputs [u V, τ_ext Nm]."""
+    h, r = p.inertia, p.resistance
+    a = np.array(
+        [
+            [0.0, 1.0, 0.0],
+            [0.0, -(p.damping + p.k_i * (p.k_b + p.k_v * p.k_t) / r) / h, p.k_i * p.k_vi / (r * h)],
+            [0.0, -p.k_t, 0.0],
+        ]
+    )
+    b = np.array(
+        [
+            [0.0, 0.0],
+            [p.k_i * p.k_v / (r * h), p.gear / h],
+            [1.0, 0.0],
+        ]
+    )
+    return a, b
+
+
+def closed_loop_matrices(p: ServoParams) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) with the position loop closed in analog form (the paper's assumption).
+
+    Same state as :func:`plant_matrices`; inputs [q_d rad, q̇_d rad/s, τ_ext Nm].
+    Its eigenvalues are the roots of W(s) of eq. (8).
+    """
+    a, b = plant_matrices(p)
+    bu, bt = b[:, 0], b[:, 1]
+    # u = K_p (q_d - n θ) + K_u q̇_d
+    a_cl = a - p.k_p * p.gear * np.outer(bu, [1.0, 0.0, 0.0])
+    b_cl = np.column_stack([p.k_p * bu, p.k_u * bu, bt])
+    return a_cl, b_cl
+
+
+def w_polynomial(p: ServoParams) -> np.ndarray:
+    """Coefficients of W(s), eq. (8), highest power first."""
+    n, r = p.gear, p.resistance
+    return np.array(
+        [
+            p.inertia * r,
+            p.damping * r + p.k_i * p.k_v * p.k_t + p.k_i * p.k_b,
+            p.k_i * (p.k_vi * p.k_t + p.k_p * p.k_v * n),
+            p.k_i * p.k_p * p.k_vi * n,
+        ]
+    )
+
+
+def g1_tf(p: ServoParams) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of G1(s) = q / q_d, eq. (6), with q̇_d = s q_d fed forward."""
+    num = p.gear * p.k_i * np.polymul([p.k_u, p.k_p], [p.k_v, p.k_vi])
+    return num, w_polynomial(p)
+
+
+def g2_tf(p: ServoParams) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of G2(s) = q / τ_ext, eq. (7), τ_ext in Nm positive in +q."""
+    return np.array([p.gear**2 * p.resistance, 0.0]), w_polynomial(p)
+
+
+def continuous_poles(p: ServoParams) -> np.ndarray:
+    """Roots of W(s) (1/s), sorted slowest first."""
+    roots = np.roots(w_polynomial(p))
+    return roots[np.argsort(-roots.real)]
+
+
+def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: (Φ, Γ) = expm([[A, B], [0, 0]] dt) blocks."""
+    nx, nu = b.shape
+    m = np.zeros((nx + nu, nx + nu))
+    m[:nx, :nx] = a
+    m[:nx, nx:] = b
+    e = expm(m * dt)
+    return e[:nx, :nx], e[:nx, nx:]
+
+
+def torque_equilibrium(p: ServoParams, tau_ext: np.ndarray | float) -> np.ndarray | float:
+    """∫e (V s) that holds a constant τ_ext at rest with u = 0: K_i V / R = −n τ_ext."""
+    return -p.resistance * p.gear * np.asarray(tau_ext) / (p.k_i * p.k_vi)
+
+
+# --- the simulator's servos -------------------------------------------------------
+
+
+class JointServos:
+    """n identical joints (the paper tunes all joints to equal closed-loop dynamics), vectorised over joints.
+
+    The state of all joints lives in one (n_joints, 5) array whose columns are
+    [θ, θ', ∫e, u, τ_ext]; one step of k ticks is a single (n, 5) @ (5, 5) product
+    with a precomputed matrix ``[[Φᵀ, 0], [Γᵀ, I]]`` (the held inputs pass through).
+    Two such arrays are used in turn so the product writes into preallocated memory.
+    """
+
+    def __init__(self, params: ServoParams, n_joints: int = 6, tick_s: float = TICK_S, max_ticks: int = 25) -> None:
+        if n_joints < 1 or max_ticks < 1 or not tick_s > 0.0:
+            raise ValueError("JointServos needs n_joints >= 1, max_ticks >= 1, tick_s > 0")
+        self.params = params
+        self.n_joints = n_joints
+        self.tick_s = tick_s
+        self.max_ticks = max_ticks
+        a, b = plant_matrices(params)
+        steps = []
+        for k in range(max_ticks + 1):
+            m = np.eye(5)
+            if k:
+                phi, gam = zoh(a, b, k * tick_s)
+                m[:3, :3] = phi.T
+                m[3:, :3] = gam.T
+            steps.append(m)
+        self._steps = tuple(steps)
+        self._buf = (np.zeros((n_joints, 5)), np.zeros((n_joints, 5)))
+        self._cur = 0
+        self._kp_n = params.k_p * params.gear
+        self._kp = params.k_p
+        self._ku = params.k_u
+        self._n = params.gear
+
+    # state ------------------------------------------------------------------------
+    @property
+    def _x(self) -> np.ndarray:
+        return self._buf[self._cur]
+
+    def reset(self, q: np.ndarray) -> None:
+        """At rest at joint angles q (rad), u = 0, τ_ext = 0, velocity integrator empty."""
+        q = np.asarray(q, dtype=float)
+        for buf in self._buf:
+            buf[:] = 0.0
+            buf[:, 0] = q / self._n
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint angles (rad), a new array."""
+        return self._buf[self._cur][:, 0] * self._n
+
+    @property
+    def qdot(self) -> np.ndarray:
+        """Joint speeds (rad/s), a new array."""
+        return self._buf[self._cur][:, 1] * self._n
+
+    @property
+    def u(self) -> np.ndarray:
+        """Held velocity command of the position loop (V), a new array."""
+        return self._buf[self._cur][:, 3].copy()
+
+    @property
+    def velocity_integral(self) -> np.ndarray:
+        """∫e of the analog PI velocity controllers (V s), a new array."""
+        return self._buf[self._cur][:, 2].copy()
+
+    @property
+    def motor_current(self) -> np.ndarray:
+        """Armature currents (A), a new array."""
+        p = self.params
+        x = self._buf[self._cur]
+        v = p.k_v * (x[:, 3] - p.k_t * x[:, 1]) + p.k_vi * x[:, 2]
+        return (v - p.k_b * x[:, 1]) / p.resistance
+
+    # control ----------------------------------------------------------------------
+    def command(self, q_desired: np.ndarray, qdot_desired: np.ndarray) -> None:
+        """The axis computer's position-loop sample: u = K_p (q_d − q) + K_u q̇_d, then held."""
+        x = self._buf[self._cur]
+        x[:, 3] = self._kp * q_desired - self._kp_n * x[:, 0] + self._ku * qdot_desired
+
+    def advance(self, ticks: int, tau_ext: np.ndarray) -> None:
+        """Exact ZOH step of ticks * tick_s with u and tau_ext (Nm, joint side) held."""
+        buf = self._buf
+        cur = self._cur
+        buf[cur][:, 4] = tau_ext
+        steps = self._steps
+        kmax = self.max_ticks
+        while ticks > kmax:
+            np.dot(buf[cur], steps[kmax], out=buf[1 - cur])
+            cur = 1 - cur
+            ticks -= kmax
+        if ticks > 0:
+            np.dot(buf[cur], steps[ticks], out=buf[1 - cur])
+            cur = 1 - cur
+        self._cur = cur
