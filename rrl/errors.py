@@ -148,8 +148,9 @@ class RobotFault(RRLError):
         self.time_s = time_s
 
     def located(self, source: Source, span: Span | None) -> "RobotFault":
-        """The same fault, attached to the statement that was executing."""
-        return RobotFault(self.code, self.message, source=source, span=span, time_s=self.time_s)
+        """The same fault, attached to the statement that was executing (a span the fault
+        already has, e.g. one argument, is kept)."""
+        return RobotFault(self.code, self.message, source=source, span=self.span or span, time_s=self.time_s)
 
     def diagnostics(self) -> Sequence[Diagnostic]:
         msg = self.message if self.time_s is None else f"{self.message} (at t = {self.time_s:.3f} s)"
