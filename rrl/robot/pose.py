@@ -1,0 +1,144 @@
+"""Poses: the user's six numbers <-> 4x4 homogeneous matrices (pure numpy).
+
+A user pose is ``[x, y, z, roll, pitch, yaw]`` in mm and degrees. Inside the simulator a
+pose is a 4x4 homogeneous matrix in metres. Orientation convention (docs/design.md):
+``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``, i.e. rotations about the fixed axes x, then y,
+then z. This module is the one place where the mm/deg <-> m/rad conversion of poses
+happens.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+MM = 1e-3  # metres per millimetre
+
+# Below this angle (rad) the rotation vector is taken from the skew part alone; the
+# first neglected term is of order angle**3 / 6, far below any tolerance used here.
+_SMALL_ANGLE_RAD = 1e-8
+
+
+def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Rotation matrix ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``; angles in radians."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
+    """``[roll, pitch, yaw]`` in radians of a rotation matrix, inverse of :func:`rpy_to_matrix`.
+
+    pitch is in [-pi/2, pi/2]. At pitch = +-90 deg (gimbal lock) only roll -/+ yaw is
+    defined; roll is then set to 0 and the whole rotation about z goes to yaw.
+    """
+    R = np.asarray(R, dtype=float)
+    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
+    if np.hypot(R[2, 1], R[2, 2]) < 1e-12:
+        # cos(pitch) = 0: R = Rz(yaw -/+ roll) Ry(+-90); choose roll = 0.
+        return np.array([0.0, pitch, np.arctan2(-R[0, 1], R[1, 1])])
+    roll = np.arctan2(R[2, 1], R[2, 2])
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def pose_to_matrix(pose: Sequence[float]) -> np.ndarray:
+    """4x4 matrix (metres) of a user pose ``[x, y, z, roll, pitch, yaw]`` (mm, deg)."""
+    p = np.asarray(pose, dtype=float)
+    if p.shape != (6,):
+        raise ValueError(f"a pose has 6 values (x y z roll pitch yaw), got shape {p.shape}")
+    T = np.eye(4)
+    T[:3, :3] = rpy_to_matrix(*np.radians(p[3:]))
+    T[:3, 3] = p[:3] * MM
+    return T
+
+
+def _wrap_deg(angles: np.ndarray) -> np.ndarray:
+    """Angles (deg) wrapped into (-180, 180]."""
+    a = np.mod(np.asarray(angles, dtype=float) + 180.0, 360.0) - 180.0
+    return np.where(a <= -180.0, a + 360.0, a)
+
+
+def matrix_to_pose(T: np.ndarray) -> np.ndarray:
+    """User pose ``[x, y, z, roll, pitch, yaw]`` (mm, deg) of a 4x4 matrix in metres.
+
+    Shape (6,); angles in (-180, 180].
+    """
+    T = np.asarray(T, dtype=float)
+    out = np.empty(6)
+    out[:3] = T[:3, 3] / MM
+    out[3:] = _wrap_deg(np.degrees(matrix_to_rpy(T[:3, :3])))
+    return out
+
+
+def offset_in_tool(T: np.ndarray, offset: Sequence[float]) -> np.ndarray:
+    """``T @ pose_to_matrix(offset)``: the pose moved by an offset given in the frame of T.
+
+    ``offset`` is 3 values (x y z, mm) or 6 (x y z mm, roll pitch yaw deg).
+    """
+    o = np.asarray(offset, dtype=float)
+    if o.shape == (3,):
+        o = np.concatenate([o, np.zeros(3)])
+    elif o.shape != (6,):
+        raise ValueError(f"an offset has 3 or 6 values, got shape {o.shape}")
+    return np.asarray(T, dtype=float) @ pose_to_matrix(o)
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle, rad, angle in [0, pi]) of a rotation matrix."""
+    R = np.asarray(R, dtype=float)
+    skew = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # 2 sin(a) axis
+    cos_a = (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5
+    sin_a = 0.5 * np.sqrt(skew @ skew)
+    angle = np.arctan2(sin_a, cos_a)
+    if angle < _SMALL_ANGLE_RAD:
+        return 0.5 * skew
+    if cos_a > -0.5:
+        # Away from pi, sin(a) is well conditioned.
+        return skew * (angle / (2.0 * sin_a))
+    # Near pi the skew part vanishes; the axis comes from the symmetric part
+    # (R + R^T)/2 - cos(a) I = (1 - cos(a)) axis axis^T, its sign from the skew part.
+    sym = 0.5 * (R + R.T) - cos_a * np.eye(3)
+    k = int(np.argmax(np.diag(sym)))
+    axis = sym[:, k] / np.sqrt(sym[k, k])
+    if axis @ skew < 0.0:
+        axis = -axis
+    return axis * angle
+
+
+def pose_error(T_target: np.ndarray, T_actual: np.ndarray) -> np.ndarray:
+    """Small-motion twist ``[dp, dtheta]`` (shape (6,)) taking T_actual to T_target.
+
+    dp (m) is the position difference, dtheta (rad) the rotation vector of
+    ``R_target @ R_actual.T``; both in the base frame.
+    """
+    Tt = np.asarray(T_target, dtype=float)
+    Ta = np.asarray(T_actual, dtype=float)
+    out = np.empty(6)
+    out[:3] = Tt[:3, 3] - Ta[:3, 3]
+    out[3:] = rotation_vector(Tt[:3, :3] @ Ta[:3, :3].T)
+    return out
+
+
+def interpolate(T0: np.ndarray, T1: np.ndarray, s: float) -> np.ndarray:
+    """Pose a fraction s (0 -> T0, 1 -> T1) of the way from T0 to T1.
+
+    Straight line in position, slerp (shortest arc) in orientation.
+    """
+    T0 = np.asarray(T0, dtype=float)
+    T1 = np.asarray(T1, dtype=float)
+    R0 = Rotation.from_matrix(T0[:3, :3])
+    relative = (R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec()
+    T = np.eye(4)
+    T[:3, :3] = (R0 * Rotation.from_rotvec(s * relative)).as_matrix()
+    T[:3, 3] = (1.0 - s) * T0[:3, 3] + s * T1[:3, 3]
+    return T
