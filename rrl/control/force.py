@@ -1,0 +1,88 @@
+"""The hybrid position-based force law of the paper, eqs. (1), (2) and (9).
+
+In the tool frame, each direction is either position- or force-controlled (the
+selection matrix S from FSEL). In a force-controlled direction i the PI law
+
+    dx_f(k) = K_i (e(k) - zeta e(k-1)),   e = F_d - F
+
+gives the increment of the position offset x_f (eq. 9 in incremental form: the output
+is the previous output plus this increment). The commanded pose is moved by these
+increments (eq. 1: y_d = S x_f + (I - S) x_p); the caller moves it by the programmed
+velocities in the position-controlled directions.
+
+The increment is limited to the direction's free-space speed times the period, the way
+URScript's force_mode limits TCP speed in compliant axes: a force-controlled direction
+with no contact approaches at a bounded speed, and the clamp also bounds the
+integrator (no wind-up while the tool moves towards the surface).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DIRECTIONS = ("x", "y", "z", "roll", "pitch", "yaw")
+FORCE_UNITS = ("N", "N", "N", "Nm", "Nm", "Nm")
+
+
+@dataclass(frozen=True)
+class Selection:
+    """FSEL s1..s6: 0 = position control; |s| = A/D channel (1-based); s < 0 reverses the sign."""
+
+    values: tuple[int, ...]
+
+    @property
+    def force_mask(self) -> np.ndarray:
+        return np.array([v != 0 for v in self.values])
+
+    def measured(self, channels: np.ndarray) -> np.ndarray:
+        """The force in each direction as FSEL wires it: channel |s|, sign of s; 0 where s = 0.
+
+        Channel numbers are validated before (checker, and the controller's E_NO_FSEL /
+        channel check); a wrong but existing channel is used exactly as wired.
+        """
+        out = np.zeros(6)
+        for i, s in enumerate(self.values):
+            if s:
+                out[i] = channels[abs(s) - 1] if s > 0 else -channels[abs(s) - 1]
+        return out
+
+
+class HybridForceLaw:
+    """Discrete PI force control in every force-selected direction (SI units).
+
+    ``gains``: K per direction, m/N for translations and rad/Nm for rotations.
+    ``speed_limit``: free-space speed per direction, m/s and rad/s.
+    """
+
+    def __init__(self, gains: np.ndarray, pi_zero: float, speed_limit: np.ndarray, period_s: float) -> None:
+        self.gains = np.asarray(gains, dtype=float).copy()
+        self.pi_zero = float(pi_zero)
+        self._max_step = np.asarray(speed_limit, dtype=float) * period_s
+        self.selection = Selection((0, 0, 0, 0, 0, 0))
+        self.desired = np.zeros(6)
+        self._mask = np.zeros(6, dtype=bool)
+        self._previous_error = np.zeros(6)
+
+    def start(self, selection: Selection, desired: np.ndarray) -> None:
+        """Begin an FTRACK: the selection and the desired forces/torques (N, Nm)."""
+        self.selection = selection
+        self._mask = selection.force_mask
+        self.desired = np.where(self._mask, desired, 0.0)
+        self._previous_error = np.zeros(6)
+
+    def error(self, channels: np.ndarray) -> np.ndarray:
+        """F_d - F in the force-controlled directions, 0 elsewhere."""
+        return np.where(self._mask, self.desired - self.selection.measured(channels), 0.0)
+
+    def step(self, channels: np.ndarray) -> np.ndarray:
+        """Position-offset increment (tool frame, m / rad) for this sample."""
+        e = self.error(channels)
+        increment = self.gains * (e - self.pi_zero * self._previous_error)
+        self._previous_error = e
+        return np.clip(np.where(self._mask, increment, 0.0), -self._max_step, self._max_step)
+
+    def gains_in_use(self) -> np.ndarray:
+        """Gains of the force-controlled directions (0 elsewhere), SI."""
+        return np.where(self._mask, self.gains, 0.0)

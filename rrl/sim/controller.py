@@ -1,0 +1,320 @@
+"""The virtual RIKO 106 controller: main CPU, axis computer and the continuous plant.
+
+Every 0.4 ms base tick belongs to one of three things:
+
+- the **main CPU** (every 25 ticks = 10 ms): samples the force sensor, runs the motion
+  in progress (trajectory generation or the force loop), inverse kinematics, checks,
+  and hands a joint set point to the axis computer through the shared RAM;
+- the **axis computer** (every 4 ticks = 1.6 ms): interpolates the main CPU's set points
+  and closes the digital position loop with velocity feed-forward;
+- the **plant** in between: motors, gears and the analog velocity loops (stepped exactly,
+  rrl.control.servo), the contact with the workpiece and the sensor's analog filter.
+
+The set point computed at main tick m is interpolated from m+1 to m+2: together with
+the sensor sample this is the paper's 0.02 s delay in the force feedback loop.
+
+Motions (rrl.sim.motions) are objects the main CPU calls every 10 ms; the interpreter
+runs one at a time with :meth:`Controller.run`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from rrl.cell import Cell
+from rrl.control.design import design_force_loop
+from rrl.control.force import HybridForceLaw, Selection
+from rrl.control.servo import JointServos, paper_joint3
+from rrl.errors import RobotFault
+from rrl.robot.kinematics import Arm, IKResult
+from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
+from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
+from rrl.sim.world import build_sensor, build_workpiece, rotational_stiffness_per_n_per_m
+
+LOG_COLUMNS: tuple[str, ...] = (
+    "t", "line",
+    "x", "y", "z", "roll", "pitch", "yaw",
+    "q1", "q2", "q3", "q4", "q5", "q6",
+    "fx", "fy", "fz", "mx", "my", "mz",
+    "f_contact", "contact",
+    "kf_x", "kf_y", "kf_z", "kf_roll", "kf_pitch", "kf_yaw",
+)  # fmt: skip
+
+IK_FAULT = {"unreachable": "E_UNREACHABLE", "joint_limit": "E_JOINT_LIMIT", "singular": "E_SINGULAR"}
+
+# Gains are logged in the user's units: mm/N for translations, deg/Nm for rotations.
+_GAIN_TO_USER = np.array([1e3, 1e3, 1e3, math.degrees(1.0), math.degrees(1.0), math.degrees(1.0)])
+
+
+class Motion(Protocol):
+    """What the main CPU runs every 10 ms until it reports that it is done."""
+
+    def tick(self, controller: "Controller") -> bool: ...
+
+
+class StopRequested(Exception):
+    """A user stop (Ctrl-C in the teach session): the robot holds where it is."""
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def rotation_from_vector(w: np.ndarray) -> np.ndarray:
+    """Rodrigues: the rotation by angle |w| about w (rad)."""
+    angle = math.sqrt(float(w @ w))
+    if angle < 1e-12:
+        return np.eye(3) + _skew(w)
+    k = _skew(w / angle)
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def move_in_tool(T: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
+    D = np.eye(4)
+    D[:3, :3] = rotation_from_vector(twist[3:])
+    D[:3, 3] = twist[:3]
+    return T @ D
+
+
+class Controller:
+    """One virtual RIKO 106 in one cell. Internal units SI; see docs/design.md."""
+
+    def __init__(self, cell: Cell, arm: Arm | None = None) -> None:
+        self.cell = cell
+        self.arm = arm if arm is not None else Arm()
+        self.rng = np.random.default_rng(cell.seed)
+        self.servos = JointServos(paper_joint3(), n_joints=6, tick_s=TICK_S, max_ticks=MAIN_TICKS)
+        self.tick = 0
+        q_home = np.radians(np.asarray(cell.home_deg, dtype=float))
+        self.home_q = q_home
+        self.servos.reset(q_home)
+        self.q_cmd = q_home.copy()
+        # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
+        self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
+        self._axis_q = q_home.copy()
+        self._axis_qdot = np.zeros(6)
+        self.servos.command(q_home, np.zeros(6))
+
+        self.tool_number = 1
+        self.tool = pose_to_matrix(cell.tools[1].pose)
+        self.T_cmd = self.arm.tcp(q_home, self.tool)
+        self.locations: dict[str, np.ndarray] = {k: pose_to_matrix(v) for k, v in cell.locations.items()}
+        self.max_speed_mm_s = 250.0
+        self.max_speed_deg_s = 45.0
+        self.speed_percent = 100.0
+
+        self.sensor = build_sensor(cell)
+        self.workpiece = build_workpiece(cell, cell.tools[1])
+        self.calibrated = False
+        self.selection: Selection | None = None
+        self.force_law = HybridForceLaw(
+            self._design_gains(), cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S
+        )
+        self.adaptive = cell.force.adaptive
+
+        self.inputs: dict[int, bool] = {}
+        self.outputs: dict[int, bool] = {}
+        self._fired: set[int] = set()  # cell input events already applied
+        self.line = 0  # physical source line of the executing statement (for the log)
+        self.log_rows: list[tuple[float, ...]] = []
+        self.stop_requested = False
+
+        # Pose and Jacobian at the last main tick: the plant linearises the TCP around them.
+        self._q_ref = q_home.copy()
+        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(q_home, self.tool)
+        self.T_act = self._T_ref
+        self.contact = self.workpiece.contact(self._T_ref)
+        self.sensor.reset(self.contact.wrench, self._T_ref[:3, :3])
+        self.channels = np.zeros(self.sensor.n_channels)  # calibrated readings, N / Nm
+        self.raw = self.sensor.sample()
+
+    # ------------------------------------------------------------ set-up
+
+    def _design_gains(self) -> np.ndarray:
+        """Default PI gains from the root-locus design at the design stiffness (SI)."""
+        f = self.cell.force
+        design = design_force_loop(f.design_stiffness_n_per_mm, f.damping, pi_zero=f.pi_zero)
+        k_lin = f.design_stiffness_n_per_mm * 1e3  # N/m
+        k_rot = rotational_stiffness_per_n_per_m(self.workpiece_face_radius_m()) * k_lin  # Nm/rad
+        L = design.design_loop_gain
+        return np.array([L / k_lin] * 3 + [L / k_rot] * 3)
+
+    def workpiece_face_radius_m(self) -> float:
+        return self.cell.tools[self.tool_number if self.tool_number in self.cell.tools else 1].face_radius_mm * MM
+
+    def _speed_limits(self) -> np.ndarray:
+        f = self.cell.force
+        return np.array([f.speed_limit_mm_s * MM] * 3 + [math.radians(f.speed_limit_rot_deg_s)] * 3)
+
+    # ------------------------------------------------------------ time
+
+    @property
+    def time_s(self) -> float:
+        return self.tick * TICK_S
+
+    def fault(self, code: str, message: str) -> RobotFault:
+        return RobotFault(code, message, time_s=self.time_s)
+
+    def run(self, motion: Motion) -> None:
+        """Run ``motion`` to its end, 10 ms at a time; faults propagate as RobotFault."""
+        limit_ticks = round(self.cell.limits.run_time_s / TICK_S)
+        while True:
+            if self.stop_requested:
+                self.stop_requested = False
+                raise StopRequested()
+            self._advance_plant_to_next_main_tick()
+            self._main_cpu_begin()
+            done = motion.tick(self)
+            self._main_cpu_end()
+            if done:
+                return
+            if self.tick >= limit_ticks:
+                raise self.fault("E_TIMEOUT", f"the program ran past the cell's time limit of {self.cell.limits.run_time_s:g} s")
+
+    # ------------------------------------------------------------ plant and axis computer
+
+    def _advance_plant_to_next_main_tick(self) -> None:
+        target = self.tick + MAIN_TICKS - self.tick % MAIN_TICKS
+        while self.tick < target:
+            if self.tick % AXIS_TICKS == 0:
+                self._axis_computer()
+            nxt = min(self.tick + AXIS_TICKS - self.tick % AXIS_TICKS, target)
+            self._plant(nxt - self.tick)
+            self.tick = nxt
+
+    def _axis_computer(self) -> None:
+        """Linear interpolation q_{m-2} -> q_{m-1} over the 10 ms after main tick m, with
+        the interpolated velocity as feed-forward."""
+        phase = (self.tick % MAIN_TICKS) / MAIN_TICKS
+        q_a, q_b = self._setpoints[0], self._setpoints[1]
+        qdot = (q_b - q_a) / MAIN_PERIOD_S
+        self.servos.command(q_a + phase * (q_b - q_a), qdot)
+
+    def _plant(self, ticks: int) -> None:
+        """Motors and analog loops, contact and sensor filter over ``ticks`` base ticks.
+
+        The contact wrench is evaluated at the start of the step and held (zero-order) over
+        it; the TCP pose comes from the Jacobian at the last main tick (the arm moves well
+        under a millimetre in 10 ms at the speeds force control uses)."""
+        dq = self.servos.q - self._q_ref
+        twist = self._J_ref @ dq
+        T = self._T_ref.copy()
+        T[:3, 3] += twist[:3]
+        T[:3, :3] = (np.eye(3) + _skew(twist[3:])) @ self._T_ref[:3, :3]
+        contact = self.workpiece.contact(T)
+        self.contact = contact
+        if contact.in_contact:
+            # The work pushes back on the tool: minus what the tool exerts, in base axes.
+            R = T[:3, :3]
+            w = contact.wrench
+            wrench_on_robot = np.concatenate((-(R @ w[:3]), -(R @ w[3:])))
+            tau = self._J_ref.T @ wrench_on_robot
+        else:
+            tau = np.zeros(6)
+        self.servos.advance(ticks, tau)
+        self.sensor.advance(ticks * TICK_S, contact.wrench, T[:3, :3])
+
+    # ------------------------------------------------------------ main CPU
+
+    def _main_cpu_begin(self) -> None:
+        q = self.servos.q
+        if not np.all(np.isfinite(q)):
+            raise self.fault("E_DIVERGED", "the simulation diverged (joint state not finite)")
+        self._q_ref = q.copy()
+        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(q, self.tool)
+        self.T_act = self._T_ref
+        raw = self.sensor.sample()
+        self.raw = raw
+        channel = self.sensor.saturated(raw)
+        if channel is not None:
+            name = self.cell.sensor.channels[channel]
+            raise self.fault(
+                "E_FORCE_LIMIT",
+                f"force sensor channel {channel + 1} ({name}) at the end of its range ({raw[channel]:.1f})",
+            )
+        R = self._T_ref[:3, :3]
+        self.channels = self.sensor.calibrated(raw, R) if self.calibrated else raw.copy()
+        if self.contact.normal_force_n > self.cell.force.max_contact_force_n:
+            raise self.fault(
+                "E_FORCE_LIMIT",
+                f"contact force {self.contact.normal_force_n:.1f} N exceeds the cell's maximum "
+                f"{self.cell.force.max_contact_force_n:g} N",
+            )
+        self._update_inputs()
+
+    def _main_cpu_end(self) -> None:
+        q_new = self.q_cmd
+        if not np.all(np.isfinite(q_new)):
+            raise self.fault("E_DIVERGED", "the commanded joint set point is not finite")
+        violation = self.arm.limit_violation(q_new)
+        if violation is not None:
+            j, value, limit = violation
+            raise self.fault(
+                "E_JOINT_LIMIT",
+                f"joint {j + 1} would reach {math.degrees(value):.1f} deg, its limit is {math.degrees(limit):.1f} deg",
+            )
+        qdot = np.abs(q_new - self._setpoints[2]) / MAIN_PERIOD_S
+        over = qdot > self.arm.limits.velocity_rad_s
+        if over.any():
+            j = int(np.argmax(qdot / self.arm.limits.velocity_rad_s))
+            raise self.fault(
+                "E_SPEED_LIMIT",
+                f"joint {j + 1} would move at {math.degrees(qdot[j]):.0f} deg/s, "
+                f"its limit is {math.degrees(self.arm.limits.velocity_rad_s[j]):.0f} deg/s",
+            )
+        lag_mm = float(np.linalg.norm(self.T_cmd[:3, 3] - self.T_act[:3, 3])) / MM
+        if lag_mm > self.cell.controller.max_tracking_error_mm:
+            raise self.fault(
+                "E_SPEED_LIMIT",
+                f"the robot lags {lag_mm:.1f} mm behind its commanded path "
+                f"(cell limit {self.cell.controller.max_tracking_error_mm:g} mm)",
+            )
+        self._setpoints = [self._setpoints[1], self._setpoints[2], q_new.copy()]
+        self._log()
+
+    def _update_inputs(self) -> None:
+        for i, event in enumerate(self.cell.inputs):
+            if i in self._fired:
+                continue
+            if event.at_time_s is not None:
+                due = self.time_s >= event.at_time_s - 1e-9
+            else:
+                due = self.workpiece.along_x_mm(self.T_act) >= event.workpiece_x_mm  # type: ignore[operator]
+            if due:
+                self.inputs[event.signal] = event.on
+                self._fired.add(i)
+
+    def _log(self) -> None:
+        pose = matrix_to_pose(self.T_act)
+        wrench = self.sensor.wrench_from_channels(self.channels)
+        gains = self.force_law.gains_in_use() * _GAIN_TO_USER
+        self.log_rows.append(
+            (self.time_s, float(self.line), *pose, *np.degrees(self._q_ref), *wrench,
+             self.contact.normal_force_n, 1.0 if self.contact.in_contact else 0.0, *gains)
+        )  # fmt: skip
+
+    # ------------------------------------------------------------ helpers for motions
+
+    def solve(self, target: np.ndarray, *, near: np.ndarray | None = None, fast: bool = False) -> np.ndarray:
+        """Joint angles for the TCP pose ``target``, or the matching fault."""
+        seed = self.q_cmd if near is None else near
+        result: IKResult = (self.arm.ik_step if fast else self.arm.ik)(target, self.tool, seed)
+        if not result.ok or result.q is None:
+            code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
+            where = ", ".join(f"{v:.1f}" for v in matrix_to_pose(target))
+            detail = f": {result.detail}" if getattr(result, "detail", "") else ""
+            raise self.fault(code, f"pose [{where}] cannot be reached{detail}")
+        return result.q
+
+    def set_tool(self, number: int, pose: np.ndarray) -> None:
+        self.tool_number = number
+        self.tool = pose
+        self.T_cmd = self.arm.tcp(self.q_cmd, self.tool)
+
+    def log_arrays(self) -> dict[str, np.ndarray]:
+        data = np.array(self.log_rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
+        return {name: data[:, i].copy() for i, name in enumerate(LOG_COLUMNS)}
