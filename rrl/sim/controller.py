@@ -32,7 +32,7 @@ from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
 from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
-from rrl.sim.world import build_sensor, build_workpiece, rotational_stiffness_per_n_per_m
+from rrl.sim.world import build_sensor, build_workpiece, rotational_stiffness_per_n_per_m, tool_face
 
 LOG_COLUMNS: tuple[str, ...] = (
     "t", "line",
@@ -107,7 +107,7 @@ class Controller:
         self.max_speed_deg_s = 45.0
         self.speed_percent = 100.0
 
-        self.sensor = build_sensor(cell)
+        self.sensor = build_sensor(cell, cell.tools[1], self.rng)
         self.workpiece = build_workpiece(cell, cell.tools[1])
         self.calibrated = False
         self.selection: Selection | None = None
@@ -139,12 +139,9 @@ class Controller:
         f = self.cell.force
         design = design_force_loop(f.design_stiffness_n_per_mm, f.damping, pi_zero=f.pi_zero)
         k_lin = f.design_stiffness_n_per_mm * 1e3  # N/m
-        k_rot = rotational_stiffness_per_n_per_m(self.workpiece_face_radius_m()) * k_lin  # Nm/rad
+        k_rot = rotational_stiffness_per_n_per_m(tool_face(self.cell.tools[1])) * k_lin  # Nm/rad
         L = design.design_loop_gain
         return np.array([L / k_lin] * 3 + [L / k_rot] * 3)
-
-    def workpiece_face_radius_m(self) -> float:
-        return self.cell.tools[self.tool_number if self.tool_number in self.cell.tools else 1].face_radius_mm * MM
 
     def _speed_limits(self) -> np.ndarray:
         f = self.cell.force
