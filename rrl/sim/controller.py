@@ -25,6 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from rrl.cell import Cell
+from rrl.control.adapt import AdaptationSettings, StiffnessAdaptation
 from rrl.control.design import design_force_loop
 from rrl.control.force import HybridForceLaw, Selection
 from rrl.control.servo import JointServos, paper_joint3
@@ -111,10 +112,13 @@ class Controller:
         self.workpiece = build_workpiece(cell, cell.tools[1])
         self.calibrated = False
         self.selection: Selection | None = None
-        self.force_law = HybridForceLaw(
-            self._design_gains(), cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S
-        )
+        loop_gain, k_design = self._design()
+        self.force_law = HybridForceLaw(loop_gain / k_design, cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S)
         self.adaptive = cell.force.adaptive
+        self.adaptation = StiffnessAdaptation(
+            loop_gain, k_design, self._force_noise(), np.array([1e-6] * 3 + [1e-5] * 3),
+            MAIN_PERIOD_S, cell.sensor.filter_pole_rad_s, AdaptationSettings(forgetting=cell.force.forgetting),
+        )  # fmt: skip
 
         self.inputs: dict[int, bool] = {}
         self.outputs: dict[int, bool] = {}
@@ -134,14 +138,22 @@ class Controller:
 
     # ------------------------------------------------------------ set-up
 
-    def _design_gains(self) -> np.ndarray:
-        """Default PI gains from the root-locus design at the design stiffness (SI)."""
+    def _design(self) -> tuple[float, np.ndarray]:
+        """The root-locus design at the design stiffness: the dimensionless loop gain
+        K_0 = K_f k, and the design stiffness of each direction (N/m, Nm/rad). The
+        default gains are K_0 / k; the adaptation keeps K_f k_hat = K_0."""
         f = self.cell.force
         design = design_force_loop(f.design_stiffness_n_per_mm, f.damping, pi_zero=f.pi_zero)
         k_lin = f.design_stiffness_n_per_mm * 1e3  # N/m
         k_rot = rotational_stiffness_per_n_per_m(tool_face(self.cell.tools[1])) * k_lin  # Nm/rad
-        L = design.design_loop_gain
-        return np.array([L / k_lin] * 3 + [L / k_rot] * 3)
+        return design.design_loop_gain, np.array([k_lin] * 3 + [k_rot] * 3)
+
+    def _force_noise(self) -> np.ndarray:
+        """rms of one sensor sample per direction: noise and quantisation (N, Nm)."""
+        s = self.cell.sensor
+        force = math.sqrt(s.noise_n**2 + s.resolution_n**2 / 12.0)
+        torque = math.sqrt(s.noise_nm**2 + s.resolution_nm**2 / 12.0)
+        return np.array([force] * 3 + [torque] * 3)
 
     def _speed_limits(self) -> np.ndarray:
         f = self.cell.force

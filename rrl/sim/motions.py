@@ -19,6 +19,15 @@ from rrl.sim.controller import Controller, move_in_tool
 from rrl.sim.trajectory import Profile
 
 
+def tool_frame_motion(T0: np.ndarray, T1: np.ndarray) -> np.ndarray:
+    """Small motion from T0 to T1 in T0's tool frame: [dp (m), dtheta (rad)]."""
+    R0 = T0[:3, :3]
+    dp = R0.T @ (T1[:3, 3] - T0[:3, 3])
+    dR = R0.T @ T1[:3, :3]
+    dtheta = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+    return np.concatenate((dp, dtheta))
+
+
 @dataclass
 class Hold:
     """Hold the commanded pose for ``duration_s`` (DELAY; also the stop after a motion)."""
@@ -101,6 +110,7 @@ class Calibrate:
             return False
         c.sensor.calibrate(np.mean(self.readings, axis=0), c.T_act[:3, :3])
         c.calibrated = True
+        c.adaptation.active = c.adaptive  # calibration activates the adaptation (paper, sec. 3)
         return True
 
 
@@ -120,12 +130,22 @@ class ForceTrack:
     elapsed_s: float = 0.0
     started: bool = False
     samples: list[tuple[float, np.ndarray]] = field(default_factory=list)  # (t, measured) for the summary
+    _previous_pose: np.ndarray | None = None
+    _travel: np.ndarray = field(default_factory=lambda: np.zeros(6))  # actual motion, tool frame, integrated
 
     def tick(self, c: Controller) -> bool:
         mask = self.selection.force_mask
         if not self.started:
             c.force_law.start(self.selection, np.where(mask, self.values, 0.0))
+            c.adaptation.reset()
+            self._previous_pose = c.T_act
             self.started = True
+        measured = self.selection.measured(c.channels)
+        self._travel += tool_frame_motion(self._previous_pose, c.T_act)
+        self._previous_pose = c.T_act
+        gains = c.adaptation.update(measured, self._travel, mask)
+        if c.adaptation.active:
+            c.force_law.gains = gains
         if self.until_signal is not None and c.inputs.get(self.until_signal, False):
             return True
         if self.until_s is not None and self.elapsed_s >= self.until_s - 1e-9:
@@ -137,7 +157,7 @@ class ForceTrack:
         twist = velocity * MAIN_PERIOD_S + c.force_law.step(c.channels)
         c.T_cmd = move_in_tool(c.T_cmd, twist)
         c.q_cmd = c.solve(c.T_cmd, fast=True)
-        self.samples.append((c.time_s, self.selection.measured(c.channels)))
+        self.samples.append((c.time_s, measured))
         self.elapsed_s += MAIN_PERIOD_S
         return False
 

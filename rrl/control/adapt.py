@@ -1,0 +1,171 @@
+"""Adaptive force gain (paper section 2.3): follow the environment stiffness.
+
+A position-based force loop has loop gain K_f * k: the designed gain is right for one
+stiffness k only. The reference model of the paper is the loop designed by root locus,
+with loop gain K_0 (``design_loop_gain`` of rrl.control.design). Perfect model
+following means K_f(k) * k = K_0, so per force-controlled direction we
+
+1. differentiate the measured force F and the measured tool position x with the same
+   **state variable filter** G_f(s) = s / (1 + T s) (the position also passes through
+   a copy of the sensor's anti-alias filter, so both signals see the same dynamics and
+   F = k x - F_0 gives dF_f = k dx_f exactly; F_0 drops out);
+2. estimate k by scalar **RLS with forgetting factor** lambda (0.7 by default, the
+   paper's best) on dF_f = k dx_f — noise enters the output, not the regressor, so the
+   estimate is unbiased;
+3. set K_f = K_0 / k_hat, with k_hat bounded to [k_min, k_max].
+
+Identification runs only with excitation and contact: while |dF_f| is above a threshold
+epsilon set from the sensor's noise and resolution, |dx_f| above the position noise
+floor, and the force itself above the noise (a bouncing tool off the surface has
+dF_f = 0 with dx_f != 0, which must not read as a soft surface). It runs only in a
+window of ``window`` samples after each excitation onset (dF_f rising above epsilon
+after at least ``quiet`` samples below it): the contact onset of the paper, and any
+later event. Later onsets are how the loop re-identifies a stiffness that changes while
+the tool stays in contact: a stiffer stretch raises the loop gain, the loop starts to
+ring, the ringing is excitation, a window opens and the gain comes down before the
+ringing grows. The covariance is bounded (no blow-up without excitation: it is not
+updated at all then).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AdaptationSettings:
+    """Tuning of the adaptation; defaults follow the paper where it gives a value."""
+
+    forgetting: float = 0.7  # RLS lambda
+    filter_time_s: float = 0.05  # T of the state variable filter s / (1 + T s)
+    window: int = 40  # samples of identification after an excitation onset
+    quiet: int = 10  # samples below epsilon that end an event
+    epsilon_sigmas: float = 4.0  # threshold on dF_f, in rms of its noise
+    stiffness_range: float = 64.0  # k_hat within [k_design / range, k_design * range]
+    covariance_max: float = 1e3  # bound on P (in units of k_design^2)
+
+
+def derivative_filter_noise_gain(sample_s: float, filter_time_s: float) -> float:
+    """rms of the state-variable-filter output per unit rms of white input noise.
+
+    The filter y = (u - x) / T, x(k+1) = a x(k) + (1 - a) u(k), a = exp(-Ts/T) has the
+    impulse response 1/T, -(1-a) a^(j-1) / T, ...; its H2 norm is closed-form.
+    """
+    a = math.exp(-sample_s / filter_time_s)
+    return math.sqrt(1.0 + (1.0 - a) / (1.0 + a)) / filter_time_s
+
+
+class StateVariableFilter:
+    """G_f(s) = s / (1 + T s), discretised exactly for a held input, vectorised."""
+
+    def __init__(self, n: int, sample_s: float, filter_time_s: float) -> None:
+        self.a = math.exp(-sample_s / filter_time_s)
+        self.T = filter_time_s
+        self.x = np.zeros(n)
+        self.started = False
+
+    def reset(self, u: np.ndarray) -> None:
+        self.x = np.array(u, dtype=float)
+        self.started = True
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        if not self.started:
+            self.reset(u)
+        y = (u - self.x) / self.T
+        self.x = self.a * self.x + (1.0 - self.a) * u
+        return y
+
+
+class FirstOrderLag:
+    """a / (s + a), exact for a held input: the anti-alias filter's twin for positions."""
+
+    def __init__(self, n: int, sample_s: float, pole_rad_s: float) -> None:
+        self.c = math.exp(-sample_s * pole_rad_s)
+        self.y = np.zeros(n)
+        self.started = False
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        if not self.started:
+            self.y = np.array(u, dtype=float)
+            self.started = True
+        self.y = self.c * self.y + (1.0 - self.c) * u
+        return self.y
+
+
+class StiffnessAdaptation:
+    """Per-direction RLS estimate of the stiffness and the model-following gain.
+
+    ``design_stiffness``: per direction, the stiffness the loop gain K_0 was designed at
+    (N/m for translations, Nm/rad for rotations). ``force_noise``: rms of one sample of
+    the measured force per direction (noise and quantisation), N or Nm.
+    ``position_noise``: rms of the measured position per direction (m or rad).
+    """
+
+    def __init__(
+        self,
+        design_loop_gain: float,
+        design_stiffness: np.ndarray,
+        force_noise: np.ndarray,
+        position_noise: np.ndarray,
+        sample_s: float,
+        filter_pole_rad_s: float,
+        settings: AdaptationSettings = AdaptationSettings(),
+    ) -> None:
+        self.settings = settings
+        self.K0 = float(design_loop_gain)
+        self.k_design = np.asarray(design_stiffness, dtype=float)
+        self.k_min = self.k_design / settings.stiffness_range
+        self.k_max = self.k_design * settings.stiffness_range
+        gain = derivative_filter_noise_gain(sample_s, settings.filter_time_s)
+        self.epsilon = settings.epsilon_sigmas * gain * np.asarray(force_noise, dtype=float)
+        self.psi_min = settings.epsilon_sigmas * gain * np.asarray(position_noise, dtype=float)
+        self.force_min = settings.epsilon_sigmas * np.asarray(force_noise, dtype=float)
+        self.p_max = settings.covariance_max / self.k_design**2
+        self._sample_s = sample_s
+        self._pole = filter_pole_rad_s
+        self.k_hat = self.k_design.copy()
+        self.active = False
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the filters' state (a new FTRACK); the stiffness estimate is kept."""
+        n = len(self.k_design)
+        self._dforce = StateVariableFilter(n, self._sample_s, self.settings.filter_time_s)
+        self._dpos = StateVariableFilter(n, self._sample_s, self.settings.filter_time_s)
+        self._lag = FirstOrderLag(n, self._sample_s, self._pole)
+        self.P = 1.0 / self.k_design**2 * 10.0
+        self._window_left = np.zeros(n, dtype=int)
+        self._quiet_count = np.full(n, self.settings.quiet, dtype=int)
+        self.identifying = np.zeros(n, dtype=bool)
+
+    def gains(self) -> np.ndarray:
+        """K_f = K_0 / k_hat per direction (m/N, rad/Nm)."""
+        return self.K0 / self.k_hat
+
+    def update(self, force: np.ndarray, position: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """One 10 ms sample: measured force and tool position per direction (SI); ``mask``
+        marks the force-controlled directions. Returns the gains to use."""
+        dF = self._dforce(np.asarray(force, dtype=float))
+        dx = self._dpos(self._lag(np.asarray(position, dtype=float)))
+        excited = np.abs(dF) > self.epsilon
+        # An onset: excitation after a quiet spell opens a window of identification.
+        onset = excited & (self._quiet_count >= self.settings.quiet)
+        self._window_left = np.where(onset, self.settings.window, self._window_left)
+        self._quiet_count = np.where(excited, 0, self._quiet_count + 1)
+        use = (
+            mask & excited & (self._window_left > 0)
+            & (np.abs(dx) > self.psi_min) & (np.abs(force) > self.force_min)
+        )  # fmt: skip
+        self.identifying = use
+        if self.active and use.any():
+            lam = self.settings.forgetting
+            P, psi = self.P[use], dx[use]
+            gain = P * psi / (lam + psi * P * psi)
+            k = self.k_hat[use] + gain * (dF[use] - psi * self.k_hat[use])
+            self.k_hat[use] = np.clip(k, self.k_min[use], self.k_max[use])
+            self.P[use] = np.minimum((P - gain * psi * P) / lam, self.p_max[use])
+        self._window_left = np.maximum(self._window_left - 1, 0)
+        return self.gains()
