@@ -1,0 +1,232 @@
+"""The wrist force sensor: analog anti-alias filter, then A/D channels.
+
+Each A/D channel measures one component of the wrench the tool exerts on the work, at
+the TCP, in the tool frame (docs/design.md). The paper's sensor is three-dimensional:
+the force along the approach axis and two torques. We read its ``FSEL 0 1 0 0 2 3`` as
+channel 1 = fy, channel 2 = my (pitch, about tool y), channel 3 = mz (yaw, about tool z).
+
+The chain, in the order the signal meets it (docs/world.md):
+
+1. the true wrench plus the gravity load of sensor and tool (mass and centre of gravity
+   in the tool frame; it changes with the tool orientation);
+2. cross-coupling: each channel picks up a fraction of the other measured components,
+   the fraction counted in full scale (1 % means 1 % of the other channel's range per
+   full-scale load on it), as sensor data sheets specify crosstalk;
+3. the analog first-order anti-alias filter, pole ``a`` (rad/s), integrated exactly for
+   an input held over each step;
+4. at the A/D instant: the constant offset of sensor and A/D, seeded Gaussian noise,
+   quantisation to the A/D resolution, clipping to the measuring range.
+
+``CALIBRATE FS`` (:meth:`ForceSensor.calibrate`) stores the zero seen at rest out of
+contact; :meth:`ForceSensor.calibrated` removes it and, as controllers do with a known
+load, the change of the tool's gravity since the calibration pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from operator import mul
+from typing import Sequence
+
+import numpy as np
+
+COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")  # wrench layout, N then Nm
+MM = 1e-3  # metres per millimetre
+# Below this fraction of the range a reading counts as saturated (it is clipped there).
+_SATURATION_MARGIN = 1e-9
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """A wrist force sensor with A/D channels.
+
+    ``channels``: the wrench component each A/D channel measures (``fx`` .. ``mz``);
+    channel n of FSEL is ``channels[n - 1]``. ``offset``: raw offset per channel (N or
+    Nm). ``noise_n`` / ``noise_nm``: rms noise of force / torque channels (N, Nm).
+    ``resolution_n`` / ``resolution_nm``: A/D step (N, Nm per count; 0 = continuous).
+    ``range_n`` / ``range_nm``: measuring range (N, Nm); readings clip there.
+    ``cross_coupling``: crosstalk between channels, a fraction of full scale, either
+    one number for every pair or the full n x n matrix (diagonal near 1).
+    ``filter_pole_rad_s``: pole of the analog anti-alias filter (rad/s; inf = none).
+    ``tool_mass_kg`` and ``tool_cog_mm``: gravity load of sensor and tool, centre of
+    gravity in the tool frame (mm from the TCP). ``gravity_m_s2``: g, along -z of base.
+    """
+
+    channels: tuple[str, ...] = ("fy", "my", "mz")
+    offset: tuple[float, ...] = (4.0, 0.05, -0.08)
+    noise_n: float = 0.3
+    noise_nm: float = 0.002
+    resolution_n: float = 0.5
+    resolution_nm: float = 0.005
+    range_n: float = 300.0
+    range_nm: float = 20.0
+    cross_coupling: float | tuple[tuple[float, ...], ...] = 0.015
+    filter_pole_rad_s: float = 50.0
+    tool_mass_kg: float = 2.0
+    tool_cog_mm: tuple[float, float, float] = (0.0, -175.0, 0.0)
+    gravity_m_s2: float = 9.81
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "channels", tuple(self.channels))
+        object.__setattr__(self, "offset", tuple(float(v) for v in self.offset))
+        object.__setattr__(self, "tool_cog_mm", tuple(float(v) for v in self.tool_cog_mm))
+        if not self.channels:
+            raise ValueError("a force sensor needs at least one channel")
+        for name in self.channels:
+            if name not in COMPONENTS:
+                raise ValueError(f"unknown sensor channel '{name}': use one of {', '.join(COMPONENTS)}")
+        if len(set(self.channels)) != len(self.channels):
+            raise ValueError("two sensor channels measure the same component")
+        if len(self.offset) != len(self.channels):
+            raise ValueError(f"sensor offset has {len(self.offset)} values for {len(self.channels)} channels")
+        if len(self.tool_cog_mm) != 3:
+            raise ValueError("tool centre of gravity has 3 coordinates (mm)")
+        for name in ("noise_n", "noise_nm", "resolution_n", "resolution_nm", "tool_mass_kg"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"sensor {name} must be >= 0")
+        for name in ("range_n", "range_nm", "filter_pole_rad_s"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"sensor {name} must be > 0")
+        n = len(self.channels)
+        if not isinstance(self.cross_coupling, (int, float)):
+            matrix = np.asarray(self.cross_coupling, dtype=float)
+            if matrix.shape != (n, n):
+                raise ValueError(f"sensor cross_coupling matrix must be {n} x {n}")
+
+    def coupling_matrix(self) -> np.ndarray:
+        """Crosstalk as an n x n matrix of full-scale fractions (identity = none)."""
+        n = len(self.channels)
+        if isinstance(self.cross_coupling, (int, float)):
+            c = float(self.cross_coupling)
+            return np.eye(n) + c * (np.ones((n, n)) - np.eye(n))
+        return np.array(self.cross_coupling, dtype=float)
+
+
+class ForceSensor:
+    """A wrist force sensor; see the module docstring for the signal chain.
+
+    Call :meth:`advance` on every simulation step with the true wrench, and
+    :meth:`sample` at the A/D instants (every 10 ms).
+    """
+
+    def __init__(self, params: SensorParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self._rng = rng
+        self.channel_component: tuple[int, ...] = tuple(COMPONENTS.index(c) for c in params.channels)
+        self.n_channels = n = len(self.channel_component)
+        idx = np.array(self.channel_component)
+        is_force = idx < 3
+        self._range = np.where(is_force, params.range_n, params.range_nm)
+        self._resolution = np.where(is_force, params.resolution_n, params.resolution_nm)
+        self._noise = np.where(is_force, params.noise_n, params.noise_nm)
+        self._offset = np.array(params.offset)
+        # Crosstalk in full-scale fractions, turned into physical units per channel pair.
+        coupling = params.coupling_matrix() * self._range[:, None] / self._range[None, :]
+        # Gravity reading (tool-on-work sign): m g [z; c x z], z = base Z seen from the
+        # tool (row 2 of R_tool): the flange holds the tool up against its weight.
+        cog = np.array(params.tool_cog_mm) * MM
+        skew = np.array([[0.0, -cog[2], cog[1]], [cog[2], 0.0, -cog[0]], [-cog[1], cog[0], 0.0]])
+        self._gravity6 = params.tool_mass_kg * params.gravity_m_s2 * np.vstack((np.eye(3), skew))
+        self._from_gravity = coupling @ self._gravity6[idx]
+        # The controller knows the load but not the crosstalk: it compensates the ideal part.
+        self._gravity_known = self._gravity6[idx]
+        # The per-step work is a few dozen multiply-adds: plain Python floats beat numpy
+        # calls on vectors this short. Per channel: coefficients of the measured
+        # components, of base Z in the tool frame, and the A/D constants.
+        self._rows = [tuple(coupling[i].tolist() + self._from_gravity[i].tolist()) for i in range(n)]
+        self._ad = [
+            (float(self._offset[i]), float(self._noise[i]), float(self._resolution[i]), float(self._range[i]))
+            for i in range(n)
+        ]
+        self._state = [0.0] * n  # analog filter output, N / Nm
+        self._zero = np.zeros(n)
+        self._is_calibrated = False
+        self._last_dt = -1.0
+        self._alpha = 1.0
+
+    # -- analog part --------------------------------------------------------------------
+
+    def _analog_input(self, wrench_tool: np.ndarray, R_tool: np.ndarray) -> list[float]:
+        """Filter input of every channel: coupled true wrench plus gravity (N, Nm)."""
+        w = wrench_tool.tolist() if isinstance(wrench_tool, np.ndarray) else list(wrench_tool)
+        inputs = [w[c] for c in self.channel_component]
+        inputs += R_tool[2].tolist() if isinstance(R_tool, np.ndarray) else list(R_tool[2])
+        return [sum(map(mul, row, inputs)) for row in self._rows]
+
+    def reset(self, wrench_tool: np.ndarray, R_tool: np.ndarray) -> None:
+        """Put the filter at steady state for this wrench (tool frame) and orientation."""
+        self._state = self._analog_input(wrench_tool, R_tool)
+
+    def advance(self, dt_s: float, wrench_tool: np.ndarray, R_tool: np.ndarray) -> None:
+        """Filter the true wrench (tool frame) plus gravity over ``dt_s`` seconds.
+
+        ``R_tool``: 3x3 tool orientation in the base frame. The input is held over the
+        step; the first-order filter is integrated exactly for it.
+        """
+        if dt_s != self._last_dt:
+            self._last_dt = dt_s
+            self._alpha = -math.expm1(-self.params.filter_pole_rad_s * dt_s)
+        alpha = self._alpha
+        self._state = [y + alpha * (u - y) for y, u in zip(self._state, self._analog_input(wrench_tool, R_tool))]
+
+    @property
+    def analog(self) -> np.ndarray:
+        """The filter output of every channel (N, Nm), without offset and noise."""
+        return np.array(self._state)
+
+    # -- A/D ----------------------------------------------------------------------------
+
+    def sample(self) -> np.ndarray:
+        """A/D reading of every channel (N, Nm): raw, with offset, noise, steps, range."""
+        noise = self._rng.standard_normal(self.n_channels).tolist()
+        out = []
+        for y, e, (offset, sigma, step, full_scale) in zip(self._state, noise, self._ad):
+            v = y + offset + sigma * e
+            if step > 0.0:
+                v = math.floor(v / step + 0.5) * step  # nearest count, halves upward
+            out.append(min(max(v, -full_scale), full_scale))
+        return np.array(out)
+
+    def saturated(self, reading: np.ndarray) -> int | None:
+        """Index of the first channel at its range limit, or None."""
+        hit = np.flatnonzero(np.abs(reading) >= self._range * (1.0 - _SATURATION_MARGIN))
+        return int(hit[0]) if hit.size else None
+
+    # -- calibration --------------------------------------------------------------------
+
+    def gravity_wrench(self, R_tool: np.ndarray) -> np.ndarray:
+        """The wrench (6,) the tool's weight puts on the sensor at orientation ``R_tool``."""
+        return self._gravity6 @ np.asarray(R_tool, dtype=float)[2]
+
+    def calibrate(self, readings: np.ndarray, R_tool: np.ndarray) -> None:
+        """CALIBRATE FS: store the zero from averaged raw readings taken at rest, out of
+        contact, at tool orientation ``R_tool``."""
+        readings = np.asarray(readings, dtype=float)
+        if readings.shape != (self.n_channels,):
+            raise ValueError(f"calibration needs {self.n_channels} channel readings")
+        self._zero = readings - self._gravity_known @ np.asarray(R_tool, dtype=float)[2]
+        self._is_calibrated = True
+
+    @property
+    def is_calibrated(self) -> bool:
+        return self._is_calibrated
+
+    def calibrated(self, reading: np.ndarray, R_tool: np.ndarray) -> np.ndarray:
+        """Reading (N, Nm) minus the zero and minus the change of tool gravity since the
+        calibration; before any calibration the raw reading, unchanged."""
+        if not self._is_calibrated:
+            return np.array(reading, dtype=float)
+        return reading - self._zero - self._gravity_known @ R_tool[2]
+
+    # -- helpers ------------------------------------------------------------------------
+
+    def channels_of(self, wrench: np.ndarray) -> np.ndarray:
+        """The measured components of a wrench (6,), in channel order, without errors."""
+        return np.asarray(wrench, dtype=float)[list(self.channel_component)]
+
+    def wrench_from_channels(self, values: Sequence[float]) -> np.ndarray:
+        """A wrench (6,) with channel values in their components, 0 where unmeasured."""
+        w = np.zeros(6)
+        w[list(self.channel_component)] = values
+        return w

@@ -1,0 +1,365 @@
+"""The workpiece: an irregular surface and the contact wrench a flat tool face gets from it.
+
+Workpiece frame W (a 4x4 pose in the base frame, metres): X runs along the profile, Z is
+the outward normal of the flat reference, and the surface is ``z = h(x)``, uniform along
+Y over ``width_mm``. The profile is a C1 curve through user points (PCHIP), tabulated
+once on a fine grid so that the hot path only needs ``np.interp``.
+
+The tool face is a disc normal to the tool's approach axis (+y), centred at the TCP and
+sampled by a fixed set of points (a centre and rings). Each point is a unilateral spring
+of stiffness ``k(x) / n_points`` along the local surface normal: it pushes, never pulls,
+so a bouncing tool really leaves the surface. The summed wrench is the one the tool
+exerts ON the work, at the TCP, in the tool frame (docs/design.md): pressing along +y
+gives ``fy > 0``; a face tilted against the surface gives torques about the two axes in
+the face plane. docs/world.md derives the numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+MM = 1e-3  # metres per millimetre
+
+# Spacing of the profile table (mm). Linear interpolation of a PCHIP curve with
+# curvature radius >= a few mm on this grid is exact to well below a micrometre.
+_TABLE_STEP_MM = 0.05
+
+
+# Sliding speed (m/s) below which Coulomb friction grows linearly from zero instead of
+# jumping: keeps a resting tool from chattering on the sign of a zero velocity.
+_FRICTION_SPEED_EPS_M_S = 1.0e-4
+
+# Deburring path of paper_profile(): it starts at x = 0 and the shape changes between
+# these x (mm), i.e. t = 5 s .. 9 s at 10 mm/s (paper, Fig. 9).
+PAPER_START_X_MM = 0.0
+PAPER_CHANGE_X_MM = (50.0, 90.0)
+
+# (x mm, h mm) of the default workpiece: flat, a 3 mm ramp, a 1 mm bump on the plateau,
+# a slope down to a 1 mm step, flat again. 40 mm of approach margin before the start,
+# 110 mm of flat after the change (200 mm = 20 s of deburring).
+_PAPER_POINTS_MM = (
+    (-40.0, 0.0),
+    (50.0, 0.0),
+    (57.5, 1.5),
+    (65.0, 3.0),
+    (72.0, 4.0),
+    (78.0, 3.0),
+    (90.0, 1.0),
+    (200.0, 1.0),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceProfile:
+    """Height ``h(x)`` (mm) of the surface along the workpiece X axis (mm).
+
+    Build with :meth:`from_points` or :func:`paper_profile`. ``height_mm`` and ``slope``
+    accept scalars or arrays; outside ``[x_min_mm, x_max_mm]`` they return the end values
+    (the workpiece itself treats those points as off the part).
+    """
+
+    points_mm: tuple[tuple[float, float], ...]
+    table_x_mm: np.ndarray = field(repr=False)
+    table_h_mm: np.ndarray = field(repr=False)
+    table_slope: np.ndarray = field(repr=False)  # dh/dx, mm/mm
+
+    @staticmethod
+    def from_points(points_mm: Sequence[Sequence[float]], step_mm: float = _TABLE_STEP_MM) -> "SurfaceProfile":
+        """Profile through ``[(x_mm, h_mm), ...]`` (x strictly increasing, at least 2 points).
+
+        The curve is a PCHIP interpolant: C1, no overshoot, so flat stretches stay flat.
+        """
+        pts = np.asarray(points_mm, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
+            raise ValueError("a profile needs at least 2 points [x_mm, h_mm]")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("profile points must be finite numbers")
+        if np.any(np.diff(pts[:, 0]) <= 0.0):
+            raise ValueError("profile x values must be strictly increasing")
+        if step_mm <= 0.0:
+            raise ValueError("profile table step must be > 0 mm")
+        curve = PchipInterpolator(pts[:, 0], pts[:, 1])
+        n = int(math.ceil((pts[-1, 0] - pts[0, 0]) / step_mm)) + 1
+        x = np.linspace(pts[0, 0], pts[-1, 0], max(n, 2))
+        return SurfaceProfile(
+            points_mm=tuple((float(a), float(b)) for a, b in pts),
+            table_x_mm=x,
+            table_h_mm=curve(x),
+            table_slope=curve.derivative()(x),
+        )
+
+    @property
+    def x_min_mm(self) -> float:
+        return float(self.table_x_mm[0])
+
+    @property
+    def x_max_mm(self) -> float:
+        return float(self.table_x_mm[-1])
+
+    def height_mm(self, x_mm):
+        """Surface height (mm) at x (mm); vectorised."""
+        return np.interp(x_mm, self.table_x_mm, self.table_h_mm)
+
+    def slope(self, x_mm):
+        """Surface slope dh/dx (mm/mm) at x (mm); vectorised."""
+        return np.interp(x_mm, self.table_x_mm, self.table_slope)
+
+
+def paper_profile() -> SurfaceProfile:
+    """The default workpiece of the deburring example (Fig. 9); shape in docs/world.md."""
+    return SurfaceProfile.from_points(_PAPER_POINTS_MM)
+
+
+@dataclass(frozen=True)
+class ToolFace:
+    """A flat disc on the tool, centred at the TCP, normal to tool axis ``normal_axis``.
+
+    ``radius_mm`` is the disc radius (mm); the disc is sampled by its centre plus
+    ``rings`` concentric rings of ``points_per_ring`` points each (rings at radius
+    ``radius_mm * j / rings``). ``normal_axis`` 1 is the tool y (approach) axis.
+    """
+
+    radius_mm: float = 10.0
+    rings: int = 1
+    points_per_ring: int = 8
+    normal_axis: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.radius_mm > 0.0:
+            raise ValueError("tool face radius must be > 0 mm")
+        if self.rings < 0 or (self.rings > 0 and self.points_per_ring < 3):
+            raise ValueError("a tool face needs rings >= 0 of at least 3 points")
+        if self.normal_axis not in (0, 1, 2):
+            raise ValueError("tool face normal_axis is 0, 1 or 2 (tool x, y, z)")
+
+    def points_mm(self) -> np.ndarray:
+        """Sample points in the tool frame (mm), shape (n_points, 3); the centre first."""
+        u, v = (self.normal_axis + 1) % 3, (self.normal_axis + 2) % 3
+        pts = [np.zeros(3)]
+        for j in range(1, self.rings + 1):
+            r = self.radius_mm * j / self.rings
+            for k in range(self.points_per_ring):
+                phi = 2.0 * math.pi * k / self.points_per_ring
+                p = np.zeros(3)
+                p[u] = r * math.cos(phi)
+                p[v] = r * math.sin(phi)
+                pts.append(p)
+        return np.array(pts)
+
+
+@dataclass(frozen=True, eq=False)
+class WorkpieceParams:
+    """A workpiece: frame, shape, stiffness and friction.
+
+    ``pose``: 4x4 workpiece frame W in the base frame (m). ``stiffness_n_per_mm``: total
+    contact stiffness at W x = 0 (N/mm); it grows by ``stiffness_gradient_n_per_mm_per_mm``
+    per mm along X (never below 0). ``width_mm``: extent across the profile, centred on
+    W's y = 0. ``friction``: Coulomb coefficient (needs the TCP velocity).
+    """
+
+    pose: np.ndarray
+    profile: SurfaceProfile
+    stiffness_n_per_mm: float = 1.0
+    stiffness_gradient_n_per_mm_per_mm: float = 0.0
+    width_mm: float = 60.0
+    friction: float = 0.0
+
+    def __post_init__(self) -> None:
+        pose = np.asarray(self.pose, dtype=float)
+        if pose.shape != (4, 4):
+            raise ValueError("workpiece pose must be a 4x4 matrix")
+        R = pose[:3, :3]
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ValueError("workpiece pose rotation must be a proper rotation matrix")
+        object.__setattr__(self, "pose", pose)
+        if not self.stiffness_n_per_mm >= 0.0:
+            raise ValueError("workpiece stiffness must be >= 0 N/mm")
+        if not self.width_mm > 0.0:
+            raise ValueError("workpiece width must be > 0 mm")
+        if not self.friction >= 0.0:
+            raise ValueError("friction coefficient must be >= 0")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Contact:
+    """The contact state for one tool pose.
+
+    ``wrench``: [fx fy fz mx my mz] the tool exerts on the work, at the TCP, in the tool
+    frame (N, Nm). ``normal_force_n``: sum of the point spring forces along the surface
+    normals (N, >= 0). ``penetration_mm``: deepest point along the normal (mm); negative
+    is the gap when clear, ``-inf`` when no face point is over the workpiece.
+    """
+
+    wrench: np.ndarray
+    normal_force_n: float
+    in_contact: bool
+    penetration_mm: float
+
+
+class Workpiece:
+    """Contact of a flat tool face with a workpiece; see the module docstring.
+
+    Everything the hot path needs is converted once here, to metres and plain Python
+    floats: for the 9 to 13 face points a scalar loop beats numpy calls, whose fixed
+    cost per call dominates on arrays this small.
+    """
+
+    def __init__(self, params: WorkpieceParams, face: ToolFace = ToolFace()) -> None:
+        self.params = params
+        self.face = face
+        pose = params.pose
+        self._R_bw = pose[:3, :3].copy()  # W in base
+        self._t_bw = pose[:3, 3].copy()
+        self._T_wb = np.linalg.inv(pose)  # base in W
+        self._T_wb[3] = (0.0, 0.0, 0.0, 1.0)
+        self._R_wb = self._T_wb[:3, :3].copy()
+        pts = face.points_mm() * MM
+        self._n_points = len(pts)
+        # the two in-plane coordinates (m) of each face point; the third is 0
+        self._u_axis = (face.normal_axis + 1) % 3
+        self._v_axis = (face.normal_axis + 2) % 3
+        self._face_uv = [(float(p[self._u_axis]), float(p[self._v_axis])) for p in pts]
+        prof = params.profile
+        tx = prof.table_x_mm * MM
+        steps = np.diff(tx)
+        if not np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
+            raise ValueError("the profile table must be on a uniform grid")
+        self._x0 = float(tx[0])
+        self._inv_dx = float(1.0 / steps[0])
+        self._n_seg = len(tx) - 1
+        h = prof.table_h_mm * MM
+        cos_a = 1.0 / np.sqrt(1.0 + prof.table_slope**2)
+        sin_a = prof.table_slope * cos_a
+        # per grid interval: start value and increment of height (m), cos and sin
+        self._table = list(
+            zip(h[:-1].tolist(), np.diff(h).tolist(), cos_a[:-1].tolist(), np.diff(cos_a).tolist(),
+                sin_a[:-1].tolist(), np.diff(sin_a).tolist())
+        )
+        self._half_width = 0.5 * params.width_mm * MM
+        self._k0_point = params.stiffness_n_per_mm / MM / self._n_points  # N/m per point
+        self._g_point = params.stiffness_gradient_n_per_mm_per_mm / MM / MM / self._n_points
+        self._mu = params.friction
+
+    @property
+    def length_mm(self) -> float:
+        """Length of the workpiece along its X axis (mm)."""
+        return self.params.profile.x_max_mm - self.params.profile.x_min_mm
+
+    @property
+    def n_points(self) -> int:
+        """Number of sample points of the tool face."""
+        return self._n_points
+
+    def stiffness_n_per_mm(self, x_mm: float) -> float:
+        """Total contact stiffness (N/mm) at workpiece x (mm)."""
+        p = self.params
+        return max(p.stiffness_n_per_mm + p.stiffness_gradient_n_per_mm_per_mm * x_mm, 0.0)
+
+    def surface_point(self, x_mm: float) -> np.ndarray:
+        """Point of the surface at workpiece x (mm), W's y = 0, in the base frame (m)."""
+        h = float(self.params.profile.height_mm(x_mm))
+        return self._R_bw @ (np.array([x_mm, 0.0, h]) * MM) + self._t_bw
+
+    def surface_normal(self, x_mm: float) -> np.ndarray:
+        """Outward unit normal of the surface at workpiece x (mm), in the base frame."""
+        s = float(self.params.profile.slope(x_mm))
+        return self._R_bw @ (np.array([-s, 0.0, 1.0]) / math.sqrt(1.0 + s * s))
+
+    def along_x_mm(self, tcp: np.ndarray) -> float:
+        """Position of the TCP (4x4 pose in base, m) along the workpiece X axis (mm)."""
+        return float(self._T_wb[0, :3] @ tcp[:3, 3] + self._T_wb[0, 3]) / MM
+
+    def contact(self, tcp: np.ndarray, velocity: np.ndarray | None = None) -> Contact:
+        """Contact wrench for the tool frame at ``tcp`` (4x4 in base, m).
+
+        ``velocity``: linear TCP velocity in the base frame (m/s, first 3 entries used);
+        only needed for friction, which is zero without it.
+        """
+        T_wt = (self._T_wb @ tcp).tolist()  # tool frame in W
+        u, v = self._u_axis, self._v_axis
+        ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]  # W x of a face point
+        ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
+        az_u, az_v, tz = T_wt[2][u], T_wt[2][v], T_wt[2][3]
+        x0, inv_dx, n_seg, table = self._x0, self._inv_dx, self._n_seg, self._table
+        half_width, k0, g = self._half_width, self._k0_point, self._g_point
+        friction = self._mu > 0.0 and velocity is not None
+        if friction:
+            vx, vy, vz = (self._R_wb @ np.asarray(velocity, dtype=float)[:3]).tolist()
+            mu = self._mu
+        deepest = -math.inf
+        # sums over the points in contact of the force on the work (W components) and of
+        # that force times the in-plane coordinates of the point (tool frame, m)
+        fx = fy = fz = fn = 0.0
+        xu = xv = yu = yv = zu = zv = 0.0
+        for pu, pv in self._face_uv:
+            x = ax_u * pu + ax_v * pv + tx
+            s = (x - x0) * inv_dx
+            if not 0.0 <= s < n_seg:
+                continue  # beyond the ends of the workpiece
+            y = ay_u * pu + ay_v * pv + ty
+            if y > half_width or y < -half_width:
+                continue
+            i = int(s)
+            r = s - i
+            h0, dh, c0, dc, s0, ds = table[i]
+            cos_a = c0 + r * dc
+            # Distance below the local tangent plane: exact on a plane of any slope.
+            depth = (h0 + r * dh - (az_u * pu + az_v * pv + tz)) * cos_a
+            if depth > deepest:
+                deepest = depth
+            if depth <= 0.0:
+                continue
+            f = depth * (k0 if g == 0.0 else max(k0 + g * x, 0.0))
+            sin_a = s0 + r * ds
+            # The surface pushes the tool along n = (-sin, 0, cos); the tool pushes the
+            # work the other way.
+            px, pz = f * sin_a, -f * cos_a
+            py = 0.0
+            if friction:
+                vn = cos_a * vz - sin_a * vx
+                tvx, tvy, tvz = vx + sin_a * vn, vy, vz - cos_a * vn  # tangential sliding
+                scale = mu * f / max(math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz), _FRICTION_SPEED_EPS_M_S)
+                px += scale * tvx  # the tool drags the work along its sliding
+                py = scale * tvy
+                pz += scale * tvz
+            fn += f
+            fx += px
+            fy += py
+            fz += pz
+            xu += px * pu
+            xv += px * pv
+            yu += py * pu
+            yv += py * pv
+            zu += pz * pu
+            zv += pz * pv
+        if fn == 0.0:
+            return Contact(np.zeros(6), 0.0, False, deepest / MM)
+        return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM)
+
+    def _tool_wrench(self, T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv) -> np.ndarray:
+        """[f; m] in the tool frame from the sums of contact() (W components)."""
+        # Row j of R_wt is W's axis j seen from the tool (a, e, b for X, Y, Z): a force
+        # with W components F is sum_j F_j row_j, and sum_i r_i x F_i is
+        # X x a + Y x e + Z x b with X = sum_i F_ix r_i (tool-frame vectors) etc.
+        (a0, a1, a2, _), (e0, e1, e2, _), (b0, b1, b2, _) = T_wt[:3]
+        X, Y, Z = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        u, v = self._u_axis, self._v_axis
+        X[u], X[v], Y[u], Y[v], Z[u], Z[v] = xu, xv, yu, yv, zu, zv
+        X0, X1, X2 = X
+        Y0, Y1, Y2 = Y
+        Z0, Z1, Z2 = Z
+        return np.array(
+            (
+                fx * a0 + fy * e0 + fz * b0,
+                fx * a1 + fy * e1 + fz * b1,
+                fx * a2 + fy * e2 + fz * b2,
+                (X1 * a2 - X2 * a1) + (Y1 * e2 - Y2 * e1) + (Z1 * b2 - Z2 * b1),
+                (X2 * a0 - X0 * a2) + (Y2 * e0 - Y0 * e2) + (Z2 * b0 - Z0 * b2),
+                (X0 * a1 - X1 * a0) + (Y0 * e1 - Y1 * e0) + (Z0 * b1 - Z1 * b0),
+            )
+        )
