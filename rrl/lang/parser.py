@@ -1,0 +1,759 @@
+"""Parser of RRL: program text -> :mod:`rrl.lang.ast`.
+
+The grammar (``grammar.lark``, one RRL line) is run by lark's LALR parser with the
+contextual lexer; a transformer builds the AST nodes while parsing (no parse tree).
+This is the only module of rrl that imports lark.
+
+Lexical rules applied here, before lark sees the text:
+
+- RRL is case-insensitive: the ASCII letters of the text are upper-cased (this keeps
+  every column where it was, so spans point into the user's text; messages quote the
+  user's own spelling).
+- Lines are split as :class:`rrl.errors.Source` splits them, so line numbers agree with
+  the renderer.
+
+Each line is parsed on its own (lines are independent, so every error of every line
+is reported). Speed: most lines of real programs are flat (keywords, numbers, names);
+those are tokenised with the grammar's own regular expressions and handed to the same
+callbacks without going through lark's LALR machinery (:func:`_fast_line`); every other
+line, and every line with an error, goes through lark.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import re
+import string
+import threading
+from functools import lru_cache
+from importlib import resources
+from typing import Any, Sequence
+
+from lark import Lark, Token, Transformer, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, v_args
+
+from rrl.errors import Diagnostic, Source, SourceError, Span
+from rrl.lang import ast
+
+__all__ = ["parse", "parse_line", "MAX_DEPTH", "STATEMENT_KEYWORDS", "USAGE"]
+
+#: Deepest expression accepted (levels of parentheses / operators).
+MAX_DEPTH = 100
+#: Longest integer literal (labels, channels, signals, tools), in digits.
+_MAX_INT_DIGITS = 9
+
+_UPPER = str.maketrans(string.ascii_lowercase, string.ascii_uppercase)
+
+#: How each statement is written, for messages and the teach session's help.
+USAGE: dict[str, str] = {
+    "MAXSP": "MAXSP = v_lin v_rot",
+    "SPEED": "SPEED = pct",
+    "TCP": "TCP n = x y z roll pitch yaw",
+    "POINT": "POINT p = x y z roll pitch yaw  (or POINT p = q)",
+    "HERE": "HERE p",
+    "MOVE": "MOVE TO p",
+    "MOVES": "MOVES TO p",
+    "APPRO": "APPRO TO p FOR dx dy dz [droll dpitch dyaw]",
+    "DEPART": "DEPART FOR dx dy dz [droll dpitch dyaw]",
+    "HOME": "HOME",
+    "CALIBRATE": "CALIBRATE FS",
+    "FSEL": "FSEL s1 s2 s3 s4 s5 s6",
+    "FTRACK": "FTRACK c1 c2 c3 c4 c5 c6 [UNTIL SIG n | UNTIL TIME t]",
+    "DELAY": "DELAY t",
+    "SIGNAL": "SIGNAL n  (or SIGNAL -n)",
+    "WAIT": "WAIT SIG n  (or WAIT SIG -n)",
+    "GOTO": "GOTO label",
+    "IF": "IF expr op expr THEN GOTO label",
+    "END": "END",
+}
+STATEMENT_KEYWORDS: tuple[str, ...] = tuple(USAGE)
+KEYWORDS: frozenset[str] = frozenset(STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"}
+
+_INT_RE = re.compile(r"[+-]?[0-9]+\Z")
+_FIRST_WORD = re.compile(r"[ \t]*(?:[0-9]+[ \t]+)?([A-Z_][A-Z0-9_]*)[ \t]*(=?)")
+
+
+class _Bad:
+    """A line that parsed but does not make a statement; carries its diagnostics."""
+
+    __slots__ = ("diagnostics",)
+
+    def __init__(self, *diagnostics: Diagnostic) -> None:
+        self.diagnostics = diagnostics
+
+
+def _plural(n: int, word: str = "value") -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+@v_args(inline=True)
+class _Build(Transformer):  # type: ignore[type-arg]
+    """Lark callbacks: tokens -> AST nodes. Never raises: a bad line becomes a _Bad."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.offset = 0  # physical line of the first line of the text being parsed, minus 1
+        self.original: Sequence[str] = ()  # the user's lines, for quoting
+
+    # ------------------------------------------------------------ helpers
+
+    def _span(self, tok: Token) -> Span:
+        off = self.offset
+        return Span(tok.line + off, tok.column, tok.end_line + off, tok.end_column)  # type: ignore[operator]
+
+    def _item_span(self, item: Any) -> Span:
+        return self._span(item) if isinstance(item, Token) else item.span
+
+    def _quote(self, span: Span) -> str:
+        if 1 <= span.line <= len(self.original):
+            return self.original[span.line - 1][span.column - 1 : span.end_column - 1]
+        return ""
+
+    def _error(self, message: str, span: Span, hint: str | None = None) -> _Bad:
+        return _Bad(Diagnostic("error", message, span, hint=hint))
+
+    def _expr(self, item: Any) -> ast.Expr:
+        if not isinstance(item, Token):
+            return item
+        if item.type == "NUMBER":
+            return ast.Number(float(item), self._span(item))
+        if item.type == "NAME":
+            return ast.Variable(str(item), self._span(item))
+        return self.signed_variable(item)
+
+    def _values(
+        self, what: str, items: list[Any], counts: tuple[int, ...], after: Token
+    ) -> tuple[ast.Expr, ...] | _Bad:
+        """Check the count and separation of an argument list; the values as Exprs."""
+        bad = self._separation(items)
+        if bad is not None:
+            return bad
+        if len(items) not in counts:
+            want = " or ".join(str(c) for c in counts)
+            span = self._list_span(items, after)
+            noun = "value" if counts == (1,) else "values"
+            usage = USAGE.get(what.split()[0])
+            return self._error(f"{what} takes {want} {noun}, got {len(items)}", span,
+                               hint=f"write {usage}" if usage else None)
+        return tuple(self._expr(i) for i in items)
+
+    def _separation(self, items: list[Any]) -> _Bad | None:
+        for a, b in zip(items, items[1:]):
+            sa, sb = self._item_span(a), self._item_span(b)
+            if sa.end_line == sb.line and sa.end_column >= sb.column:
+                text = self._quote(sa.to(sb))
+                return self._error(
+                    f"'{text}': separate values with blanks; write arithmetic in parentheses",
+                    sa.to(sb), hint=f"e.g. ({text}) for one value",
+                )
+        return None
+
+    def _list_span(self, items: list[Any], after: Token) -> Span:
+        if items:
+            return self._item_span(items[0]).to(self._item_span(items[-1]))
+        s = self._span(after)
+        return Span.point(s.end_line, s.end_column)
+
+    def _end_span(self, start: Token, items: list[Any], after: Token) -> Span:
+        last = self._item_span(items[-1]) if items else self._span(after)
+        return self._span(start).to(last)
+
+    def _int(self, what: str, items: list[Any], after: Token, *, signed: bool) -> tuple[int, Span, bool] | _Bad:
+        """Exactly one integer literal: (value, span, negative)."""
+        if len(items) != 1:
+            return self._error(f"{what} takes one {'' if signed else 'unsigned '}integer, got {_plural(len(items))}",
+                               self._list_span(items, after))
+        item = items[0]
+        span = self._item_span(item)
+        if not (isinstance(item, Token) and item.type == "NUMBER" and _INT_RE.match(item)):
+            return self._error(f"{what} takes an integer literal, got '{self._quote(span)}'", span)
+        text = str(item)
+        negative = text.startswith("-")
+        if not signed and text[0] in "+-":
+            return self._error(f"{what} takes an unsigned integer, got '{self._quote(span)}'", span)
+        digits = text.lstrip("+-")
+        if len(digits.lstrip("0")) > _MAX_INT_DIGITS:
+            return self._error(f"{what}: integer too large, got '{self._quote(span)}'", span)
+        return int(text), span, negative
+
+    def _location(self, what: str, items: list[Any], after: Token) -> ast.LocationRef | _Bad:
+        if len(items) != 1:
+            return self._error(f"{what} takes one location, got {_plural(len(items))}", self._list_span(items, after),
+                               hint="a location is named by a number or a name")
+        return self._location_item(what, items[0])
+
+    def _location_item(self, what: str, item: Any) -> ast.LocationRef | _Bad:
+        span = self._item_span(item)
+        if isinstance(item, Token):
+            if item.type == "NAME":
+                return ast.LocationRef(str(item), span)
+            if item.type == "NUMBER" and item.isdigit():
+                digits = item.lstrip("0") or "0"
+                if len(digits) <= _MAX_INT_DIGITS:
+                    return ast.LocationRef(digits, span)
+        return self._error(f"{what}: a location is named by a number or a name, got '{self._quote(span)}'", span)
+
+    @staticmethod
+    def _is_location(item: Any) -> bool:
+        return isinstance(item, Token) and (item.type == "NAME" or (item.type == "NUMBER" and item.isdigit()))
+
+    def _depth_checked(self, stmt: Any, exprs: Sequence[ast.Expr]) -> Any:
+        """The statement, or a _Bad if an expression nests deeper than MAX_DEPTH."""
+        if stmt.span.end_column <= MAX_DEPTH:  # too short to be that deep
+            return stmt
+        depth = deepest = 0
+        for ch in self._quote(stmt.span):
+            if ch == "(":
+                depth += 1
+                deepest = max(deepest, depth)
+            elif ch == ")":
+                depth -= 1
+        if deepest > MAX_DEPTH:
+            return self._error(f"expression nested too deeply (more than {MAX_DEPTH} levels)", stmt.span)
+        stack = [(e, 1) for e in exprs]
+        while stack:
+            e, d = stack.pop()
+            if d > MAX_DEPTH:
+                return self._error(f"expression nested too deeply (more than {MAX_DEPTH} levels)", stmt.span)
+            if isinstance(e, ast.Binary):
+                stack.append((e.left, d + 1))
+                stack.append((e.right, d + 1))
+            elif isinstance(e, ast.Negate):
+                stack.append((e.operand, d + 1))
+        return stmt
+
+    # ------------------------------------------------------------ program and line
+
+    def program(self, *lines: Any) -> list[Any]:
+        return list(lines)
+
+    def line(self, *children: Any) -> tuple[Token | None, Any]:
+        if not children:
+            return (None, None)
+        first = children[0]
+        if isinstance(first, Token) and first.type == "LABEL":
+            return (first, children[1] if len(children) > 1 else None)
+        return (None, first)
+
+    # ------------------------------------------------------------ expressions
+
+    def number(self, tok: Token) -> ast.Number:
+        return ast.Number(float(tok), self._span(tok))
+
+    def variable(self, tok: Token) -> ast.Variable:
+        return ast.Variable(str(tok), self._span(tok))
+
+    def signed_variable(self, tok: Token) -> ast.Expr:
+        span = self._span(tok)
+        var = ast.Variable(str(tok)[1:], Span(span.line, span.column + 1, span.end_line, span.end_column))
+        return ast.Negate(var, span) if tok[0] == "-" else var
+
+    def negate(self, minus: Token, operand: ast.Expr) -> ast.Negate:
+        return ast.Negate(operand, self._span(minus).to(operand.span))
+
+    def plus(self, _plus: Token, operand: ast.Expr) -> ast.Expr:
+        return operand
+
+    def binary(self, left: ast.Expr, op: Token, right: ast.Expr) -> ast.Binary:
+        return ast.Binary(str(op), left, right, left.span.to(right.span))  # type: ignore[arg-type]
+
+    def paren(self, lpar: Token, inner: ast.Expr, rpar: Token) -> ast.Expr:
+        if lpar[0] == "-":
+            return ast.Negate(inner, self._span(lpar).to(self._span(rpar)))
+        return inner
+
+    def arg_paren(self, lpar: Token, inner: ast.Expr, rpar: Token) -> ast.Expr:
+        span = self._span(lpar).to(self._span(rpar))
+        if lpar[0] == "-":
+            return ast.Negate(inner, span)
+        return dataclasses.replace(inner, span=span)
+
+    def args(self, *items: Any) -> list[Any]:
+        return list(items)
+
+    def comparison(self, *tok: Token) -> str:
+        return str(tok[0]) if tok else "="
+
+    # ------------------------------------------------------------ statements
+
+    def maxsp(self, kw: Token, items: list[Any]) -> Any:
+        values = self._values("MAXSP", items, (2,), kw)
+        if isinstance(values, _Bad):
+            return values
+        return self._depth_checked(ast.Maxsp(values[0], values[1], self._end_span(kw, items, kw)), values)
+
+    def speed(self, kw: Token, items: list[Any]) -> Any:
+        values = self._values("SPEED", items, (1,), kw)
+        if isinstance(values, _Bad):
+            return values
+        return self._depth_checked(ast.Speed(values[0], self._end_span(kw, items, kw)), values)
+
+    def tcp(self, kw: Token, tool_items: list[Any], items: list[Any]) -> Any:
+        tool = self._int("TCP tool number", tool_items, kw, signed=False)
+        if isinstance(tool, _Bad):
+            return tool
+        values = self._values("TCP", items, (6,), kw if not tool_items else tool_items[-1])
+        if isinstance(values, _Bad):
+            return values
+        return self._depth_checked(ast.Tcp(tool[0], tool[1], values, self._end_span(kw, items, kw)), values)
+
+    def point(self, kw: Token, loc_items: list[Any], items: list[Any]) -> Any:
+        loc = self._location("POINT", loc_items, kw)
+        if isinstance(loc, _Bad):
+            return loc
+        if len(items) == 1 and self._is_location(items[0]):
+            copy = self._location_item("POINT", items[0])
+            if isinstance(copy, _Bad):
+                return copy
+            return ast.Point(loc, None, copy, self._span(kw).to(copy.span))
+        bad = self._separation(items)
+        if bad is not None:
+            return bad
+        if len(items) != 6:
+            return self._error(f"POINT takes 6 values or a location to copy, got {len(items)}",
+                               self._list_span(items, kw), hint=f"write {USAGE['POINT']}")
+        values = tuple(self._expr(i) for i in items)
+        return self._depth_checked(ast.Point(loc, values, None, self._end_span(kw, items, kw)), values)
+
+    def here(self, kw: Token, items: list[Any]) -> Any:
+        loc = self._location("HERE", items, kw)
+        if isinstance(loc, _Bad):
+            return loc
+        return ast.Here(loc, self._span(kw).to(loc.span))
+
+    def move(self, kw: Token, to: Token, items: list[Any]) -> Any:
+        what = f"{kw} TO"
+        loc = self._location(what, items, to)
+        if isinstance(loc, _Bad):
+            return loc
+        return ast.Move(loc, kw == "MOVES", self._span(kw).to(loc.span))
+
+    def appro(self, kw: Token, to: Token, loc_items: list[Any], for_: Token, items: list[Any]) -> Any:
+        loc = self._location("APPRO TO", loc_items, to)
+        if isinstance(loc, _Bad):
+            return loc
+        values = self._values("APPRO ... FOR", items, (3, 6), for_)
+        if isinstance(values, _Bad):
+            return values
+        return self._depth_checked(ast.Appro(loc, values, self._end_span(kw, items, for_)), values)
+
+    def depart(self, kw: Token, for_: Token, items: list[Any]) -> Any:
+        values = self._values("DEPART FOR", items, (3, 6), for_)
+        if isinstance(values, _Bad):
+            return values
+        return self._depth_checked(ast.Depart(values, self._end_span(kw, items, for_)), values)
+
+    def home(self, kw: Token) -> ast.Home:
+        return ast.Home(self._span(kw))
+
+    def calibrate(self, kw: Token, fs: Token) -> ast.Calibrate:
+        return ast.Calibrate(self._span(kw).to(self._span(fs)))
+
+    def end(self, kw: Token) -> ast.End:
+        return ast.End(self._span(kw))
+
+    def fsel(self, kw: Token, items: list[Any]) -> Any:
+        bad = self._separation(items)
+        if bad is not None:
+            return bad
+        if len(items) != 6:
+            return self._error(f"FSEL takes 6 values, got {len(items)}", self._list_span(items, kw),
+                               hint="one per direction x y z roll pitch yaw: 0 = position control, n = A/D channel n")
+        selection: list[int] = []
+        spans: list[Span] = []
+        for item in items:
+            span = self._item_span(item)
+            if not (isinstance(item, Token) and item.type == "NUMBER" and _INT_RE.match(item)) or \
+                    len(item.lstrip("+-").lstrip("0")) > _MAX_INT_DIGITS:
+                return self._error(f"FSEL values are integer literals (A/D channel numbers), got '{self._quote(span)}'",
+                                   span, hint="0 = position control, n = force control on channel n, -n = reversed sign")
+            selection.append(int(item))
+            spans.append(span)
+        return ast.Fsel(tuple(selection), tuple(spans), self._end_span(kw, items, kw))
+
+    def until_sig(self, kw: Token, items: list[Any]) -> Any:
+        n = self._int("UNTIL SIG", items, kw, signed=True)
+        if isinstance(n, _Bad):
+            return n
+        value, span, negative = n
+        if negative:
+            return self._error("UNTIL SIG waits for an input to turn on; the input number cannot be negative", span)
+        return ast.UntilSignal(value, self._span(kw).to(span))
+
+    def until_time(self, kw: Token, items: list[Any]) -> Any:
+        values = self._values("UNTIL TIME", items, (1,), kw)
+        if isinstance(values, _Bad):
+            return values
+        return ast.UntilTime(values[0], self._end_span(kw, items, kw))
+
+    def ftrack(self, kw: Token, items: list[Any], until_kw: Token | None = None, until: Any = None) -> Any:
+        values = self._values("FTRACK", items, (6,), kw)
+        if isinstance(values, _Bad):
+            return values
+        if isinstance(until, _Bad):
+            return until
+        if until is None:
+            span = self._end_span(kw, items, kw)
+            exprs = values
+        else:
+            span = self._span(kw).to(until.span)
+            exprs = values + ((until.seconds,) if isinstance(until, ast.UntilTime) else ())
+        return self._depth_checked(ast.Ftrack(values, until, span), exprs)
+
+    def delay(self, kw: Token, items: list[Any]) -> Any:
+        values = self._values("DELAY", items, (1,), kw)
+        if isinstance(values, _Bad):
+            return values
+        return self._depth_checked(ast.Delay(values[0], self._end_span(kw, items, kw)), values)
+
+    def signal(self, kw: Token, items: list[Any]) -> Any:
+        n = self._int("SIGNAL", items, kw, signed=True)
+        if isinstance(n, _Bad):
+            return n
+        value, span, negative = n
+        if negative and value == 0:
+            return self._error("SIGNAL -0 cannot switch an output off: outputs are numbered from 1", span)
+        return ast.Signal(abs(value), not negative, self._span(kw).to(span))
+
+    def wait(self, kw: Token, sig: Token, items: list[Any]) -> Any:
+        n = self._int("WAIT SIG", items, sig, signed=True)
+        if isinstance(n, _Bad):
+            return n
+        value, span, negative = n
+        return ast.WaitSignal(abs(value), not negative, self._span(kw).to(span))
+
+    def goto(self, kw: Token, items: list[Any]) -> Any:
+        n = self._int("GOTO", items, kw, signed=False)
+        if isinstance(n, _Bad):
+            return n
+        return ast.Goto(n[0], n[1], self._span(kw).to(n[1]))
+
+    def ifgoto(self, kw: Token, left: ast.Expr, op: str, right: ast.Expr, _then: Token, goto: Token,
+               items: list[Any]) -> Any:
+        n = self._int("GOTO", items, goto, signed=False)
+        if isinstance(n, _Bad):
+            return n
+        stmt = ast.IfGoto(left, op, right, n[0], n[1], self._span(kw).to(n[1]))  # type: ignore[arg-type]
+        return self._depth_checked(stmt, (left, right))
+
+    def assign(self, name: Token, value: ast.Expr) -> Any:
+        return self._depth_checked(ast.Assign(str(name), value, self._span(name).to(value.span)), (value,))
+
+
+# ---------------------------------------------------------------- the lark parser
+
+class _KeywordsEverywhere:
+    """A no-op post-lexer whose only job is ``always_accept``: every state's lexer knows
+    every keyword, so a keyword is never taken for a NAME (``FOR = 1`` is an error, not
+    a variable called FOR)."""
+
+    always_accept = tuple(sorted(KEYWORDS))
+
+    def process(self, stream: Any) -> Any:
+        return stream
+
+
+_lock = threading.Lock()  # the transformer holds per-call state (offset, original lines)
+
+
+@lru_cache(maxsize=1)
+def _parser() -> tuple[Lark, _Build]:
+    grammar = resources.files("rrl.lang").joinpath("grammar.lark").read_text(encoding="utf-8")
+    build = _Build()
+    lark = Lark(grammar, parser="lalr", lexer="contextual", start=["program", "line"], transformer=build,
+                maybe_placeholders=False, postlex=_KeywordsEverywhere())
+    return lark, build
+
+
+# Names of terminals as a user reads them in "expected ..." lists.
+_SHOWN = {
+    "_VALUE": "a value", "NUMBER": "a number", "NAME": "a name", "LPAR": "'('", "RPAR": "')'", "$END": "end of line",
+    "_NL": "end of line", "_EQ": "'='", "CMP": "a comparison (= <> < > <= >=)",
+    "PLUS": "an operator", "MINUS": "an operator", "STAR": "an operator", "SLASH": "an operator",
+}
+_NOT_SHOWN = {"NUMBER", "SNAME", "SLPAR", "LABEL", "_COMMENT"}
+_OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH"}
+
+
+def _shown(expected: set[str]) -> list[str]:
+    out: list[str] = []
+    if "NUMBER" in expected:  # an operand may start here: say so once
+        expected = (expected - {"NAME", "LPAR", "PLUS", "MINUS"}) | {"_VALUE"}
+    if "CMP" in expected:
+        expected = expected - {"_EQ"}
+    for name in sorted(expected):
+        if name in _NOT_SHOWN:
+            continue
+        text = _SHOWN.get(name, name if name in KEYWORDS else name.lower())
+        if text not in out:
+            out.append(text)
+    return out
+
+
+def _usage_hint(upper: str) -> str | None:
+    m = _FIRST_WORD.match(upper)
+    if m and m.group(1) in USAGE:
+        return f"write {USAGE[m.group(1)]}"
+    return None
+
+
+def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) -> Diagnostic:
+    """A friendly diagnostic for a line lark rejected."""
+    m = _FIRST_WORD.match(upper)
+    if m and m.group(1) not in KEYWORDS and not m.group(2):
+        word_span = Span(lineno, m.start(1) + 1, lineno, m.end(1) + 1)
+        word = original[m.start(1) : m.end(1)]
+        close = difflib.get_close_matches(m.group(1), STATEMENT_KEYWORDS, n=1, cutoff=0.6)
+        message = f"unknown statement '{word}'" + (f" (did you mean {close[0]}?)" if close else "")
+        return Diagnostic("error", message, word_span,
+                          hint=None if close else "a variable is given a value with name = expr")
+    hint = _usage_hint(upper)
+    if m and m.group(1) not in USAGE and isinstance(exc, UnexpectedToken) and exc.token.column == m.start(1) + 1:
+        word_span = Span(lineno, m.start(1) + 1, lineno, m.end(1) + 1)
+        return Diagnostic("error", f"'{original[m.start(1) : m.end(1)]}' cannot start a statement", word_span,
+                          hint=f"{m.group(1)} is a keyword; statements are {', '.join(STATEMENT_KEYWORDS)}")
+    if isinstance(exc, UnexpectedCharacters):
+        col = exc.column
+        ch = original[col - 1] if 0 < col <= len(original) else ""
+        shown = f"'{ch}'" if ch.isprintable() and not ch.isspace() else f"U+{ord(ch):04X}" if ch else "character"
+        return Diagnostic("error", f"unexpected character {shown}", Span.point(lineno, col), hint=hint)
+    if isinstance(exc, UnexpectedToken):
+        tok = exc.token
+        expected = set(exc.expected)
+        try:  # what the parser (not the lexer, which knows every keyword) accepts here
+            state = exc.state
+            expected = {t for t in state.parse_conf.states[state.position] if t.isupper()}  # type: ignore[union-attr]
+        except (AttributeError, KeyError, TypeError):
+            pass
+        if tok.type in ("$END", "_NL"):
+            col = len(original.rstrip()) + 1
+            span = Span.point(lineno, col)
+            got = "end of line"
+        else:
+            span = Span(lineno, tok.column, lineno, tok.end_column)  # type: ignore[arg-type]
+            got = f"'{original[span.column - 1 : span.end_column - 1]}'"
+        if tok.type in _OPERATORS and "NUMBER" in expected and "MINUS" not in expected:
+            before = re.search(r"(\S+)[ \t]*\Z", original[: span.column - 1])
+            after = re.match(r"[ \t]*([^\s()]+)", original[span.end_column - 1 :])
+            example = f"({before.group(1) if before else 'a'} {tok} {after.group(1) if after else 'b'})"
+            note = "values are separated by blanks"
+            if tok in "+-" and after:
+                note += f"; a sign belongs directly before its number: {tok}{after.group(1)}"
+            return Diagnostic("error", f"'{tok}' between values: write arithmetic in parentheses: {example}", span,
+                              hint=note)
+        if expected and expected <= {"SIG", "TIME"}:
+            return Diagnostic("error", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t", span)
+        names = _shown(expected)
+        message = f"unexpected {got}"
+        if 0 < len(names) <= 4:
+            message += ", expected " + " or ".join(names)
+        return Diagnostic("error", message, span, hint=hint)
+    return Diagnostic("error", "syntax error", Span.point(lineno, max(getattr(exc, "column", 1), 1)), hint=hint)
+
+
+class _FastToken(Token):
+    """A lark Token made without lark's (slower) constructor; always on line 1."""
+
+    __slots__ = ()
+
+    def __new__(cls, type_: str, value: str, column: int) -> "_FastToken":
+        self = str.__new__(cls, value)
+        self.type = type_
+        self.value = value
+        self.start_pos = column - 1
+        self.end_pos = column - 1 + len(value)
+        self.line = self.end_line = 1
+        self.column = column
+        self.end_column = column + len(value)
+        return self
+
+
+_FAST_TOKEN = re.compile(
+    r"[ \t]*(?:(?P<NUMBER>[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:E[+-]?[0-9]+)?)"
+    r"|(?P<NAME>[A-Z_][A-Z0-9_]*)|(?P<SNAME>[+-][A-Z_][A-Z0-9_]*)|(?P<EQ>=)|(?P<OTHER>[^ \t]))"
+)
+_VALUE_TYPES = frozenset({"NUMBER", "NAME", "SNAME"})
+_NOT_FAST = object()
+
+
+def _values_only(tokens: list[Token]) -> bool:
+    for t in tokens:
+        if t.type not in _VALUE_TYPES:
+            return False
+    return True
+
+
+def _fast_line(build: _Build, upper: str) -> Any:
+    """The parse of one common, flat line without lark, or _NOT_FAST.
+
+    Flat lines hold only keywords, numbers, (signed) names and '='. The tokens are the
+    ones lark would make (same regular expressions), and they go to the same
+    callbacks, so the result is lark's; anything else (parentheses, operators, IF,
+    misplaced words) is left to lark. tests/test_parser.py checks the two agree.
+    """
+    tokens: list[Token] = []
+    label: Token | None = None
+    for m in _FAST_TOKEN.finditer(upper):
+        kind = m.lastgroup
+        assert kind is not None
+        text = m.group(kind)
+        column = m.start(kind) + 1
+        if kind == "OTHER":
+            if text == "*" and not tokens:
+                return (label, None)  # a (labelled) comment
+            return _NOT_FAST
+        if kind == "NAME" and text in KEYWORDS:
+            kind = text
+        elif kind == "NUMBER" and label is None and not tokens and column == len(upper) - len(upper.lstrip(" \t")) + 1:
+            if not text.isdigit():
+                return _NOT_FAST
+            label = _FastToken("LABEL", text, column)
+            continue
+        tokens.append(_FastToken(kind, text, column))
+    if not tokens:
+        return (label, None)
+    first = tokens[0]
+    kind = first.type
+    n = len(tokens)
+    stmt: Any = _NOT_FAST
+    if kind in ("HOME", "END"):
+        if n == 1:
+            stmt = build.home(first) if kind == "HOME" else build.end(first)
+    elif kind == "CALIBRATE":
+        if n == 2 and tokens[1].type == "FS":
+            stmt = build.calibrate(first, tokens[1])
+    elif kind in ("MAXSP", "SPEED"):
+        if n >= 2 and tokens[1].type == "EQ" and _values_only(tokens[2:]):
+            stmt = (build.maxsp if kind == "MAXSP" else build.speed)(first, tokens[2:])
+    elif kind in ("TCP", "POINT"):
+        eqs = [i for i, t in enumerate(tokens) if t.type == "EQ"]
+        if len(eqs) == 1 and _values_only(tokens[1 : eqs[0]]) and _values_only(tokens[eqs[0] + 1 :]):
+            stmt = (build.tcp if kind == "TCP" else build.point)(first, tokens[1 : eqs[0]], tokens[eqs[0] + 1 :])
+    elif kind in ("HERE", "FSEL", "DELAY", "SIGNAL", "GOTO"):
+        if _values_only(tokens[1:]):
+            stmt = getattr(build, kind.lower())(first, tokens[1:])
+    elif kind in ("MOVE", "MOVES"):
+        if n >= 2 and tokens[1].type == "TO" and _values_only(tokens[2:]):
+            stmt = build.move(first, tokens[1], tokens[2:])
+    elif kind == "DEPART":
+        if n >= 2 and tokens[1].type == "FOR" and _values_only(tokens[2:]):
+            stmt = build.depart(first, tokens[1], tokens[2:])
+    elif kind == "WAIT":
+        if n >= 2 and tokens[1].type == "SIG" and _values_only(tokens[2:]):
+            stmt = build.wait(first, tokens[1], tokens[2:])
+    elif kind == "APPRO":
+        fors = [i for i, t in enumerate(tokens) if t.type == "FOR"]
+        if n >= 2 and tokens[1].type == "TO" and len(fors) == 1:
+            k = fors[0]
+            if _values_only(tokens[2:k]) and _values_only(tokens[k + 1 :]):
+                stmt = build.appro(first, tokens[1], tokens[2:k], tokens[k], tokens[k + 1 :])
+    elif kind == "FTRACK":
+        untils = [i for i, t in enumerate(tokens) if t.type == "UNTIL"]
+        if not untils:
+            if _values_only(tokens[1:]):
+                stmt = build.ftrack(first, tokens[1:])
+        elif len(untils) == 1 and untils[0] + 1 < n:
+            k = untils[0]
+            cond = tokens[k + 1]
+            if cond.type in ("SIG", "TIME") and _values_only(tokens[1:k]) and _values_only(tokens[k + 2 :]):
+                until = (build.until_sig if cond.type == "SIG" else build.until_time)(cond, tokens[k + 2 :])
+                stmt = build.ftrack(first, tokens[1:k], tokens[k], until)
+    elif kind == "NAME":
+        if n == 3 and tokens[1].type == "EQ" and tokens[2].type in _VALUE_TYPES:
+            stmt = build.assign(first, build._expr(tokens[2]))
+    if stmt is _NOT_FAST:
+        return _NOT_FAST
+    return (label, stmt)
+
+
+def _parse_lines(original: Sequence[str], upper: Sequence[str], first: int, count: int,
+                 out: list[tuple[int, Token | None, Any]], errors: list[Diagnostic], *, fast: bool = True) -> None:
+    """Parse lines first..first+count-1 (0-based), each on its own; append the results."""
+    lark, build = _parser()
+    build.original = original
+    for i in range(first, first + count):
+        text = upper[i]
+        stripped = text.lstrip(" \t")
+        if not stripped or stripped[0] == "*":
+            continue
+        build.offset = i
+        result = _fast_line(build, text) if fast else _NOT_FAST
+        if result is _NOT_FAST:
+            try:
+                result = lark.parse(text, start="line")
+            except UnexpectedInput as exc:
+                errors.append(_syntax_error(original[i], text, i + 1, exc))
+                continue
+        label, stmt = result
+        if label is not None or stmt is not None:
+            out.append((i + 1, label, stmt))
+
+
+def _assemble(source: Source, results: list[tuple[int, Token | None, Any]],
+              errors: list[Diagnostic]) -> ast.Program:
+    lines: list[ast.Line] = []
+    labels: dict[int, int] = {}
+    first_seen: dict[int, int] = {}
+    for lineno, label_tok, stmt in results:
+        label: int | None = None
+        if label_tok is not None:
+            span = Span(lineno, label_tok.column, lineno, label_tok.end_column)  # type: ignore[arg-type]
+            digits = label_tok.lstrip("0") or "0"
+            if len(digits) > _MAX_INT_DIGITS:
+                errors.append(Diagnostic("error", f"label too large, got '{label_tok}'", span))
+            else:
+                label = int(digits)
+                if label in labels:
+                    errors.append(Diagnostic("error", f"label {label} is used twice (first on line {first_seen[label]})",
+                                             span, hint="labels must be unique"))
+                else:
+                    labels[label] = len(lines)
+                    first_seen[label] = lineno
+            if stmt is not None and not isinstance(stmt, _Bad) and stmt.span.column <= label_tok.end_column:
+                errors.append(Diagnostic("error", "put a blank between the label and the statement", span))
+        if isinstance(stmt, _Bad):
+            errors.extend(stmt.diagnostics)
+        elif stmt is not None:
+            lines.append(ast.Line(label, stmt))
+    if errors:
+        errors.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
+        raise SourceError(source, errors)
+    return ast.Program(source, tuple(lines), labels)
+
+
+def parse(source: Source) -> ast.Program:
+    """Parse a whole program.
+
+    Raises :class:`rrl.errors.SourceError` carrying every syntax error of every line, in
+    line order. An empty text is a valid, empty program.
+    """
+    original = source.lines
+    upper = source.text.translate(_UPPER).splitlines()
+    results: list[tuple[int, Token | None, Any]] = []
+    errors: list[Diagnostic] = []
+    with _lock:
+        _parse_lines(original, upper, 0, len(upper), results, errors)
+    return _assemble(source, results, errors)
+
+
+def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | None:
+    """Parse one line typed at the teach session; ``line`` is its number for spans.
+
+    Returns None for a blank line, a comment or a lone label. Raises SourceError (whose
+    source shows ``text`` as line ``line``).
+    """
+    line = max(int(line), 1)
+    source = Source(name, "\n" * (line - 1) + text)
+    physical = text.splitlines()
+    if len(physical) > 1:
+        raise SourceError(source, [Diagnostic("error", "one statement per line", Span.point(line, 1))])
+    if not physical:
+        return None
+    original = source.lines
+    upper = source.text.translate(_UPPER).splitlines()
+    out: list[tuple[int, Token | None, Any]] = []
+    errors: list[Diagnostic] = []
+    with _lock:
+        _parse_lines(original, upper, line - 1, 1, out, errors)
+    program = _assemble(source, out, errors)
+    return program.lines[0] if program.lines else None
