@@ -1,0 +1,77 @@
+"""The RRL language front end: grammar, parser, AST and checker.
+
+- :func:`parse` (``rrl.lang.parser.parse``): ``Source -> Program``, raises SourceError.
+- :func:`parse_line`: one line for the teach session.
+- :func:`check` (``rrl.lang.checker.check``): semantic errors and warnings.
+- :func:`read_source`: a program file as a :class:`~rrl.errors.Source`.
+- :func:`check_file`: read, parse and check a file in one call.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Collection
+
+from rrl.errors import Diagnostic, Source, SourceError, Span, UsageError
+from rrl.lang.ast import Program
+from rrl.lang.checker import check
+from rrl.lang.parser import parse, parse_line
+
+__all__ = ["parse", "parse_line", "check", "read_source", "check_file"]
+
+
+def _decode(name: str, data: bytes) -> Source:
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    try:
+        return Source(name, data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        prefix = data[: exc.start].decode("utf-8")
+        parts = (prefix + "x").splitlines()  # "x" stands where the bad byte is
+        line, column = len(parts), len(parts[-1])
+        source = Source(name, data.decode("utf-8", errors="replace"))
+        diag = Diagnostic("error", f"the file is not UTF-8 text: byte 0x{data[exc.start]:02x}",
+                          Span.point(line, column), hint="save the program as UTF-8 (or plain ASCII)")
+        raise SourceError(source, [diag]) from None
+
+
+def read_source(path: str | Path) -> Source:
+    """The program in file ``path``, reported under the name ``str(path)``.
+
+    Raises UsageError (exit 2) if the file cannot be read (missing, a directory, no
+    permission), SourceError (exit 1) if it is not UTF-8 (with the line and column of
+    the first bad byte). A UTF-8 byte order mark is skipped.
+    """
+    name = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise UsageError(f"{name}: no such file") from None
+    except IsADirectoryError:
+        raise UsageError(f"{name}: is a directory, not a program file") from None
+    except PermissionError:
+        raise UsageError(f"{name}: permission denied") from None
+    except OSError as exc:
+        raise UsageError(f"{name}: cannot read: {exc.strerror or exc}") from None
+    return _decode(name, data)
+
+
+def check_file(
+    path: str | Path, *, locations: Collection[str] = (), channels: int = 3
+) -> tuple[Source, Program | None, list[Diagnostic]]:
+    """Read, parse and check a program file.
+
+    Returns ``(source, program, diagnostics)``; ``program`` is None when the text has
+    syntax errors (then ``diagnostics`` are those errors). Raises UsageError when the
+    file cannot be read. ``locations`` and ``channels`` are as for :func:`check`.
+    """
+    try:
+        source = read_source(path)
+    except SourceError as exc:
+        assert exc.source is not None
+        return exc.source, None, list(exc.diagnostics())
+    try:
+        program = parse(source)
+    except SourceError as exc:
+        return source, None, list(exc.diagnostics())
+    return source, program, check(program, locations=locations, channels=channels)

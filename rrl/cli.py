@@ -1,0 +1,157 @@
+"""The ``rrl`` command line (also ``python -m rrl``).
+
+Each subcommand is one :class:`Command` in :data:`COMMANDS`: its name, a one-line help,
+a function adding its arguments to an argparse sub-parser, and a function running it
+that returns the exit code. A module providing a subcommand adds one entry here (import
+its module lazily inside ``run`` so ``rrl check`` stays fast).
+
+Errors: subcommands raise :class:`rrl.errors.RRLError`; :func:`main` renders it to
+stderr once (:func:`report`) and returns ``error.exit_code``. Exit codes: 0 success,
+1 user error (a program that fails checking, a bad cell file), 2 usage or I/O error
+(bad command line, missing or unreadable file) or a robot fault, 130 interrupted
+(Ctrl-C), 141 broken pipe (the reader of stdout went away).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Collection, NoReturn, Sequence
+
+from rrl import __version__
+from rrl.errors import EXIT_OK, EXIT_USAGE, EXIT_USER_ERROR, RRLError, UsageError, render, render_diagnostic
+
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand of ``rrl``."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """argparse that raises UsageError instead of printing and exiting."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def report(error: RRLError) -> None:
+    """Write an error, with all its diagnostics, to stderr. The one place errors print."""
+    print(render(error), file=sys.stderr)
+
+
+# ---------------------------------------------------------------- rrl check
+
+
+def cell_facts(program: str | Path, cell: str | Path | None) -> tuple[Collection[str], int]:
+    """(location names, A/D channel count) of the cell a program is checked against.
+
+    The cell is ``--cell FILE`` if given, else ``P.cell.toml`` beside ``P.rrl``, else the
+    built-in default cell. While ``rrl.cell`` is not available: no locations, 3 channels.
+    """
+    if cell is not None and not Path(cell).is_file():
+        raise UsageError(f"{cell}: no such cell file")
+    try:
+        from rrl import cell as cell_module
+
+        load_cell = cell_module.load_cell
+        default_cell = cell_module.default_cell
+    except (ImportError, AttributeError):
+        return (), 3
+    path = Path(cell) if cell is not None else None
+    if path is None:
+        p = Path(program)
+        beside = p.with_name((p.name[: -len(p.suffix)] if p.suffix else p.name) + ".cell.toml")
+        path = beside if beside.is_file() else None
+    the_cell = load_cell(path) if path is not None else default_cell()
+    return tuple(the_cell.locations), len(the_cell.sensor.channels)
+
+
+def _check_one(path: str, cell: str | None) -> int:
+    from rrl.lang import check, parse, read_source
+
+    source = read_source(path)
+    program = parse(source)
+    locations, channels = cell_facts(path, cell)
+    diagnostics = check(program, locations=locations, channels=channels)
+    for diag in diagnostics:
+        print(render_diagnostic(diag, source), file=sys.stderr)
+    return EXIT_USER_ERROR if any(d.severity == "error" for d in diagnostics) else EXIT_OK
+
+
+def _add_check_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("files", nargs="+", metavar="FILE", help="RRL program files")
+    parser.add_argument("--cell", metavar="FILE", help="cell file (default: P.cell.toml beside P.rrl, "
+                        "else the built-in cell)")
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    status = EXIT_OK
+    for path in args.files:
+        try:
+            status = max(status, _check_one(path, args.cell))
+        except RRLError as error:  # report it and go on with the next file
+            report(error)
+            status = max(status, error.exit_code)
+    return status
+
+
+COMMANDS: list[Command] = [
+    Command("check", "check programs for errors without running them (exit 0: good, 1: errors)",
+            _add_check_arguments, _run_check),
+]
+
+
+# ---------------------------------------------------------------- main
+
+
+def build_parser(commands: Sequence[Command] | None = None) -> argparse.ArgumentParser:
+    parser = _ArgumentParser(prog="rrl", description="RRL interpreter and virtual RIKO 106 controller")
+    parser.add_argument("--version", action="version", version=f"rrl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_ArgumentParser)
+    for command in COMMANDS if commands is None else commands:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        command.add_arguments(p)
+        p.set_defaults(run=command.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``rrl`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exit_:  # --help, --version
+            return exit_.code if isinstance(exit_.code, int) else EXIT_OK
+        if getattr(args, "run", None) is None:
+            parser.print_usage(sys.stderr)
+            return EXIT_USAGE
+        return int(args.run(args))
+    except RRLError as error:
+        report(error)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print("rrl: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        try:  # keep Python from complaining again while flushing at exit
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return EXIT_BROKEN_PIPE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

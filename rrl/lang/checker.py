@@ -1,0 +1,270 @@
+"""Semantic checks of a parsed RRL program.
+
+:func:`check` returns every error and warning it finds, sorted by position. It knows
+nothing about lark and runs nothing: the checks are on the AST and its control flow.
+
+Control flow: each statement goes on to the next one, except ``GOTO`` (to its label),
+``IF ... THEN GOTO`` (to its label or the next one) and ``END`` (stops). A fact such as
+"an FSEL has run", "location P is defined" or "variable N has a value" holds at a
+statement when it holds on *every* path from the start of the program to it (a
+forward must-analysis). Statements no path reaches are not checked for these facts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Collection, Iterator
+
+from rrl.errors import Diagnostic, Span
+from rrl.lang import ast
+
+__all__ = ["check"]
+
+_FSEL = "\0FSEL"  # facts that are not names (names never hold NUL)
+_CALIBRATED = "\0CAL"
+
+
+def _walk(expr: ast.Expr) -> Iterator[ast.Expr]:
+    stack = [expr]
+    while stack:
+        e = stack.pop()
+        yield e
+        if isinstance(e, ast.Binary):
+            stack.append(e.right)
+            stack.append(e.left)
+        elif isinstance(e, ast.Negate):
+            stack.append(e.operand)
+
+
+def _constant(expr: ast.Expr) -> float | None:
+    """The value of an expression without variables (None if it has some, or fails)."""
+    if isinstance(expr, ast.Number):
+        return expr.value
+    if isinstance(expr, ast.Variable):
+        return None
+    if isinstance(expr, ast.Negate):
+        v = _constant(expr.operand)
+        return None if v is None else -v
+    left, right = _constant(expr.left), _constant(expr.right)
+    if left is None or right is None:
+        return None
+    if expr.op == "+":
+        return left + right
+    if expr.op == "-":
+        return left - right
+    if expr.op == "*":
+        return left * right
+    return None if right == 0 else left / right
+
+
+def _expressions(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
+    if isinstance(stmt, ast.Maxsp):
+        return (stmt.linear, stmt.rotational)
+    if isinstance(stmt, ast.Speed):
+        return (stmt.percent,)
+    if isinstance(stmt, ast.Tcp):
+        return stmt.pose
+    if isinstance(stmt, ast.Point):
+        return stmt.pose or ()
+    if isinstance(stmt, (ast.Appro, ast.Depart)):
+        return stmt.offset
+    if isinstance(stmt, ast.Ftrack):
+        return stmt.values + ((stmt.until.seconds,) if isinstance(stmt.until, ast.UntilTime) else ())
+    if isinstance(stmt, ast.Delay):
+        return (stmt.seconds,)
+    if isinstance(stmt, ast.IfGoto):
+        return (stmt.left, stmt.right)
+    if isinstance(stmt, ast.Assign):
+        return (stmt.value,)
+    return ()
+
+
+def _used_location(stmt: ast.Statement) -> ast.LocationRef | None:
+    if isinstance(stmt, (ast.Move, ast.Appro)):
+        return stmt.target
+    if isinstance(stmt, ast.Point):
+        return stmt.copy_of
+    return None
+
+
+def _defined(stmt: ast.Statement) -> str | None:
+    """The fact a statement establishes, if any."""
+    if isinstance(stmt, ast.Assign):
+        return "V" + stmt.name
+    if isinstance(stmt, (ast.Point, ast.Here)):
+        return "L" + stmt.location.name
+    if isinstance(stmt, ast.Fsel):
+        return _FSEL
+    if isinstance(stmt, ast.Calibrate):
+        return _CALIBRATED
+    return None
+
+
+def _successors(program: ast.Program, i: int) -> tuple[int, ...]:
+    stmt = program.lines[i].statement
+    if isinstance(stmt, ast.End):
+        return ()
+    if isinstance(stmt, ast.Goto):
+        target = program.labels.get(stmt.label)
+        return () if target is None else (target,)
+    if isinstance(stmt, ast.IfGoto):
+        target = program.labels.get(stmt.label)
+        return (i + 1,) if target is None else (i + 1, target)
+    return (i + 1,)
+
+
+def _facts_before(program: ast.Program) -> list[frozenset[str] | None]:
+    """For each statement, the facts holding on every path to it (None: unreachable)."""
+    n = len(program.lines)
+    facts: list[frozenset[str] | None] = [None] * (n + 1)
+    if n == 0:
+        return facts
+    facts[0] = frozenset()
+    successors = [_successors(program, i) for i in range(n)]
+    gen = [_defined(line.statement) for line in program.lines]
+    changed = True
+    while changed:  # one pass per nesting level of backward GOTOs
+        changed = False
+        for i in range(n):
+            before = facts[i]
+            if before is None:
+                continue
+            g = gen[i]
+            after = before if g is None or g in before else before | {g}
+            for s in successors[i]:
+                old = facts[s]
+                new = after if old is None else old & after
+                if new is not old and new != old:
+                    facts[s] = new
+                    if s <= i:
+                        changed = True
+    return facts
+
+
+class _Checker:
+    def __init__(self, program: ast.Program, locations: Collection[str], channels: int) -> None:
+        self.program = program
+        self.cell_locations = frozenset(locations)
+        self.channels = channels
+        self.out: list[Diagnostic] = []
+
+    def error(self, message: str, span: Span | None, hint: str | None = None) -> None:
+        self.out.append(Diagnostic("error", message, span, hint=hint))
+
+    def warning(self, message: str, span: Span | None, hint: str | None = None) -> None:
+        self.out.append(Diagnostic("warning", message, span, hint=hint))
+
+    def run(self) -> list[Diagnostic]:
+        program = self.program
+        defined_anywhere: dict[str, Span] = {}
+        for line in program.lines:
+            fact = _defined(line.statement)
+            if fact is not None and fact not in defined_anywhere:
+                defined_anywhere[fact] = line.statement.span
+        facts = _facts_before(program)
+        for i, line in enumerate(program.lines):
+            stmt = line.statement
+            self.local(stmt)
+            before = facts[i]
+            if before is not None:
+                self.flow(stmt, before, defined_anywhere)
+        self.out.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
+        return self.out
+
+    # ------------------------------------------------------------ one statement
+
+    def local(self, stmt: ast.Statement) -> None:
+        for expr in _expressions(stmt):
+            self.expression(expr)
+        if isinstance(stmt, ast.Maxsp):
+            self.positive(stmt.linear, "MAXSP translational speed", "mm/s")
+            self.positive(stmt.rotational, "MAXSP rotational speed", "deg/s")
+        elif isinstance(stmt, ast.Speed):
+            v = _constant(stmt.percent)
+            if v is not None and math.isfinite(v) and not 0 < v <= 100:
+                self.error(f"SPEED {v:g} is out of range: 0 < SPEED <= 100 (percent of MAXSP)", stmt.percent.span)
+        elif isinstance(stmt, ast.Tcp):
+            if stmt.tool < 1:
+                self.error(f"tool {stmt.tool} does not exist: tools are numbered from 1", stmt.tool_span)
+        elif isinstance(stmt, ast.Fsel):
+            self.fsel(stmt)
+        elif isinstance(stmt, ast.Ftrack):
+            if isinstance(stmt.until, ast.UntilTime):
+                self.positive(stmt.until.seconds, "UNTIL TIME", "s")
+        elif isinstance(stmt, ast.Delay):
+            v = _constant(stmt.seconds)
+            if v is not None and math.isfinite(v) and v < 0:
+                self.error(f"DELAY {v:g} is out of range: DELAY >= 0 (seconds)", stmt.seconds.span)
+        elif isinstance(stmt, ast.Signal):
+            if stmt.signal == 0:
+                self.error("output 0 does not exist: outputs are numbered from 1", stmt.span,
+                           hint="SIGNAL -n switches output n off, and -0 could not")
+        elif isinstance(stmt, (ast.Goto, ast.IfGoto)):
+            if stmt.label not in self.program.labels:
+                self.error(f"GOTO {stmt.label}: no such label", stmt.label_span,
+                           hint="a label is the number at the start of a line")
+
+    def expression(self, expr: ast.Expr) -> None:
+        for e in _walk(expr):
+            if isinstance(e, ast.Number) and not math.isfinite(e.value):
+                self.error("number too large", e.span)
+            elif isinstance(e, ast.Binary) and e.op == "/" and _constant(e.right) == 0:
+                self.error("division by zero", e.span)
+
+    def positive(self, expr: ast.Expr, what: str, unit: str) -> None:
+        v = _constant(expr)
+        if v is not None and math.isfinite(v) and v <= 0:
+            self.error(f"{what} {v:g} is out of range: it must be > 0 ({unit})", expr.span)
+
+    def fsel(self, stmt: ast.Fsel) -> None:
+        seen: dict[int, int] = {}
+        for k, (s, span) in enumerate(zip(stmt.selection, stmt.value_spans)):
+            channel = abs(s)
+            if channel == 0:
+                continue
+            if channel > self.channels:
+                self.error(f"FSEL channel {channel}: the sensor has {self.channels} channels", span,
+                           hint=f"channels are numbered 1 to {self.channels}; 0 = position control")
+            elif channel in seen:
+                self.warning(f"FSEL channel {channel} is selected for two directions", span)
+            seen.setdefault(channel, k)
+
+    # ------------------------------------------------------------ control flow
+
+    def flow(self, stmt: ast.Statement, before: frozenset[str], anywhere: dict[str, Span]) -> None:
+        reported: set[str] = set()
+        for expr in _expressions(stmt):
+            for e in _walk(expr):
+                if isinstance(e, ast.Variable) and "V" + e.name not in before and e.name not in reported:
+                    reported.add(e.name)
+                    if "V" + e.name in anywhere:
+                        self.error(f"variable {e.name} is used before it is given a value", e.span,
+                                   hint="a path from the start reaches here without assigning it")
+                    else:
+                        self.error(f"variable {e.name} is used but never given a value", e.span,
+                                   hint=f"give it one first: {e.name} = ...")
+        loc = _used_location(stmt)
+        if loc is not None and "L" + loc.name not in before and loc.name not in self.cell_locations:
+            if "L" + loc.name in anywhere:
+                self.error(f"location {loc.name} is used before it is defined", loc.span,
+                           hint="a path from the start reaches here without POINT or HERE defining it")
+            else:
+                self.error(f"location {loc.name} is used but never defined", loc.span,
+                           hint="define it with POINT or HERE, or in the cell file's [locations]")
+        if isinstance(stmt, ast.Ftrack):
+            if _FSEL not in before:
+                self.error("FTRACK needs an FSEL before it", stmt.span,
+                           hint="FSEL chooses the force-controlled directions"
+                           + ("; one runs on some paths only" if _FSEL in anywhere else ""))
+            if _CALIBRATED not in before:
+                self.warning("FTRACK before CALIBRATE FS", stmt.span,
+                             hint="CALIBRATE FS zeroes the sensor and activates the adaptation")
+
+
+def check(program: ast.Program, *, locations: Collection[str] = (), channels: int = 3) -> list[Diagnostic]:
+    """Semantic errors and warnings of a program, sorted by position.
+
+    ``locations``: the location names the cell defines (upper-case names or digit
+    strings); ``channels``: the number of A/D channels of the cell's force sensor.
+    """
+    return _Checker(program, locations, channels).run()
