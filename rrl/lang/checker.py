@@ -148,6 +148,10 @@ class _Checker:
         self.channels = channels
         self.out: list[Diagnostic] = []
 
+    def spelling(self, span: Span) -> str:
+        """The text at a span as the user wrote it."""
+        return self.program.source.line_text(span.line)[span.column - 1 : span.end_column - 1]
+
     def error(self, message: str, span: Span | None, hint: str | None = None) -> None:
         self.out.append(Diagnostic("error", message, span, hint=hint))
 
@@ -237,25 +241,28 @@ class _Checker:
             for e in _walk(expr):
                 if isinstance(e, ast.Variable) and "V" + e.name not in before and e.name not in reported:
                     reported.add(e.name)
+                    name = self.spelling(e.span) or e.name
                     if "V" + e.name in anywhere:
-                        self.error(f"variable {e.name} is used before it is given a value", e.span,
+                        self.error(f"variable {name} is used before it is given a value", e.span,
                                    hint="a path from the start reaches here without assigning it")
                     else:
-                        self.error(f"variable {e.name} is used but never given a value", e.span,
-                                   hint=f"give it one first: {e.name} = ...")
+                        self.error(f"variable {name} is used but never given a value", e.span,
+                                   hint=f"give it one first: {name} = ...")
         loc = _used_location(stmt)
         if loc is not None and "L" + loc.name not in before and loc.name not in self.cell_locations:
+            name = self.spelling(loc.span) or loc.name
             if "L" + loc.name in anywhere:
-                self.error(f"location {loc.name} is used before it is defined", loc.span,
+                self.error(f"location {name} is used before it is defined", loc.span,
                            hint="a path from the start reaches here without POINT or HERE defining it")
             else:
-                self.error(f"location {loc.name} is used but never defined", loc.span,
+                self.error(f"location {name} is used but never defined", loc.span,
                            hint="define it with POINT or HERE, or in the cell file's [locations]")
         if isinstance(stmt, ast.Ftrack):
             if _FSEL not in before:
+                earlier = _FSEL in anywhere and anywhere[_FSEL].line < stmt.span.line
                 self.error("FTRACK needs an FSEL before it", stmt.span,
-                           hint="FSEL chooses the force-controlled directions"
-                           + ("; one runs on some paths only" if _FSEL in anywhere else ""))
+                           hint="FSEL chooses the force-controlled directions; "
+                           + ("a path from the start reaches here without one" if earlier else "put one before it"))
             if _CALIBRATED not in before:
                 self.warning("FTRACK before CALIBRATE FS", stmt.span,
                              hint="CALIBRATE FS zeroes the sensor and activates the adaptation")
