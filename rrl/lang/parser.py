@@ -727,12 +727,17 @@ def parse(source: Source) -> ast.Program:
     Raises :class:`rrl.errors.SourceError` carrying every syntax error of every line, in
     line order. An empty text is a valid, empty program.
     """
+    return _parse(source)
+
+
+def _parse(source: Source, *, fast: bool = True) -> ast.Program:
+    """parse(); ``fast=False`` sends every line through lark (tests compare the two)."""
     original = source.lines
     upper = source.text.translate(_UPPER).splitlines()
     results: list[tuple[int, Token | None, Any]] = []
     errors: list[Diagnostic] = []
     with _lock:
-        _parse_lines(original, upper, 0, len(upper), results, errors)
+        _parse_lines(original, upper, 0, len(upper), results, errors, fast=fast)
     return _assemble(source, results, errors)
 
 
