@@ -139,6 +139,7 @@ class ForceSensor:
             (float(self._offset[i]), float(self._noise[i]), float(self._resolution[i]), float(self._range[i]))
             for i in range(n)
         ]
+        self._saturation_limits = (self._range * (1.0 - _SATURATION_MARGIN)).tolist()
         self._state = [0.0] * n  # analog filter output, N / Nm
         self._zero = np.zeros(n)
         self._is_calibrated = False
@@ -190,8 +191,11 @@ class ForceSensor:
 
     def saturated(self, reading: np.ndarray) -> int | None:
         """Index of the first channel at its range limit, or None."""
-        hit = np.flatnonzero(np.abs(reading) >= self._range * (1.0 - _SATURATION_MARGIN))
-        return int(hit[0]) if hit.size else None
+        values = reading.tolist() if isinstance(reading, np.ndarray) else list(reading)
+        for i, (v, limit) in enumerate(zip(values, self._saturation_limits)):
+            if v >= limit or v <= -limit:
+                return i
+        return None
 
     # -- calibration --------------------------------------------------------------------
 

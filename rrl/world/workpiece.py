@@ -241,6 +241,8 @@ class Workpiece:
                 sin_a[:-1].tolist(), np.diff(sin_a).tolist())
         )
         self._half_width = 0.5 * params.width_mm * MM
+        # |TCP y| in W up to which no face point can reach beyond the sides
+        self._y_clear = self._half_width - face.radius_mm * MM
         self._k0_point = params.stiffness_n_per_mm / MM / self._n_points  # N/m per point
         self._g_point = params.stiffness_gradient_n_per_mm_per_mm / MM / MM / self._n_points
         self._mu = params.friction
@@ -296,13 +298,14 @@ class Workpiece:
         # that force times the in-plane coordinates of the point (tool frame, m)
         fx = fy = fz = fn = 0.0
         xu = xv = yu = yv = zu = zv = 0.0
+        # Whether some face point can be beyond the sides: else skip the y test.
+        near_side = abs(ty) > self._y_clear
         for pu, pv in self._face_uv:
             x = ax_u * pu + ax_v * pv + tx
             s = (x - x0) * inv_dx
             if not 0.0 <= s < n_seg:
                 continue  # beyond the ends of the workpiece
-            y = ay_u * pu + ay_v * pv + ty
-            if y > half_width or y < -half_width:
+            if near_side and abs(ay_u * pu + ay_v * pv + ty) > half_width:
                 continue
             i = int(s)
             r = s - i
@@ -314,12 +317,12 @@ class Workpiece:
                 deepest = depth
             if depth <= 0.0:
                 continue
-            f = depth * (k0 if g == 0.0 else max(k0 + g * x, 0.0))
+            f = depth * k0 if g == 0.0 else depth * max(k0 + g * x, 0.0)
             sin_a = s0 + r * ds
             # The surface pushes the tool along n = (-sin, 0, cos); the tool pushes the
             # work the other way.
-            px, pz = f * sin_a, -f * cos_a
-            py = 0.0
+            px = f * sin_a
+            pz = -f * cos_a
             if friction:
                 vn = cos_a * vz - sin_a * vx
                 tvx, tvy, tvz = vx + sin_a * vn, vy, vz - cos_a * vn  # tangential sliding
@@ -327,14 +330,14 @@ class Workpiece:
                 px += scale * tvx  # the tool drags the work along its sliding
                 py = scale * tvy
                 pz += scale * tvz
+                fy += py
+                yu += py * pu
+                yv += py * pv
             fn += f
             fx += px
-            fy += py
             fz += pz
             xu += px * pu
             xv += px * pv
-            yu += py * pu
-            yv += py * pv
             zu += pz * pu
             zv += pz * pv
         if fn == 0.0:
