@@ -26,6 +26,7 @@ How the ambiguous parameters of the paper are read is documented in docs/model.m
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,6 +113,19 @@ def closed_loop_matrices(p: ServoParams) -> tuple[np.ndarray, np.ndarray]:
     return a_cl, b_cl
 
 
+def position_loop_ss(p: ServoParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, b, c) of G1(s) = q/q_d with the feed-forward K_u s q_d folded into the state.
+
+    With x̃ = x − K_u b_u q_d the derivative input disappears (the feed-forward's
+    first-state entry is zero, so q = c x̃ exactly). Well scaled, unlike a companion form.
+    """
+    a_cl, b_cl = closed_loop_matrices(p)
+    b_ff = b_cl[:, 1]
+    b = a_cl @ b_ff + b_cl[:, 0]
+    c = np.array([p.gear, 0.0, 0.0])
+    return a_cl, b, c
+
+
 def w_polynomial(p: ServoParams) -> np.ndarray:
     """Coefficients of W(s), eq. (8), highest power first."""
     n, r = p.gear, p.resistance
@@ -160,13 +174,30 @@ def torque_equilibrium(p: ServoParams, tau_ext: np.ndarray | float) -> np.ndarra
 # --- the simulator's servos -------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=16)
+def _step_matrices(params: ServoParams, tick_s: float, max_ticks: int) -> tuple[np.ndarray, ...]:
+    """Per step length k = 0..max_ticks the (7, 7) map of a state row [x, u, τ, q_d, q̇_d]."""
+    a, b = plant_matrices(params)
+    steps = []
+    for k in range(max_ticks + 1):
+        m = np.eye(7)
+        if k:
+            phi, gam = zoh(a, b, k * tick_s)
+            m[:3, :3] = phi.T
+            m[3:5, :3] = gam.T
+        m.flags.writeable = False
+        steps.append(m)
+    return tuple(steps)
+
+
 class JointServos:
     """n identical joints (the paper tunes all joints to equal closed-loop dynamics), vectorised over joints.
 
-    The state of all joints lives in one (n_joints, 5) array whose columns are
-    [θ, θ', ∫e, u, τ_ext]; one step of k ticks is a single (n, 5) @ (5, 5) product
-    with a precomputed matrix ``[[Φᵀ, 0], [Γᵀ, I]]`` (the held inputs pass through).
-    Two such arrays are used in turn so the product writes into preallocated memory.
+    The state of all joints lives in one (n_joints, 7) array whose columns are
+    [θ, θ', ∫e, u, τ_ext, q_d, q̇_d]; one step of k ticks is a single (n, 7) @ (7, 7)
+    product with a precomputed matrix ``[[Φᵀ, 0], [Γᵀ, I]]`` (the held inputs pass
+    through), and a position-loop sample is one (n, 7) @ (7,) product. Two such arrays
+    are used in turn so the step writes into preallocated memory.
     """
 
     def __init__(self, params: ServoParams, n_joints: int = 6, tick_s: float = TICK_S, max_ticks: int = 25) -> None:
@@ -176,21 +207,12 @@ class JointServos:
         self.n_joints = n_joints
         self.tick_s = tick_s
         self.max_ticks = max_ticks
-        a, b = plant_matrices(params)
-        steps = []
-        for k in range(max_ticks + 1):
-            m = np.eye(5)
-            if k:
-                phi, gam = zoh(a, b, k * tick_s)
-                m[:3, :3] = phi.T
-                m[3:, :3] = gam.T
-            steps.append(m)
-        self._steps = tuple(steps)
-        self._buf = (np.zeros((n_joints, 5)), np.zeros((n_joints, 5)))
+        self._steps = _step_matrices(params, float(tick_s), int(max_ticks))
+        self._buf = (np.zeros((n_joints, 7)), np.zeros((n_joints, 7)))
         self._cur = 0
-        self._kp_n = params.k_p * params.gear
-        self._kp = params.k_p
-        self._ku = params.k_u
+        # u = K_p q_d − K_p n θ + K_u q̇_d as a product with the state row
+        self._law = np.array([-params.k_p * params.gear, 0.0, 0.0, 0.0, 0.0, params.k_p, params.k_u])
+        self._u = np.zeros(n_joints)
         self._n = params.gear
 
     # state ------------------------------------------------------------------------
@@ -237,7 +259,10 @@ class JointServos:
     def command(self, q_desired: np.ndarray, qdot_desired: np.ndarray) -> None:
         """The axis computer's position-loop sample: u = K_p (q_d − q) + K_u q̇_d, then held."""
         x = self._buf[self._cur]
-        x[:, 3] = self._kp * q_desired - self._kp_n * x[:, 0] + self._ku * qdot_desired
+        x[:, 5] = q_desired
+        x[:, 6] = qdot_desired
+        np.dot(x, self._law, out=self._u)
+        x[:, 3] = self._u
 
     def advance(self, ticks: int, tau_ext: np.ndarray) -> None:
         """Exact ZOH step of ticks * tick_s with u and tau_ext (Nm, joint side) held."""
