@@ -3,7 +3,8 @@
 Workpiece frame W (a 4x4 pose in the base frame, metres): X runs along the profile, Z is
 the outward normal of the flat reference, and the surface is ``z = h(x)``, uniform along
 Y over ``width_mm``. The profile is a C1 curve through user points (PCHIP), tabulated
-once on a fine grid so that the hot path only needs ``np.interp``.
+once on a uniform 0.05 mm grid (height and slope), so the hot path only interpolates
+linearly in a table and never calls scipy.
 
 The tool face is a disc normal to the tool's approach axis (+y), centred at the TCP and
 sampled by a fixed set of points (a centre and rings). Each point is a unilateral spring
@@ -29,7 +30,6 @@ MM = 1e-3  # metres per millimetre
 # curvature radius >= a few mm on this grid is exact to well below a micrometre.
 _TABLE_STEP_MM = 0.05
 
-
 # Sliding speed (m/s) below which Coulomb friction grows linearly from zero instead of
 # jumping: keeps a resting tool from chattering on the sign of a zero velocity.
 _FRICTION_SPEED_EPS_M_S = 1.0e-4
@@ -39,13 +39,12 @@ _FRICTION_SPEED_EPS_M_S = 1.0e-4
 PAPER_START_X_MM = 0.0
 PAPER_CHANGE_X_MM = (50.0, 90.0)
 
-# (x mm, h mm) of the default workpiece: flat, a 3 mm ramp, a 1 mm bump on the plateau,
-# a slope down to a 1 mm step, flat again. 40 mm of approach margin before the start,
-# 110 mm of flat after the change (200 mm = 20 s of deburring).
+# (x mm, h mm) of the default workpiece: flat, a 3 mm ramp (up to 15 deg), a 1 mm bump
+# on top, a slope down (up to -12.5 deg) to a 1 mm step, flat again. 40 mm of approach
+# margin before the start, 110 mm of flat after the change (200 mm = 20 s of deburring).
 _PAPER_POINTS_MM = (
     (-40.0, 0.0),
     (50.0, 0.0),
-    (57.5, 1.5),
     (65.0, 3.0),
     (72.0, 4.0),
     (78.0, 3.0),
