@@ -211,3 +211,26 @@ def test_bad_parameters_are_refused():
         SensorParams(range_n=0.0)
     with pytest.raises(ValueError):
         SensorParams(cross_coupling=((1.0, 0.0), (0.0, 1.0)))
+
+
+def test_pressing_on_the_workpiece_reads_the_contact_force():
+    from rrl.world.workpiece import ToolFace, Workpiece, WorkpieceParams, paper_profile
+
+    wp = Workpiece(WorkpieceParams(np.eye(4), paper_profile(), 1.0), ToolFace(radius_mm=25.0))
+    s = sensor(seed=11)
+    T = np.eye(4)
+    T[:3, :3] = R_DOWN
+    T[:3, 3] = (0.0, 0.0, 0.005)  # 5 mm above the flat start: calibrate here
+    s.reset(wp.contact(T).wrench, R_DOWN)
+    s.calibrate(np.mean([s.sample() for _ in range(20)], axis=0), R_DOWN)
+    T[2, 3] = -0.070  # 70 mm into the 1 N/mm surface: 70 N
+    w = wp.contact(T).wrench
+    for _ in range(25 * 30):  # 0.3 s = 15 filter time constants
+        s.advance(TICK_S, w, R_DOWN)
+    readings = np.array([s.calibrated(s.sample(), R_DOWN) for _ in range(200)])
+    p = s.params
+    crosstalk = p.cross_coupling * 70.0 / p.range_n * p.range_nm
+    calib_error = np.array([p.noise_n, p.noise_nm, p.noise_nm]) * 5 / math.sqrt(20) + np.array(
+        [p.resolution_n, p.resolution_nm, p.resolution_nm]
+    )
+    assert np.all(np.abs(readings.mean(axis=0) - [70.0, crosstalk, crosstalk]) < calib_error)
