@@ -58,10 +58,13 @@ SINGULAR_SIGMA_MIN = 0.02
 FLANGE_FRAME = "flange"
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
 _TWO_PI = 2.0 * np.pi
-_IK_MAX_ITER = 60  # per start of the full IK
+_IK_MAX_ITER = 40  # per start of the full IK (converging starts need about 25 at most)
 _IK_MAX_STEP_RAD = 0.4  # largest joint change of one full-IK iteration
 _IK_STEP_ITER = 3  # Newton iterations of ik_step
+_IK_STEP_TOL_SQ = 1e-14  # ik_step: |[dp m, dtheta rad]|^2 at convergence (1e-7 each)
+_IK_STEP_QUADRATIC_SQ = 1e-12  # ik_step: |e|^2 from which one more Newton step suffices
 _IK_DAMPING = 1e-6  # Levenberg-Marquardt damping floor (scaled, dimensionless^2)
 
 
@@ -109,12 +112,21 @@ class Arm:
     def __init__(self, urdf_path: str | Path | None = None) -> None:
         path = Path(urdf_path) if urdf_path is not None else _default_urdf()
         self._model = pin.buildModelFromUrdf(str(path))
-        self._data = self._model.createData()
         if self._model.nq != 6 or self._model.nv != 6:
             raise ValueError(f"{path}: expected a 6-joint arm, got nq = {self._model.nq}")
         if not self._model.existFrame(FLANGE_FRAME):
             raise ValueError(f"{path}: no frame named '{FLANGE_FRAME}'")
         self._flange_id = self._model.getFrameId(FLANGE_FRAME)
+        # The TCP is an extra frame on the flange's parent joint; its placement is
+        # updated when the tool changes, so pinocchio computes TCP pose and Jacobian
+        # directly (no per-call numpy work for the tool).
+        flange = self._model.frames[self._flange_id]
+        self._flange_in_joint = pin.SE3(flange.placement)
+        self._tcp_id = self._model.addFrame(
+            pin.Frame("tcp", flange.parentJoint, self._flange_id, flange.placement, pin.FrameType.OP_FRAME)
+        )
+        self._data = self._model.createData()
+        self._tool_key = np.eye(4).tobytes()
         self.n_joints: int = 6
         self.limits = JointLimits(
             lower_rad=np.array(self._model.lowerPositionLimit, dtype=float),
@@ -124,6 +136,9 @@ class Arm:
         )
         self.home_q: np.ndarray = np.radians(HOME_Q_DEG)
         self._row_scale = np.array([1.0 / JACOBIAN_LENGTH_SCALE_M] * 3 + [1.0] * 3)
+        self._newton_rhs = np.hstack([np.zeros((6, 1)), np.eye(6)])
+        self._lower_list = self.limits.lower_rad.tolist()
+        self._upper_list = self.limits.upper_rad.tolist()
         self._measure_reach()
 
     # --- geometry ---------------------------------------------------------------------
@@ -137,7 +152,7 @@ class Arm:
         """
         pin.forwardKinematics(self._model, self._data, np.zeros(6))
         origin = [self._data.oMi[j].translation.copy() for j in range(1, 7)]
-        axis1 = self._data.oMi[1].rotation[:, 2]  # URDF J1 axis is z of its frame
+        axis1 = self._data.oMi[1].rotation[:, 2].copy()  # URDF J1 axis is z of its frame
         shoulder = origin[1]
         along = (shoulder - origin[0]) @ axis1
         self._shoulder_centre = origin[0] + along * axis1  # on the J1 axis
@@ -171,6 +186,12 @@ class Arm:
 
     # --- forward kinematics and Jacobian ---------------------------------------------
 
+    def _use_tool(self, tool: np.ndarray) -> None:
+        key = tool.tobytes()
+        if key != self._tool_key:
+            self._model.frames[self._tcp_id].placement = self._flange_in_joint * pin.SE3(tool)
+            self._tool_key = key
+
     def flange(self, q: np.ndarray) -> np.ndarray:
         """4x4 pose (m) of the flange in the base frame."""
         pin.forwardKinematics(self._model, self._data, q)
@@ -178,25 +199,20 @@ class Arm:
 
     def tcp(self, q: np.ndarray, tool: np.ndarray) -> np.ndarray:
         """4x4 pose (m) of the TCP in the base frame: flange(q) @ tool."""
-        return self.flange(q) @ tool
+        self._use_tool(np.asarray(tool, dtype=float))
+        pin.forwardKinematics(self._model, self._data, q)
+        return pin.updateFramePlacement(self._model, self._data, self._tcp_id).homogeneous
 
     def tcp_and_jacobian(self, q: np.ndarray, tool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """TCP pose (4x4, m) and its 6x6 Jacobian.
 
         Rows are vx vy vz (m/s) wx wy wz (rad/s) of the TCP point, in the base frame
         (pinocchio's LOCAL_WORLD_ALIGNED); columns are the joints (per rad/s).
+        Both arrays are new on every call.
         """
-        J = pin.computeFrameJacobian(self._model, self._data, q, self._flange_id, _LWA)
-        M = self._data.oMf[self._flange_id]
-        R = M.rotation
-        T = np.empty((4, 4))
-        T[:3, :3] = R @ tool[:3, :3]
-        r = R @ tool[:3, 3]  # flange origin -> TCP, base frame
-        T[:3, 3] = M.translation + r
-        T[3] = (0.0, 0.0, 0.0, 1.0)
-        # v_tcp = v_flange + w x r
-        J[:3] -= _skew(r) @ J[3:]
-        return T, J
+        self._use_tool(np.asarray(tool, dtype=float))
+        J = pin.computeFrameJacobian(self._model, self._data, q, self._tcp_id, _LWA)
+        return self._data.oMf[self._tcp_id].homogeneous, J
 
     def sigma_min(self, q: np.ndarray, tool: np.ndarray) -> float:
         """Smallest singular value of the TCP Jacobian with translational rows divided
@@ -205,14 +221,19 @@ class Arm:
         return self._sigma_min_of(J)
 
     def _sigma_min_of(self, J: np.ndarray) -> float:
-        s = lapack.dgesvd(self._row_scale[:, None] * J, compute_uv=0)[1]
-        return float(s[-1])
+        if JACOBIAN_LENGTH_SCALE_M != 1.0:
+            J = self._row_scale[:, None] * J
+        return float(lapack.dgesvd(J, compute_uv=0)[1][-1])
 
     # --- limits -----------------------------------------------------------------------
 
     def within_limits(self, q: np.ndarray) -> bool:
         """True when every joint is inside its position limits."""
-        return bool(np.all(q >= self.limits.lower_rad) and np.all(q <= self.limits.upper_rad))
+        # A Python loop over 6 floats is faster here than numpy's vectorised compare.
+        for lo, x, hi in zip(self._lower_list, np.asarray(q).tolist(), self._upper_list):
+            if x < lo or x > hi:
+                return False
+        return True
 
     def limit_violation(self, q: np.ndarray) -> tuple[int, float, float] | None:
         """(joint index from 0, value rad, violated limit rad) of the worst violation, or None."""
@@ -235,12 +256,6 @@ class Arm:
 
     # --- inverse kinematics -----------------------------------------------------------
 
-    def _error(self, target: np.ndarray, T: np.ndarray) -> np.ndarray:
-        e = np.empty(6)
-        e[:3] = target[:3, 3] - T[:3, 3]
-        e[3:] = pin.log3(target[:3, :3] @ T[:3, :3].T)
-        return e
-
     def _judge(self, q: np.ndarray, J: np.ndarray) -> IKResult:
         """Result for a configuration that reaches the target: check limits, singularity."""
         if not self.within_limits(q):
@@ -259,23 +274,39 @@ class Arm:
     def ik_step(self, target: np.ndarray, tool: np.ndarray, q_near: np.ndarray) -> IKResult:
         """IK for a target within a few mm / deg of tcp(q_near): up to 3 Newton steps.
 
-        Converges to tol 1e-7 m / 1e-7 rad for such targets; no branch change, no
-        restarts. A target further away may fail with reason "unreachable".
+        Reaches the target within 1e-7 m / 1e-7 rad for such targets, on the branch of
+        q_near (no restarts). A target further away may fail with "unreachable".
         """
+        self._use_tool(np.asarray(tool, dtype=float))
+        model, data, frame = self._model, self._data, self._tcp_id
+        # Newton on the error log6(T^-1 T_target) (TCP frame) with the LOCAL Jacobian:
+        # pinocchio calls only. Near the solution this error is the base-frame
+        # [dp, dtheta] rotated into the tool frame, so the tolerance means the same.
+        M_target = pin.SE3(np.asarray(target, dtype=float))
         q = np.array(q_near, dtype=float)
-        for _ in range(_IK_STEP_ITER):
-            T, J = self.tcp_and_jacobian(q, tool)
-            e = self._error(target, T)
-            if abs(e[0]) < 1e-7 and abs(e[1]) < 1e-7 and abs(e[2]) < 1e-7 and e[3:] @ e[3:] < 1e-14:
-                return self._judge(q, J)
-            _, _, dq, info = lapack.dgesv(J, e)
+        rhs = self._newton_rhs  # [error | identity]: one solve gives the step and J^-1
+        J_inv = None
+        for iteration in range(_IK_STEP_ITER + 1):
+            pin.computeJointJacobians(model, data, q)  # also the joint placements
+            M = pin.updateFramePlacement(model, data, frame)
+            J = pin.getFrameJacobian(model, data, frame, _LOCAL)
+            error = pin.log6(M.actInv(M_target))  # keeps alive the memory e points into
+            e = error.vector
+            e_sq = e.dot(e)
+            if e_sq < _IK_STEP_TOL_SQ:
+                return self._step_result(q, J, J_inv)
+            if iteration == _IK_STEP_ITER:
+                break
+            rhs[:, 0] = e
+            _, _, x, info = lapack.dgesv(J, rhs)
             if info != 0:
                 return IKResult(q, False, "singular", self._singular_detail(q, 0.0))
-            q = q + dq
-        T, J = self.tcp_and_jacobian(q, tool)
-        e = self._error(target, T)
-        if np.all(np.abs(e[:3]) < 1e-7) and e[3:] @ e[3:] < 1e-14:
-            return self._judge(q, J)
+            q += x[:, 0]
+            J_inv = x[:, 1:]
+            if e_sq < _IK_STEP_QUADRATIC_SQ:
+                # Newton converges quadratically: from |e| < 1e-6 the step leaves an error
+                # of order 1e-12, far inside the tolerance; no need to evaluate it.
+                return self._step_result(q, J, J_inv)
         sigma = self._sigma_min_of(J)
         if sigma < SINGULAR_SIGMA_MIN:
             return IKResult(q, False, "singular", self._singular_detail(q, sigma))
@@ -284,33 +315,78 @@ class Arm:
             q,
             False,
             "unreachable",
-            problem or f"target not reached from the current pose ({np.linalg.norm(e[:3]) * 1000:.3f} mm off)",
+            problem or f"target not reached from the current pose ({np.sqrt(e_sq) * 1000:.3f} mm off)",
         )
 
+    def _step_result(self, q: np.ndarray, J: np.ndarray, J_inv: np.ndarray | None) -> IKResult:
+        """Judge an ik_step solution; J (any frame) and J^-1 from the last linearisation."""
+        if not self.within_limits(q):
+            return IKResult(q, False, "joint_limit", self.limit_detail(q))
+        if J_inv is not None:
+            # sigma_min >= 1 / ||J^-1||_F (Frobenius norm >= spectral norm): a cheap proof
+            # of being far from a singularity; the SVD is needed only close to one.
+            if JACOBIAN_LENGTH_SCALE_M != 1.0:
+                J_inv = J_inv / self._row_scale
+            flat = J_inv.ravel()
+            if flat.dot(flat) * SINGULAR_SIGMA_MIN**2 <= 1.0:
+                return IKResult(q, True, None)
+        sigma = self._sigma_min_of(J)
+        if sigma < SINGULAR_SIGMA_MIN:
+            return IKResult(q, False, "singular", self._singular_detail(q, sigma))
+        return IKResult(q, True, None)
+
     def _solve_from(
-        self, target: np.ndarray, tool: np.ndarray, start: np.ndarray, tol_m: float, tol_rad: float
+        self, M_target: pin.SE3, start: np.ndarray, tol_m: float, tol_rad: float
     ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Damped Newton (Levenberg-Marquardt) from one start: (q, J) on convergence."""
+        """Damped Newton (Levenberg-Marquardt) from one start: (q, J) on convergence.
+
+        The tool must already be set (_use_tool). Error and Jacobian as in ik_step.
+        """
+        model, data, frame = self._model, self._data, self._tcp_id
         q = np.array(start, dtype=float)
         W = self._row_scale
+        eye = np.eye(6)
+        tol_m_sq, tol_rad_sq = tol_m * tol_m, tol_rad * tol_rad
         for _ in range(_IK_MAX_ITER):
-            T, J = self.tcp_and_jacobian(q, tool)
-            e = self._error(target, T)
-            if np.linalg.norm(e[:3]) < tol_m and np.linalg.norm(e[3:]) < tol_rad:
+            pin.computeJointJacobians(model, data, q)
+            M = pin.updateFramePlacement(model, data, frame)
+            J = pin.getFrameJacobian(model, data, frame, _LOCAL)
+            error = pin.log6(M.actInv(M_target))
+            linear, angular = error.linear, error.angular
+            if linear.dot(linear) < tol_m_sq and angular.dot(angular) < tol_rad_sq:
                 return q, J
             Js = W[:, None] * J
-            es = W * e
-            # Damping grows with the error: full Newton near the solution, gradient-like
-            # far from it or near a singularity.
+            es = W * error.vector
+            # Damping grows with the error: Newton near the solution, gradient-like far
+            # from it or near a singularity.
             lam = _IK_DAMPING + 1e-3 * float(es @ es)
-            _, _, y, info = lapack.dgesv(Js @ Js.T + lam * np.eye(6), es)
+            _, _, y, info = lapack.dgesv(Js @ Js.T + lam * eye, es)
             if info != 0:
                 return None
             dq = Js.T @ y
             biggest = np.max(np.abs(dq))
             if biggest > _IK_MAX_STEP_RAD:
                 dq *= _IK_MAX_STEP_RAD / biggest
-            q = q + dq
+            q += dq
+        return None
+
+    def _wrist_flip(
+        self, q: np.ndarray, M_target: pin.SE3, tol_m: float, tol_rad: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The other wrist branch of a solution: (J4 + pi, -J5, J6 + pi) gives the same
+        flange pose when J4 and J6 are parallel at J5 = 0 and J5 is normal to both.
+        Checked by forward kinematics, so an arm without that wrist just gets None."""
+        flipped = q.copy()
+        flipped[3] += np.pi
+        flipped[4] = -flipped[4]
+        flipped[5] += np.pi
+        model, data, frame = self._model, self._data, self._tcp_id
+        pin.computeJointJacobians(model, data, flipped)
+        M = pin.updateFramePlacement(model, data, frame)
+        error = pin.log6(M.actInv(M_target))
+        linear, angular = error.linear, error.angular
+        if linear.dot(linear) < tol_m * tol_m and angular.dot(angular) < tol_rad * tol_rad:
+            return flipped, pin.getFrameJacobian(model, data, frame, _LOCAL)
         return None
 
     def _into_limits(self, q: np.ndarray, seed: np.ndarray) -> np.ndarray:
@@ -336,7 +412,7 @@ class Arm:
         facing = float(np.arctan2(w[1], w[0]))
         starts = [self.home_q.copy()]
         for q1 in (facing, facing + np.pi):
-            for q2, q3 in ((0.3, 0.3), (0.8, -2.2)):
+            for q2, q3 in ((0.3, 0.3), (0.8, -2.2), (-0.8, -1.8)):
                 for q5 in (1.2, -1.2):
                     starts.append(np.array([q1, q2, q3, 0.0, q5, 0.0]))
         return starts
@@ -364,19 +440,26 @@ class Arm:
         if problem is not None:
             return IKResult(None, False, "unreachable", problem)
 
+        self._use_tool(tool)
+        M_target = pin.SE3(target)
         rejected: list[IKResult] = []
         valid: list[np.ndarray] = []
 
         def consider(start: np.ndarray) -> None:
-            found = self._solve_from(target, tool, start, tol_m, tol_rad)
+            found = self._solve_from(M_target, start, tol_m, tol_rad)
             if found is None:
                 return
             q, J = found
-            result = self._judge(self._into_limits(q, seed), J)
-            if result.ok:
-                valid.append(result.q)
-            else:
-                rejected.append(result)
+            candidates = [(q, J)]
+            flipped = self._wrist_flip(q, M_target, tol_m, tol_rad)
+            if flipped is not None:
+                candidates.append(flipped)
+            for q, J in candidates:
+                result = self._judge(self._into_limits(q, seed), J)
+                if result.ok:
+                    valid.append(result.q)
+                else:
+                    rejected.append(result)
 
         consider(seed)
         # A seed that converges close by is the branch the user is on: no restarts.

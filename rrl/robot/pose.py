@@ -109,7 +109,7 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     # (R + R^T)/2 - cos(a) I = (1 - cos(a)) axis axis^T, its sign from the skew part.
     sym = 0.5 * (R + R.T) - cos_a * np.eye(3)
     k = int(np.argmax(np.diag(sym)))
-    axis = sym[:, k] / np.sqrt(sym[k, k])
+    axis = sym[:, k] / np.linalg.norm(sym[:, k])
     if axis @ skew < 0.0:
         axis = -axis
     return axis * angle
