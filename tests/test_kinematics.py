@@ -193,13 +193,14 @@ def test_unreachable_target(arm, tool):
 
 
 def test_target_needing_a_joint_beyond_its_limit(arm, tool):
-    """J1 is limited to +-170 deg: a target straight behind the robot needs 180."""
-    q = arm.home_q.copy()
-    q[0] = np.pi
+    """J1 is limited to +-170 deg: a low target far straight behind the robot needs
+    J1 = 180 (reaching over the top with J2 leaning back cannot get that low)."""
+    q = np.radians([180.0, 70.0, -20.0, 0.0, 40.0, 0.0])  # every joint but J1 in range
+    assert arm.limit_violation(q)[0] == 0
     behind = arm.tcp(q, tool)
     r = arm.ik(behind, tool, arm.home_q)
     assert not r.ok and r.reason == "joint_limit", (r.reason, r.detail)
-    assert r.detail.startswith("joint ")
+    assert r.detail.startswith("joint 1 at ")
     assert "limit" in r.detail
 
 
