@@ -13,7 +13,7 @@ forward must-analysis). Statements no path reaches are not checked for these fac
 from __future__ import annotations
 
 import math
-from typing import Collection, Iterator
+from typing import Callable, Collection, Iterator
 
 from rrl.errors import Diagnostic, Span
 from rrl.lang import ast
@@ -113,32 +113,51 @@ def _successors(program: ast.Program, i: int) -> tuple[int, ...]:
     return (i + 1,)
 
 
-def _facts_before(program: ast.Program) -> list[frozenset[str] | None]:
-    """For each statement, the facts holding on every path to it (None: unreachable)."""
-    n = len(program.lines)
-    facts: list[frozenset[str] | None] = [None] * (n + 1)
-    if n == 0:
-        return facts
-    facts[0] = frozenset()
-    successors = [_successors(program, i) for i in range(n)]
-    gen = [_defined(line.statement) for line in program.lines]
-    changed = True
-    while changed:  # one pass per nesting level of backward GOTOs
-        changed = False
-        for i in range(n):
-            before = facts[i]
-            if before is None:
-                continue
-            g = gen[i]
-            after = before if g is None or g in before else before | {g}
-            for s in successors[i]:
-                old = facts[s]
-                new = after if old is None else old & after
-                if new is not old and new != old:
-                    facts[s] = new
-                    if s <= i:
-                        changed = True
-    return facts
+class _Facts:
+    """For each statement, the facts holding on every path to it (None: unreachable).
+
+    A set of facts is an int used as a bit set (bit k = fact k), so that unions,
+    intersections and comparisons stay cheap when a program defines thousands of
+    locations.
+    """
+
+    def __init__(self, program: ast.Program) -> None:
+        n = len(program.lines)
+        self.bit: dict[str, int] = {}
+        gen = [0] * n
+        for i, line in enumerate(program.lines):
+            fact = _defined(line.statement)
+            if fact is not None:
+                gen[i] = 1 << self.bit.setdefault(fact, len(self.bit))
+        successors = [_successors(program, i) for i in range(n)]
+        facts: list[int | None] = [None] * (n + 1)
+        if n:
+            facts[0] = 0
+        changed = True
+        while changed:  # one pass per nesting level of backward GOTOs
+            changed = False
+            for i in range(n):
+                before = facts[i]
+                if before is None:
+                    continue
+                after = before | gen[i]
+                for s in successors[i]:
+                    old = facts[s]
+                    new = after if old is None else old & after
+                    if new != old:
+                        facts[s] = new
+                        if s <= i:
+                            changed = True
+        self.facts = facts
+
+    def holds(self, i: int, fact: str) -> bool:
+        """Whether ``fact`` holds before statement i (which must be reachable)."""
+        k = self.bit.get(fact)
+        before = self.facts[i]
+        return k is not None and before is not None and (before >> k) & 1 == 1
+
+    def reachable(self, i: int) -> bool:
+        return self.facts[i] is not None
 
 
 class _Checker:
@@ -165,13 +184,12 @@ class _Checker:
             fact = _defined(line.statement)
             if fact is not None and fact not in defined_anywhere:
                 defined_anywhere[fact] = line.statement.span
-        facts = _facts_before(program)
+        facts = _Facts(program)
         for i, line in enumerate(program.lines):
             stmt = line.statement
             self.local(stmt)
-            before = facts[i]
-            if before is not None:
-                self.flow(stmt, before, defined_anywhere)
+            if facts.reachable(i):
+                self.flow(stmt, lambda fact, i=i: facts.holds(i, fact), defined_anywhere)
         self.out.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
         return self.out
 
@@ -235,11 +253,11 @@ class _Checker:
 
     # ------------------------------------------------------------ control flow
 
-    def flow(self, stmt: ast.Statement, before: frozenset[str], anywhere: dict[str, Span]) -> None:
+    def flow(self, stmt: ast.Statement, holds: Callable[[str], bool], anywhere: dict[str, Span]) -> None:
         reported: set[str] = set()
         for expr in _expressions(stmt):
             for e in _walk(expr):
-                if isinstance(e, ast.Variable) and "V" + e.name not in before and e.name not in reported:
+                if isinstance(e, ast.Variable) and not holds("V" + e.name) and e.name not in reported:
                     reported.add(e.name)
                     name = self.spelling(e.span) or e.name
                     if "V" + e.name in anywhere:
@@ -249,7 +267,7 @@ class _Checker:
                         self.error(f"variable {name} is used but never given a value", e.span,
                                    hint=f"give it one first: {name} = ...")
         loc = _used_location(stmt)
-        if loc is not None and "L" + loc.name not in before and loc.name not in self.cell_locations:
+        if loc is not None and not holds("L" + loc.name) and loc.name not in self.cell_locations:
             name = self.spelling(loc.span) or loc.name
             if "L" + loc.name in anywhere:
                 self.error(f"location {name} is used before it is defined", loc.span,
@@ -258,12 +276,12 @@ class _Checker:
                 self.error(f"location {name} is used but never defined", loc.span,
                            hint="define it with POINT or HERE, or in the cell file's [locations]")
         if isinstance(stmt, ast.Ftrack):
-            if _FSEL not in before:
+            if not holds(_FSEL):
                 earlier = _FSEL in anywhere and anywhere[_FSEL].line < stmt.span.line
                 self.error("FTRACK needs an FSEL before it", stmt.span,
                            hint="FSEL chooses the force-controlled directions; "
                            + ("a path from the start reaches here without one" if earlier else "put one before it"))
-            if _CALIBRATED not in before:
+            if not holds(_CALIBRATED):
                 self.warning("FTRACK before CALIBRATE FS", stmt.span,
                              hint="CALIBRATE FS zeroes the sensor and activates the adaptation")
 

@@ -86,9 +86,13 @@ def _plural(n: int, word: str = "value") -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
-@v_args(inline=True)
 class _Build(Transformer):  # type: ignore[type-arg]
-    """Lark callbacks: tokens -> AST nodes. Never raises: a bad line becomes a _Bad."""
+    """Lark callbacks: tokens -> AST nodes. Never raises: a bad line becomes a _Bad.
+
+    Lark calls them through :class:`_LarkBuild` (children as arguments); the fast path
+    calls these plain functions directly (``_Build.fsel(build, ...)``), which avoids
+    the per-call wrapping of ``v_args``.
+    """
 
     def __init__(self) -> None:
         super().__init__()
@@ -119,7 +123,7 @@ class _Build(Transformer):  # type: ignore[type-arg]
             return ast.Number(float(item), self._span(item))
         if item.type == "NAME":
             return ast.Variable(str(item), self._span(item))
-        return self.signed_variable(item)
+        return _Build.signed_variable(self, item)
 
     def _values(
         self, what: str, items: list[Any], counts: tuple[int, ...], after: Token
@@ -442,6 +446,13 @@ class _Build(Transformer):  # type: ignore[type-arg]
 
 # ---------------------------------------------------------------- the lark parser
 
+
+# The callbacks as lark calls them (children as arguments). v_args only wraps methods a
+# class defines itself, so the subclass gets its own copies of the callbacks.
+_LarkBuild = v_args(inline=True)(type("_LarkBuild", (_Build,), {
+    name: f for name, f in vars(_Build).items() if not name.startswith("_") and callable(f)
+}))
+
 class _KeywordsEverywhere:
     """A no-op post-lexer whose only job is ``always_accept``: every state's lexer knows
     every keyword, so a keyword is never taken for a NAME (``FOR = 1`` is an error, not
@@ -459,7 +470,7 @@ _lock = threading.Lock()  # the transformer holds per-call state (offset, origin
 @lru_cache(maxsize=1)
 def _parser() -> tuple[Lark, _Build]:
     grammar = resources.files("rrl.lang").joinpath("grammar.lark").read_text(encoding="utf-8")
-    build = _Build()
+    build = _LarkBuild()
     lark = Lark(grammar, parser="lalr", lexer="contextual", start=["program", "line"], transformer=build,
                 maybe_placeholders=False, postlex=_KeywordsEverywhere())
     return lark, build
@@ -618,49 +629,49 @@ def _fast_line(build: _Build, upper: str) -> Any:
     stmt: Any = _NOT_FAST
     if kind in ("HOME", "END"):
         if n == 1:
-            stmt = build.home(first) if kind == "HOME" else build.end(first)
+            stmt = _Build.home(build, first) if kind == "HOME" else _Build.end(build, first)
     elif kind == "CALIBRATE":
         if n == 2 and tokens[1].type == "FS":
-            stmt = build.calibrate(first, tokens[1])
+            stmt = _Build.calibrate(build, first, tokens[1])
     elif kind in ("MAXSP", "SPEED"):
         if n >= 2 and tokens[1].type == "EQ" and _values_only(tokens[2:]):
-            stmt = (build.maxsp if kind == "MAXSP" else build.speed)(first, tokens[2:])
+            stmt = (_Build.maxsp if kind == "MAXSP" else _Build.speed)(build, first, tokens[2:])
     elif kind in ("TCP", "POINT"):
         eqs = [i for i, t in enumerate(tokens) if t.type == "EQ"]
         if len(eqs) == 1 and _values_only(tokens[1 : eqs[0]]) and _values_only(tokens[eqs[0] + 1 :]):
-            stmt = (build.tcp if kind == "TCP" else build.point)(first, tokens[1 : eqs[0]], tokens[eqs[0] + 1 :])
+            stmt = (_Build.tcp if kind == "TCP" else _Build.point)(build, first, tokens[1 : eqs[0]], tokens[eqs[0] + 1 :])
     elif kind in ("HERE", "FSEL", "DELAY", "SIGNAL", "GOTO"):
         if _values_only(tokens[1:]):
-            stmt = getattr(build, kind.lower())(first, tokens[1:])
+            stmt = getattr(_Build, kind.lower())(build, first, tokens[1:])
     elif kind in ("MOVE", "MOVES"):
         if n >= 2 and tokens[1].type == "TO" and _values_only(tokens[2:]):
-            stmt = build.move(first, tokens[1], tokens[2:])
+            stmt = _Build.move(build, first, tokens[1], tokens[2:])
     elif kind == "DEPART":
         if n >= 2 and tokens[1].type == "FOR" and _values_only(tokens[2:]):
-            stmt = build.depart(first, tokens[1], tokens[2:])
+            stmt = _Build.depart(build, first, tokens[1], tokens[2:])
     elif kind == "WAIT":
         if n >= 2 and tokens[1].type == "SIG" and _values_only(tokens[2:]):
-            stmt = build.wait(first, tokens[1], tokens[2:])
+            stmt = _Build.wait(build, first, tokens[1], tokens[2:])
     elif kind == "APPRO":
         fors = [i for i, t in enumerate(tokens) if t.type == "FOR"]
         if n >= 2 and tokens[1].type == "TO" and len(fors) == 1:
             k = fors[0]
             if _values_only(tokens[2:k]) and _values_only(tokens[k + 1 :]):
-                stmt = build.appro(first, tokens[1], tokens[2:k], tokens[k], tokens[k + 1 :])
+                stmt = _Build.appro(build, first, tokens[1], tokens[2:k], tokens[k], tokens[k + 1 :])
     elif kind == "FTRACK":
         untils = [i for i, t in enumerate(tokens) if t.type == "UNTIL"]
         if not untils:
             if _values_only(tokens[1:]):
-                stmt = build.ftrack(first, tokens[1:])
+                stmt = _Build.ftrack(build, first, tokens[1:])
         elif len(untils) == 1 and untils[0] + 1 < n:
             k = untils[0]
             cond = tokens[k + 1]
             if cond.type in ("SIG", "TIME") and _values_only(tokens[1:k]) and _values_only(tokens[k + 2 :]):
-                until = (build.until_sig if cond.type == "SIG" else build.until_time)(cond, tokens[k + 2 :])
-                stmt = build.ftrack(first, tokens[1:k], tokens[k], until)
+                until = (_Build.until_sig if cond.type == "SIG" else _Build.until_time)(build, cond, tokens[k + 2 :])
+                stmt = _Build.ftrack(build, first, tokens[1:k], tokens[k], until)
     elif kind == "NAME":
         if n == 3 and tokens[1].type == "EQ" and tokens[2].type in _VALUE_TYPES:
-            stmt = build.assign(first, build._expr(tokens[2]))
+            stmt = _Build.assign(build, first, _Build._expr(build, tokens[2]))
     if stmt is _NOT_FAST:
         return _NOT_FAST
     return (label, stmt)
