@@ -82,6 +82,7 @@ class ForceConfig:
 class ControllerConfig:
     calibrate_time_s: float
     max_tracking_error_mm: float
+    fine_contact: bool  # contact and sensor filter on every plant step, not every 10 ms
 
 
 @dataclass(frozen=True)
@@ -325,6 +326,7 @@ def _build(tree: dict[str, Any], file: str) -> Cell:
     controller = ControllerConfig(
         calibrate_time_s=_positive(c["calibrate_time"], file, "controller.calibrate_time"),
         max_tracking_error_mm=_positive(c["max_tracking_error"], file, "controller.max_tracking_error"),
+        fine_contact=c["fine_contact"],
     )
     lim = tree["limits"]
     limits = LimitsConfig(

@@ -25,6 +25,27 @@ import numpy as np
 DIRECTIONS = ("x", "y", "z", "roll", "pitch", "yaw")
 FORCE_UNITS = ("N", "N", "N", "Nm", "Nm", "Nm")
 
+# The six directions of FSEL, FTRACK and APPRO/DEPART offsets, as components of a tool
+# frame twist [vx vy vz wx wy wz] or wrench [fx fy fz mx my mz]. Translations are along
+# x, y, z; the rotations are named from the tool's approach axis y: roll turns the tool
+# about its approach axis (y), pitch about x, yaw about z. This is the reading under
+# which the paper's FSEL 0 1 0 0 2 3 controls the two torques a flat face pressed along
+# y can feel (about x and z); see docs/language.md.
+DIRECTION_COMPONENT = (0, 1, 2, 4, 3, 5)
+_TO_TWIST = np.array(DIRECTION_COMPONENT)
+
+
+def direction_to_twist(values: np.ndarray) -> np.ndarray:
+    """Direction-ordered values (x y z roll pitch yaw) as a twist/wrench [x y z rx ry rz]."""
+    out = np.empty(6)
+    out[_TO_TWIST] = values
+    return out
+
+
+def twist_to_direction(twist: np.ndarray) -> np.ndarray:
+    """A twist/wrench [x y z rx ry rz] in direction order (x y z roll pitch yaw)."""
+    return np.asarray(twist)[_TO_TWIST]
+
 
 @dataclass(frozen=True)
 class Selection:
@@ -54,6 +75,15 @@ class HybridForceLaw:
 
     ``gains``: K per direction, m/N for translations and rad/Nm for rotations.
     ``speed_limit``: free-space speed per direction, m/s and rad/s.
+
+    The PI law K (z - zeta)/(z - 1) is split into its proportional part K e(k) and its
+    integral I(k) = I(k-1) + K (1 - zeta) e(k-1), the same transfer function as the
+    incremental form of eq. (9). Its output x_f is followed at most at the speed limit.
+    The split matters there: clamping the increments of the incremental form would throw
+    away the proportional step at contact for good, so the force would creep up on the
+    integral alone; here the clamped output catches up with x_f, and the integral stops
+    while the output is clamped (no wind-up during the approach). A gain change moves
+    the integral by (K_old - K_new) e so that x_f does not jump (bumpless transfer).
     """
 
     def __init__(self, gains: np.ndarray, pi_zero: float, speed_limit: np.ndarray, period_s: float) -> None:
@@ -63,14 +93,24 @@ class HybridForceLaw:
         self.selection = Selection((0, 0, 0, 0, 0, 0))
         self.desired = np.zeros(6)
         self._mask = np.zeros(6, dtype=bool)
-        self._previous_error = np.zeros(6)
+        self.start(self.selection, self.desired)
 
     def start(self, selection: Selection, desired: np.ndarray) -> None:
         """Begin an FTRACK: the selection and the desired forces/torques (N, Nm)."""
         self.selection = selection
         self._mask = selection.force_mask
         self.desired = np.where(self._mask, desired, 0.0)
+        self._integral = np.zeros(6)
+        self._output = np.zeros(6)  # x_f as applied so far
         self._previous_error = np.zeros(6)
+        self._previous_clamped = np.zeros(6, dtype=bool)
+        self.clamped = np.zeros(6, dtype=bool)
+
+    def set_gains(self, gains: np.ndarray) -> None:
+        """New gains without a jump of x_f (bumpless transfer)."""
+        gains = np.asarray(gains, dtype=float)
+        self._integral += (self.gains - gains) * self._previous_error
+        self.gains = gains.copy()
 
     def error(self, channels: np.ndarray) -> np.ndarray:
         """F_d - F in the force-controlled directions, 0 elsewhere."""
@@ -79,9 +119,16 @@ class HybridForceLaw:
     def step(self, channels: np.ndarray) -> np.ndarray:
         """Position-offset increment (tool frame, m / rad) for this sample."""
         e = self.error(channels)
-        increment = self.gains * (e - self.pi_zero * self._previous_error)
+        self._integral += np.where(
+            self._previous_clamped, 0.0, self.gains * (1.0 - self.pi_zero) * self._previous_error
+        )
+        wanted = np.where(self._mask, self.gains * e + self._integral - self._output, 0.0)
+        increment = np.clip(wanted, -self._max_step, self._max_step)
+        self.clamped = np.abs(wanted) > self._max_step
+        self._output += increment
         self._previous_error = e
-        return np.clip(np.where(self._mask, increment, 0.0), -self._max_step, self._max_step)
+        self._previous_clamped = self.clamped
+        return increment
 
     def gains_in_use(self) -> np.ndarray:
         """Gains of the force-controlled directions (0 elsewhere), SI."""

@@ -7,8 +7,11 @@ Every 0.4 ms base tick belongs to one of three things:
   and hands a joint set point to the axis computer through the shared RAM;
 - the **axis computer** (every 4 ticks = 1.6 ms): interpolates the main CPU's set points
   and closes the digital position loop with velocity feed-forward;
-- the **plant** in between: motors, gears and the analog velocity loops (stepped exactly,
-  rrl.control.servo), the contact with the workpiece and the sensor's analog filter.
+- the **plant** in between: motors, gears and the analog velocity loops, stepped exactly
+  (rrl.control.servo) from event to event with the contact's joint torques held; the
+  contact is evaluated at every main tick at the actual pose, and the sensor's analog
+  filter integrates the wrench exactly as a piecewise-linear signal between ticks
+  (``controller.fine_contact = true`` evaluates both on every plant step instead).
 
 The set point computed at main tick m is interpolated from m+1 to m+2: together with
 the sensor sample this is the paper's 0.02 s delay in the force feedback loop.
@@ -33,6 +36,7 @@ from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
 from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
+from rrl.world.workpiece import Contact
 from rrl.sim.world import build_sensor, build_workpiece, rotational_stiffness_per_n_per_m, tool_face
 
 LOG_COLUMNS: tuple[str, ...] = (
@@ -128,10 +132,12 @@ class Controller:
         self.stop_requested = False
 
         # Pose and Jacobian at the last main tick: the plant linearises the TCP around them.
+        self.fine_contact = cell.controller.fine_contact
         self._q_ref = q_home.copy()
         self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(q_home, self.tool)
         self.T_act = self._T_ref
         self.contact = self.workpiece.contact(self._T_ref)
+        self._tau = self._joint_torque(self.contact, self._T_ref[:3, :3], self._J_ref)
         self.sensor.reset(self.contact.wrench, self._T_ref[:3, :3])
         self.channels = np.zeros(self.sensor.n_channels)  # calibrated readings, N / Nm
         self.raw = self.sensor.sample()
@@ -188,11 +194,15 @@ class Controller:
 
     def _advance_plant_to_next_main_tick(self) -> None:
         target = self.tick + MAIN_TICKS - self.tick % MAIN_TICKS
+        fine = self.fine_contact
         while self.tick < target:
             if self.tick % AXIS_TICKS == 0:
                 self._axis_computer()
             nxt = min(self.tick + AXIS_TICKS - self.tick % AXIS_TICKS, target)
-            self._plant(nxt - self.tick)
+            if fine:
+                self._fine_plant(nxt - self.tick)
+            else:
+                self.servos.advance(nxt - self.tick, self._tau)
             self.tick = nxt
 
     def _axis_computer(self) -> None:
@@ -201,31 +211,43 @@ class Controller:
         phase = (self.tick % MAIN_TICKS) / MAIN_TICKS
         q_a, q_b = self._setpoints[0], self._setpoints[1]
         qdot = (q_b - q_a) / MAIN_PERIOD_S
-        self.servos.command(q_a + phase * (q_b - q_a), qdot)
+        self._axis_q = q_a + phase * (q_b - q_a)
+        self.servos.command(self._axis_q, qdot)
 
-    def _plant(self, ticks: int) -> None:
-        """Motors and analog loops, contact and sensor filter over ``ticks`` base ticks.
+    def _joint_torque(self, contact: Contact, R: np.ndarray, J: np.ndarray) -> np.ndarray:
+        """Joint torques of the work pushing back on the tool: J^T of minus what the tool
+        exerts, turned from the tool frame into base axes."""
+        if not contact.in_contact:
+            return np.zeros(6)
+        w = contact.wrench
+        return J.T @ np.concatenate((-(R @ w[:3]), -(R @ w[3:])))
 
-        The contact wrench is evaluated at the start of the step and held (zero-order) over
-        it; the TCP pose comes from the Jacobian at the last main tick (the arm moves well
-        under a millimetre in 10 ms at the speeds force control uses)."""
-        dq = self.servos.q - self._q_ref
-        twist = self._J_ref @ dq
+    def _fine_plant(self, ticks: int) -> None:
+        """``controller.fine_contact``: contact and sensor filter on every plant step.
+
+        The TCP pose comes from the Jacobian at the last main tick (the arm moves well
+        under a millimetre in 10 ms at force-control speeds); the wrench is held over the
+        step. The default evaluates the contact once per 10 ms instead (see
+        :meth:`_sense_contact`); this mode checks that choice."""
+        twist = self._J_ref @ (self.servos.q - self._q_ref)
         T = self._T_ref.copy()
         T[:3, 3] += twist[:3]
         T[:3, :3] = (np.eye(3) + _skew(twist[3:])) @ self._T_ref[:3, :3]
         contact = self.workpiece.contact(T)
-        self.contact = contact
-        if contact.in_contact:
-            # The work pushes back on the tool: minus what the tool exerts, in base axes.
-            R = T[:3, :3]
-            w = contact.wrench
-            wrench_on_robot = np.concatenate((-(R @ w[:3]), -(R @ w[3:])))
-            tau = self._J_ref.T @ wrench_on_robot
-        else:
-            tau = np.zeros(6)
-        self.servos.advance(ticks, tau)
+        self.servos.advance(ticks, self._joint_torque(contact, T[:3, :3], self._J_ref))
         self.sensor.advance(ticks * TICK_S, contact.wrench, T[:3, :3])
+        self.contact = contact
+
+    def _sense_contact(self, T: np.ndarray, J: np.ndarray) -> None:
+        """At a main tick: the contact at the actual pose, the joint torques it causes
+        over the next 10 ms (held: the stiff servo barely yields to them within one
+        period), and the sensor's analog filter integrated exactly over the last 10 ms
+        for a wrench that ran linearly from the previous tick's value to this one."""
+        contact = self.workpiece.contact(T)
+        if not self.fine_contact:
+            self.sensor.advance_ramp(MAIN_PERIOD_S, self.contact.wrench, contact.wrench, self._T_ref[:3, :3], T[:3, :3])
+            self._tau = self._joint_torque(contact, T[:3, :3], J)
+        self.contact = contact
 
     # ------------------------------------------------------------ main CPU
 
@@ -233,9 +255,11 @@ class Controller:
         q = self.servos.q
         if not np.all(np.isfinite(q)):
             raise self.fault("E_DIVERGED", "the simulation diverged (joint state not finite)")
+        T, J = self.arm.tcp_and_jacobian(q, self.tool)
+        self._sense_contact(T, J)
         self._q_ref = q.copy()
-        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(q, self.tool)
-        self.T_act = self._T_ref
+        self._T_ref, self._J_ref = T, J
+        self.T_act = T
         raw = self.sensor.sample()
         self.raw = raw
         channel = self.sensor.saturated(raw)
@@ -275,12 +299,14 @@ class Controller:
                 f"joint {j + 1} would move at {math.degrees(qdot[j]):.0f} deg/s, "
                 f"its limit is {math.degrees(self.arm.limits.velocity_rad_s[j]):.0f} deg/s",
             )
-        lag_mm = float(np.linalg.norm(self.T_cmd[:3, 3] - self.T_act[:3, 3])) / MM
+        # Servo lag: the TCP's distance from the set point the axis computer follows now
+        # (the 20 ms pipeline to that set point is not lag).
+        lag_mm = float(np.linalg.norm(self._J_ref[:3] @ (self._axis_q - self._q_ref))) / MM
         if lag_mm > self.cell.controller.max_tracking_error_mm:
             raise self.fault(
                 "E_SPEED_LIMIT",
-                f"the robot lags {lag_mm:.1f} mm behind its commanded path "
-                f"(cell limit {self.cell.controller.max_tracking_error_mm:g} mm)",
+                f"the robot lags {lag_mm:.1f} mm behind its set point "
+                f"(cell limit controller.max_tracking_error = {self.cell.controller.max_tracking_error_mm:g} mm)",
             )
         self._setpoints = [self._setpoints[1], self._setpoints[2], q_new.copy()]
         self._log()

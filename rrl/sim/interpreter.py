@@ -13,12 +13,12 @@ from typing import Callable
 
 import numpy as np
 
-from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection
+from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
 from rrl.errors import RobotFault, Span
 from rrl.lang import ast
-from rrl.robot.pose import MM, matrix_to_pose, offset_in_tool, pose_to_matrix
+from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
 from rrl.sim import motions
-from rrl.sim.controller import Controller
+from rrl.sim.controller import Controller, move_in_tool
 
 # A program that loops without moving never advances robot time; this bounds it.
 MAX_STATEMENTS = 1_000_000
@@ -179,9 +179,9 @@ class Interpreter:
             case ast.Move(straight=True):
                 self._straight(self.location(s.target))
             case ast.Appro():
-                self._straight(offset_in_tool(self.location(s.target), self._offset(s.offset)))
+                self._straight(move_in_tool(self.location(s.target), self._offset(s.offset)))
             case ast.Depart():
-                self._straight(offset_in_tool(c.T_cmd, self._offset(s.offset)))
+                self._straight(move_in_tool(c.T_cmd, self._offset(s.offset)))
             case ast.Home():
                 c.run(motions.JointMove(c.home_q.copy(), c.speed_percent / 100.0))
             case ast.Calibrate():
@@ -243,9 +243,13 @@ class Interpreter:
 
     # ------------------------------------------------------------ values
 
-    def _offset(self, exprs: tuple[ast.Expr, ...]) -> list[float]:
-        values = self.values(exprs)
-        return values + [0.0] * (6 - len(values))
+    def _offset(self, exprs: tuple[ast.Expr, ...]) -> np.ndarray:
+        """An APPRO/DEPART offset (dx dy dz mm [droll dpitch dyaw deg]) as a tool-frame
+        twist (m, rad): the translation, then the rotation by the rotation vector whose
+        direction components are droll, dpitch, dyaw."""
+        values = self.values(exprs) + [0.0] * (6 - len(exprs))
+        scaled = np.array(values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
+        return direction_to_twist(scaled)
 
     def values(self, exprs: tuple[ast.Expr, ...]) -> list[float]:
         return [self.value(e) for e in exprs]

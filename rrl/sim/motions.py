@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rrl.control.force import Selection
+from rrl.control.force import Selection, direction_to_twist, twist_to_direction
 from rrl.robot.pose import MM, interpolate
 from rrl.sim.clock import MAIN_PERIOD_S
 from rrl.sim.controller import Controller, move_in_tool
@@ -141,11 +141,11 @@ class ForceTrack:
             self._previous_pose = c.T_act
             self.started = True
         measured = self.selection.measured(c.channels)
-        self._travel += tool_frame_motion(self._previous_pose, c.T_act)
+        self._travel += twist_to_direction(tool_frame_motion(self._previous_pose, c.T_act))
         self._previous_pose = c.T_act
         gains = c.adaptation.update(measured, self._travel, mask)
         if c.adaptation.active:
-            c.force_law.gains = gains
+            c.force_law.set_gains(gains)
         if self.until_signal is not None and c.inputs.get(self.until_signal, False):
             return True
         if self.until_s is not None and self.elapsed_s >= self.until_s - 1e-9:
@@ -154,8 +154,8 @@ class ForceTrack:
             what = f"input {self.until_signal} never came on" if self.until_signal is not None else "no end condition"
             raise c.fault("E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout")
         velocity = np.where(mask, 0.0, self.values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
-        twist = velocity * MAIN_PERIOD_S + c.force_law.step(c.channels)
-        c.T_cmd = move_in_tool(c.T_cmd, twist)
+        step = velocity * MAIN_PERIOD_S + c.force_law.step(c.channels)
+        c.T_cmd = move_in_tool(c.T_cmd, direction_to_twist(step))
         c.q_cmd = c.solve(c.T_cmd, fast=True)
         self.samples.append((c.time_s, measured))
         self.elapsed_s += MAIN_PERIOD_S

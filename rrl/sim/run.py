@@ -10,7 +10,7 @@ import numpy as np
 
 from rrl.cell import Cell, cell_for_program, load_cell
 from rrl.errors import RobotFault, Source, SourceError, UsageError
-from rrl.lang import ast
+from rrl.lang import ast, read_source
 from rrl.lang.checker import check
 from rrl.lang.parser import parse
 from rrl.sim.controller import LOG_COLUMNS, Controller
@@ -41,22 +41,6 @@ class RunResult:
         if self.outputs:
             rows.append("outputs: " + " ".join(f"{n}={'on' if v else 'off'}" for n, v in sorted(self.outputs.items())))
         return "\n".join(rows)
-
-
-def read_source(path: str | Path) -> Source:
-    """A program file as a Source; unreadable files are UsageErrors, bad bytes SourceErrors."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise UsageError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise UsageError(f"{p}: is a directory, not a program") from None
-    except OSError as exc:
-        raise UsageError(f"{p}: cannot read: {exc.strerror}") from None
-    from rrl.lang import decode_program
-
-    return decode_program(str(p), data)
 
 
 def load_program(source: Source, cell: Cell) -> ast.Program:

@@ -171,6 +171,21 @@ class ForceSensor:
         alpha = self._alpha
         self._state = [y + alpha * (u - y) for y, u in zip(self._state, self._analog_input(wrench_tool, R_tool))]
 
+    def advance_ramp(
+        self, dt_s: float, wrench_start: np.ndarray, wrench_end: np.ndarray, R_start: np.ndarray, R_end: np.ndarray
+    ) -> None:
+        """Like :meth:`advance`, for an input that runs linearly from its value at
+        (``wrench_start``, ``R_start``) to its value at (``wrench_end``, ``R_end``) over
+        ``dt_s`` (first-order hold); the filter is integrated exactly for that ramp:
+        y1 = e y0 + (1 - e) u0 + (u1 - u0) (1 - (1 - e) / (a dt)), e = exp(-a dt)."""
+        a_dt = self.params.filter_pole_rad_s * dt_s
+        one_minus_e = -math.expm1(-a_dt)
+        e = 1.0 - one_minus_e
+        ramp = 1.0 - one_minus_e / a_dt
+        u0s = self._analog_input(wrench_start, R_start)
+        u1s = self._analog_input(wrench_end, R_end)
+        self._state = [e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._state, u0s, u1s)]
+
     @property
     def analog(self) -> np.ndarray:
         """The filter output of every channel (N, Nm), without offset and noise."""
