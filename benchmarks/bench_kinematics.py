@@ -33,6 +33,8 @@ def main() -> None:
     # One controller step: 0.1 mm along the path (10 mm/s for 10 ms) and a small tilt.
     step_target = offset_in_tool(arm.tcp(q, tool), [0.1, 0.05, 0.0, 0.02, 0.0, 0.0])
     far_target = offset_in_tool(start, [100.0, 0.0, 0.0, 10.0, 0.0, 0.0])
+    # Behind the robot: home's branch does not reach it, so every restart runs.
+    behind = arm.tcp(np.radians([150.0, 40.0, 20.0, 30.0, 60.0, 0.0]), tool)
 
     rows = [
         ("flange", lambda: arm.flange(q), 20000),
@@ -40,8 +42,9 @@ def main() -> None:
         ("tcp_and_jacobian", lambda: arm.tcp_and_jacobian(q, tool), 20000),
         ("sigma_min", lambda: arm.sigma_min(q, tool), 10000),
         ("ik_step (0.1 mm step)", lambda: arm.ik_step(step_target, tool, q), 10000),
-        ("ik (from the seed)", lambda: arm.ik(far_target, tool, q), 500),
+        ("ik (near seed)", lambda: arm.ik(far_target, tool, q), 500),
         ("ik (from home)", lambda: arm.ik(far_target, tool, arm.home_q), 500),
+        ("ik (all restarts)", lambda: arm.ik(behind, tool, arm.home_q), 50),
     ]
     for name, fn, n in rows:
         print(f"{name:<24s} {per_call_us(fn, n):9.1f} us/call")

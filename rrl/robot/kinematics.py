@@ -51,7 +51,8 @@ JACOBIAN_LENGTH_SCALE_M = 1.0
 
 # Below this smallest singular value of the scaled TCP Jacobian the arm is called
 # singular (E_SINGULAR). For the RIKO 106 with the paper's tool it corresponds to
-# |J5| below about 3 deg (wrist), or the elbow or shoulder equally close to theirs.
+# |J5| below about 3.4 deg (wrist), the elbow within about 7 deg of stretched, or the
+# wrist centre close to the J1 axis (shoulder).
 SINGULAR_SIGMA_MIN = 0.02
 
 # Frame whose pose is "the flange" in the URDF.
@@ -70,7 +71,7 @@ _IK_DAMPING = 1e-6  # Levenberg-Marquardt damping floor (scaled, dimensionless^2
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Joint position limits (rad) and velocity limits (rad/s), each shape (n,)."""
+    """Joint position limits (rad), velocity limits (rad/s), efforts (N m); shape (n,)."""
 
     lower_rad: np.ndarray
     upper_rad: np.ndarray
@@ -96,10 +97,6 @@ class IKResult:
 def _fmt_deg(rad: float) -> str:
     text = f"{np.degrees(rad):.1f}"
     return text[:-2] if text.endswith(".0") else text
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _default_urdf() -> Path:
@@ -268,8 +265,8 @@ class Arm:
     def _singular_detail(self, q: np.ndarray, sigma: float) -> str:
         text = f"sigma_min {sigma:.4f} below {SINGULAR_SIGMA_MIN}"
         if abs(np.sin(q[4])) < 0.1:
-            text += f" (wrist: joint 5 at {_fmt_deg(q[4])} deg, keep it away from 0)"
-        return text
+            return text + f" (wrist: joint 5 at {_fmt_deg(q[4])} deg, keep it away from 0)"
+        return text + " (arm stretched, or wrist centre above the base axis: move the target)"
 
     def ik_step(self, target: np.ndarray, tool: np.ndarray, q_near: np.ndarray) -> IKResult:
         """IK for a target within a few mm / deg of tcp(q_near): up to 3 Newton steps.
