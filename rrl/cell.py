@@ -75,6 +75,8 @@ class ForceConfig:
     forgetting: float
     speed_limit_mm_s: float
     speed_limit_rot_deg_s: float
+    contact_threshold_n: float
+    contact_speed_limit_mm_s: float
     max_contact_force_n: float
 
 
@@ -320,6 +322,8 @@ def _build(tree: dict[str, Any], file: str) -> Cell:
         forgetting=forgetting,
         speed_limit_mm_s=_positive(f["speed_limit"], file, "force.speed_limit"),
         speed_limit_rot_deg_s=_positive(f["speed_limit_rot"], file, "force.speed_limit_rot"),
+        contact_threshold_n=_positive(f["contact_threshold"], file, "force.contact_threshold"),
+        contact_speed_limit_mm_s=_positive(f["contact_speed_limit"], file, "force.contact_speed_limit"),
         max_contact_force_n=_positive(f["max_contact_force"], file, "force.max_contact_force"),
     )
     c = tree["controller"]

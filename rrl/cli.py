@@ -106,9 +106,37 @@ def _run_check(args: argparse.Namespace) -> int:
     return status
 
 
+def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    from rrl.sim.run_cli import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_run(args: argparse.Namespace) -> int:
+    from rrl.sim.run_cli import run
+
+    return run(args)
+
+
+def _add_design_arguments(parser: argparse.ArgumentParser) -> None:
+    from rrl.control.design_cli import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_design(args: argparse.Namespace) -> int:
+    from rrl.control.design_cli import run
+
+    return run(args)
+
+
 COMMANDS: list[Command] = [
     Command("check", "check programs for errors without running them (exit 0: good, 1: errors)",
             _add_check_arguments, _run_check),
+    Command("run", "run a program on the virtual RIKO 106 (exit 0: done, 1: program errors, 2: robot fault)",
+            _add_run_arguments, _run_run),
+    Command("design", "design the force loop by discrete root locus: critical and design gains",
+            _add_design_arguments, _run_design),
 ]
 
 

@@ -45,7 +45,11 @@ class AdaptationSettings:
     quiet: int = 10  # samples below epsilon that end an event
     epsilon_sigmas: float = 4.0  # threshold on dF_f, in rms of its noise
     stiffness_range: float = 64.0  # k_hat within [k_design / range, k_design * range]
-    covariance_max: float = 1e3  # bound on P (in units of k_design^2)
+    # P is kept in units of 1 / psi_ref^2, psi_ref the regressor (filtered velocity) of
+    # a slow contact motion: 1 mm/s, or 0.01 rad/s for rotations. P0 trusts the first
+    # excited samples; the bound keeps P finite however long the excitation lasts.
+    covariance_initial: float = 1e2
+    covariance_max: float = 1e4
 
 
 def derivative_filter_noise_gain(sample_s: float, filter_time_s: float) -> float:
@@ -123,7 +127,8 @@ class StiffnessAdaptation:
         self.epsilon = settings.epsilon_sigmas * gain * np.asarray(force_noise, dtype=float)
         self.psi_min = settings.epsilon_sigmas * gain * np.asarray(position_noise, dtype=float)
         self.force_min = settings.epsilon_sigmas * np.asarray(force_noise, dtype=float)
-        self.p_max = settings.covariance_max / self.k_design**2
+        self._psi_ref = np.array([1e-3] * 3 + [1e-2] * 3)[: len(self.k_design)]
+        self.p_max = settings.covariance_max / self._psi_ref**2
         self._sample_s = sample_s
         self._pole = filter_pole_rad_s
         self.k_hat = self.k_design.copy()
@@ -136,7 +141,7 @@ class StiffnessAdaptation:
         self._dforce = StateVariableFilter(n, self._sample_s, self.settings.filter_time_s)
         self._dpos = StateVariableFilter(n, self._sample_s, self.settings.filter_time_s)
         self._lag = FirstOrderLag(n, self._sample_s, self._pole)
-        self.P = 1.0 / self.k_design**2 * 10.0
+        self.P = self.settings.covariance_initial / self._psi_ref**2
         self._window_left = np.zeros(n, dtype=int)
         self._quiet_count = np.full(n, self.settings.quiet, dtype=int)
         self.identifying = np.zeros(n, dtype=bool)

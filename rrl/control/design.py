@@ -142,9 +142,14 @@ def servo_force_plant_z(
     sample_s: float = SAMPLE_S,
     filter_pole_rad_s: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den) in z, descending powers, of ZOH → G1(s) → a/(s+a) → sample, per unit k.
+    """(num, den) in z, descending powers, of hold → G1(s) → a/(s+a) → sample, per unit k.
 
-    This is the step-invariant transform of G1(s)·a/(s+a), exact (matrix exponential).
+    The hold is the axis computer's: it interpolates the set points linearly, so the
+    input of G1 runs in a straight line from one sample to the next (first-order hold,
+    the ramp-invariant transform, exact for that input: scipy's ``foh``). Its output at
+    sample k already depends on the input sample k (the end of the ramp), which is why
+    the 2 samples of the loop's delay (rrl.sim.controller: a set point computed at tick m
+    is interpolated from m+1 to m+2) come on top of it without a hidden third.
     ``filter_pole_rad_s = inf`` leaves the filter out.
     """
     p = params if params is not None else paper_joint3()
@@ -162,8 +167,8 @@ def servo_force_plant_z(
         cc = np.array([[0.0, 0.0, 0.0, 1.0]])
     else:
         ac, bc, cc = a_cl, b_cl[:, None], c_cl[None, :]
-    phi, gam = zoh(ac, bc, sample_s)
-    zn, zd = signal.ss2tf(phi, gam, cc, np.zeros((1, 1)))
+    phi, gam, c_d, d_d, _ = signal.cont2discrete((ac, bc, cc, np.zeros((1, 1))), sample_s, method="foh")
+    zn, zd = signal.ss2tf(phi, gam, c_d, d_d)
     return _trim(zn[0]), _trim(zd)
 
 

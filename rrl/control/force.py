@@ -10,10 +10,15 @@ is the previous output plus this increment). The commanded pose is moved by thes
 increments (eq. 1: y_d = S x_f + (I - S) x_p); the caller moves it by the programmed
 velocities in the position-controlled directions.
 
-The increment is limited to the direction's free-space speed times the period, the way
-URScript's force_mode limits TCP speed in compliant axes: a force-controlled direction
-with no contact approaches at a bounded speed, and the clamp also bounds the
-integrator (no wind-up while the tool moves towards the surface).
+In free space the motion is limited to the direction's speed limit, as URScript's
+force_mode limits the TCP speed of compliant axes: a force-controlled direction with no
+contact approaches at a bounded speed. A translational direction is in free space while
+its measured force is below the contact threshold; once contact is sensed the PI law
+acts with only the much higher contact speed limit (the loop's own dynamics, stable or
+not, are what the design is about; the limit keeps an unstable loop's set points within
+what the joints can follow, so it bounces instead of faulting), and it takes over
+without a jump. Rotational directions are always limited: a torque
+cannot tell free space from contact.
 """
 
 from __future__ import annotations
@@ -86,10 +91,21 @@ class HybridForceLaw:
     the integral by (K_old - K_new) e so that x_f does not jump (bumpless transfer).
     """
 
-    def __init__(self, gains: np.ndarray, pi_zero: float, speed_limit: np.ndarray, period_s: float) -> None:
+    def __init__(
+        self,
+        gains: np.ndarray,
+        pi_zero: float,
+        speed_limit: np.ndarray,
+        period_s: float,
+        contact_threshold_n: float,
+        contact_speed_limit_m_s: float,
+    ) -> None:
         self.gains = np.asarray(gains, dtype=float).copy()
         self.pi_zero = float(pi_zero)
         self._max_step = np.asarray(speed_limit, dtype=float) * period_s
+        self._max_contact_step = contact_speed_limit_m_s * period_s
+        self.contact_threshold_n = float(contact_threshold_n)
+        self._translational = np.array([True, True, True, False, False, False])
         self.selection = Selection((0, 0, 0, 0, 0, 0))
         self.desired = np.zeros(6)
         self._mask = np.zeros(6, dtype=bool)
@@ -105,6 +121,7 @@ class HybridForceLaw:
         self._previous_error = np.zeros(6)
         self._previous_clamped = np.zeros(6, dtype=bool)
         self.clamped = np.zeros(6, dtype=bool)
+        self.free_space = np.ones(6, dtype=bool)
 
     def set_gains(self, gains: np.ndarray) -> None:
         """New gains without a jump of x_f (bumpless transfer)."""
@@ -118,13 +135,20 @@ class HybridForceLaw:
 
     def step(self, channels: np.ndarray) -> np.ndarray:
         """Position-offset increment (tool frame, m / rad) for this sample."""
-        e = self.error(channels)
+        measured = self.selection.measured(channels)
+        e = np.where(self._mask, self.desired - measured, 0.0)
         self._integral += np.where(
             self._previous_clamped, 0.0, self.gains * (1.0 - self.pi_zero) * self._previous_error
         )
+        free = ~self._translational | (np.abs(measured) < self.contact_threshold_n)
+        # Contact sensed: the unlimited law starts from where the limited one got to.
+        touched = self.free_space & ~free
+        self._integral = np.where(touched, self._output - self.gains * e, self._integral)
+        self.free_space = free
         wanted = np.where(self._mask, self.gains * e + self._integral - self._output, 0.0)
-        increment = np.clip(wanted, -self._max_step, self._max_step)
-        self.clamped = np.abs(wanted) > self._max_step
+        limit = np.where(free, self._max_step, self._max_contact_step)
+        increment = np.clip(wanted, -limit, limit)
+        self.clamped = np.abs(wanted) > limit
         self._output += increment
         self._previous_error = e
         self._previous_clamped = self.clamped

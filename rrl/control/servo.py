@@ -255,6 +255,22 @@ class JointServos:
         v = p.k_v * (x[:, 3] - p.k_t * x[:, 1]) + p.k_vi * x[:, 2]
         return (v - p.k_b * x[:, 1]) / p.resistance
 
+    @property
+    def state_rows(self) -> np.ndarray:
+        """The live (n_joints, 7) state array [θ, θ', ∫e, u, τ_ext, q_d, q̇_d] (a view):
+        for callers that compose several steps into one linear map."""
+        return self._buf[self._cur]
+
+    @property
+    def position_law(self) -> np.ndarray:
+        """u = position_law · state row (7,): the position loop as a row product."""
+        return self._law.copy()
+
+    @property
+    def step_matrices(self) -> tuple[np.ndarray, ...]:
+        """The (7, 7) row maps of k = 0..max_ticks ticks."""
+        return self._steps
+
     # control ----------------------------------------------------------------------
     def command(self, q_desired: np.ndarray, qdot_desired: np.ndarray) -> None:
         """The axis computer's position-loop sample: u = K_p (q_d − q) + K_u q̇_d, then held."""

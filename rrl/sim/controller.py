@@ -35,6 +35,7 @@ from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
 from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
+from rrl.sim.frame import FrameStepper
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.world.workpiece import Contact
 from rrl.sim.world import build_sensor, build_workpiece, rotational_stiffness_per_n_per_m, tool_face
@@ -97,6 +98,7 @@ class Controller:
         q_home = np.radians(np.asarray(cell.home_deg, dtype=float))
         self.home_q = q_home
         self.servos.reset(q_home)
+        self._frames = FrameStepper(self.servos)
         self.q_cmd = q_home.copy()
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
@@ -117,7 +119,10 @@ class Controller:
         self.calibrated = False
         self.selection: Selection | None = None
         loop_gain, k_design = self._design()
-        self.force_law = HybridForceLaw(loop_gain / k_design, cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S)
+        self.force_law = HybridForceLaw(
+            loop_gain / k_design, cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S,
+            cell.force.contact_threshold_n, cell.force.contact_speed_limit_mm_s * MM,
+        )
         self.adaptive = cell.force.adaptive
         self.adaptation = StiffnessAdaptation(
             loop_gain, k_design, self._force_noise(), np.array([1e-6] * 3 + [1e-5] * 3),
@@ -194,6 +199,10 @@ class Controller:
 
     def _advance_plant_to_next_main_tick(self) -> None:
         target = self.tick + MAIN_TICKS - self.tick % MAIN_TICKS
+        if not self.fine_contact and self.tick % MAIN_TICKS == 0:
+            self._axis_q = self._frames.advance(self.tick, self._setpoints[0], self._setpoints[1], self._tau)
+            self.tick = target
+            return
         fine = self.fine_contact
         while self.tick < target:
             if self.tick % AXIS_TICKS == 0:
