@@ -180,7 +180,7 @@ def _merge(base: dict[str, Any], layer: Mapping[str, Any], file: str, prefix: st
         if dotted == "signals.input":
             if not isinstance(value, list):
                 raise ConfigError("must be an array of tables [[signals.input]]", file=file, key=dotted)
-            base.setdefault("signals", {})["input"] = value
+            base["input"] = value  # base is the [signals] table here
             continue
         if key not in base:
             known = ", ".join(sorted(base))

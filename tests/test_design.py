@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from rrl.cell import default_cell
 from rrl.control import design as fd
 from rrl.control import design_cli, model_table
 from rrl.control.servo import g1_tf, paper_joint3
@@ -18,8 +19,19 @@ from rrl.errors import UsageError
 
 
 def polys(**kw):
-    return fd._open_loop_polys(kw.get("delay_samples"), kw.get("model", "physical"), 0.997, None, 0.01,
-                               kw.get("filter_pole_rad_s"))
+    return fd._open_loop_polys(kw.get("delay_samples"), kw.get("model", "physical"), kw.get("pi_zero", 0.997),
+                               None, 0.01, kw.get("filter_pole_rad_s"))
+
+
+CELL_PI_ZERO = default_cell().force.pi_zero
+
+
+def dominant_damping(poles):
+    poles = np.asarray(poles)
+    pair = poles[poles.imag > 1e-9]
+    z = pair[np.argmax(np.abs(pair))]
+    s = np.log(z) / 0.01
+    return float(-s.real / abs(s))
 
 
 def max_pole(num, den, gain):
@@ -34,8 +46,8 @@ def test_paper_model_reproduces_printed_root_locus():
     assert d.design_loop_gain / d.critical_loop_gain == pytest.approx(0.455, abs=0.015)
 
 
-@pytest.mark.parametrize("kw", [{}, {"model": "paper"}, {"delay_samples": 0, "filter_pole_rad_s": 70.0},
-                                {"delay_samples": 4}])
+@pytest.mark.parametrize("kw", [{}, {"model": "paper"}, {"delay_samples": 1, "filter_pole_rad_s": 70.0},
+                                {"delay_samples": 4}, {"pi_zero": CELL_PI_ZERO}])
 def test_critical_gain_is_marginal(kw):
     num, den = polys(**kw)
     crit = fd._critical_gain(num, den)
@@ -49,10 +61,7 @@ def test_critical_gain_is_marginal(kw):
 def test_design_gain_gives_dominant_damping(zeta, model):
     d = fd.design_force_loop(1.0, zeta, model=model)
     poles = np.array(d.design_poles)
-    pair = poles[poles.imag > 1e-9]
-    z = pair[np.argmax(np.abs(pair))]
-    s = np.log(z) / 0.01
-    assert -s.real / abs(s) == pytest.approx(zeta, abs=0.01)
+    assert dominant_damping(poles) == pytest.approx(zeta, abs=0.01)
     assert np.max(np.abs(poles)) < 1.0
 
 
@@ -68,47 +77,87 @@ def test_gains_per_unit_stiffness():
     assert d1.design_gain_m_per_n == pytest.approx(d1.design_gain_mm_per_n / 1000.0)
 
 
-def test_default_design_figures():
+@pytest.mark.parametrize("pi_zero", [fd.PAPER_PI_ZERO, CELL_PI_ZERO])
+def test_default_design_properties(pi_zero):
+    d = fd.default_design() if pi_zero == fd.PAPER_PI_ZERO else fd.design_force_loop(pi_zero=pi_zero)
+    assert (d.stiffness_n_per_mm, d.damping, d.delay_samples, d.model, d.pi_zero) == (1.0, 0.5, 2, "physical",
+                                                                                     pi_zero)
+    num, den = polys(pi_zero=pi_zero)
+    assert abs(max_pole(num, den, d.critical_loop_gain) - 1.0) < 1e-6
+    assert dominant_damping(d.design_poles) == pytest.approx(0.5, abs=0.01)
+    assert max_pole(num, den, d.design_loop_gain) < 1.0
+    assert 0.0 < d.design_loop_gain < d.critical_loop_gain
+    np.testing.assert_allclose(np.sort_complex(np.array(d.design_poles)),
+                               np.sort_complex(np.roots(np.polyadd(den, d.design_loop_gain * num))), atol=1e-9)
+
+
+def test_default_design_is_cached_and_uses_the_paper_pi_zero():
     d = fd.default_design()
-    assert d is fd.default_design()  # cached
-    assert (d.stiffness_n_per_mm, d.damping, d.delay_samples, d.model) == (1.0, 0.5, 2, "physical")
-    assert d.critical_loop_gain == pytest.approx(1.886, rel=1e-3)
-    assert d.design_loop_gain == pytest.approx(0.502, rel=1e-3)
+    assert d is fd.default_design()
+    assert d == fd.design_force_loop()
+    assert d.pi_zero == fd.PAPER_PI_ZERO == 0.997
+
+
+def test_physical_model_needs_a_delay():
+    with pytest.raises(ValueError, match="physical model needs a delay of at least 1 sample"):
+        fd.design_force_loop(1.0, delay_samples=0)
+    with pytest.raises(ValueError, match="at least 1 sample"):
+        fd.open_loop(delay_samples=0)
+    # the printed G(z) has its delay inside: no extra sample is the paper model's default
+    assert fd.design_force_loop(model="paper", delay_samples=0).delay_samples == 0
+    assert fd.design_force_loop(delay_samples=1).critical_loop_gain > fd.design_force_loop().critical_loop_gain
 
 
 def test_four_times_stiffer_than_designed_is_unstable():
     """Paper Fig. 5: tuned for 1 N/mm, run at 4 N/mm -> the fixed-gain loop is unstable."""
-    d = fd.design_force_loop(1.0)
-    num, den = polys()
-    assert max_pole(num, den, 4.0 * d.design_loop_gain) > 1.0
-    assert max_pole(num, den, 1.0 * d.design_loop_gain) < 1.0
+    for pi_zero in (fd.PAPER_PI_ZERO, CELL_PI_ZERO):
+        d = fd.design_force_loop(1.0, pi_zero=pi_zero)
+        num, den = polys(pi_zero=pi_zero)
+        assert max_pole(num, den, 4.0 * d.design_loop_gain) > 1.0
+        assert max_pole(num, den, 1.0 * d.design_loop_gain) < 1.0
 
 
-def test_plant_dc_gain_one_and_matches_independent_discretisation():
-    num, den = fd.servo_force_plant_z(filter_pole_rad_s=math.inf)
+@pytest.mark.parametrize("filter_pole", [math.inf, fd.FILTER_POLE_RAD_S, 70.0])
+def test_plant_dc_gain_one_and_matches_independent_discretisation(filter_pole):
+    num, den = fd.servo_force_plant_z(filter_pole_rad_s=filter_pole)
     assert np.polyval(num, 1.0) / np.polyval(den, 1.0) == pytest.approx(1.0, rel=1e-9)
-    # the same G1 through scipy's own ZOH of the transfer function
-    n1, d1 = g1_tf(paper_joint3())
-    zn, zd, _ = signal.cont2discrete((n1, d1), 0.01, method="zoh")
-    for w in (0.01, 0.3, 1.0, 2.5):
-        z = np.exp(1j * w)
-        ours = np.polyval(num, z) / np.polyval(den, z)
-        ref = np.polyval(zn[0], z) / np.polyval(zd, z)
-        assert abs(ours - ref) < 1e-7 * abs(ref)
-    num_f, den_f = fd.servo_force_plant_z()
-    assert np.polyval(num_f, 1.0) / np.polyval(den_f, 1.0) == pytest.approx(1.0, rel=1e-9)
+    # first-order hold: the output at k depends on the input sample k (direct feed-through)
+    assert len(num) == len(den) and abs(num[0]) > 1e-6 * np.max(np.abs(num))
+    # independent construction: G1(s) a/(s+a) from the transfer functions, driven by a
+    # piecewise-linear input (the axis computer's interpolation), simulated on a grid 10x
+    # finer than the samples, read at the samples
+    n_c, d_c = g1_tf(paper_joint3())
+    if math.isfinite(filter_pole):
+        n_c, d_c = np.polymul(n_c, [filter_pole]), np.polymul(d_c, [1.0, filter_pole])
+    rng = np.random.default_rng(7)
+    u = np.r_[0.0, 0.0, rng.normal(size=60), np.ones(20)]
+    t = np.arange(u.size) * 0.01
+    t_fine = np.linspace(0.0, t[-1], 10 * (u.size - 1) + 1)
+    _, y_fine, _ = signal.lsim((n_c, d_c), np.interp(t_fine, t, u), t_fine)
+    ref = y_fine[::10]
+    _, y = signal.dlsim((num, den, 0.01), u)
+    assert np.max(np.abs(y[:, 0] - ref)) < 1e-9 * np.max(np.abs(ref))
 
 
 def test_open_and_closed_loop_objects():
     ol = fd.open_loop()
     assert isinstance(ol, signal.dlti) and ol.dt == 0.01
-    cl = fd.closed_loop(fd.default_design().design_loop_gain)
-    # integral action: the desired force is reached
-    assert np.polyval(cl.num, 1.0) / np.polyval(cl.den, 1.0) == pytest.approx(1.0, rel=1e-9)
-    # ...but slowly: the PI zero 0.997 leaves a closed-loop pole near 0.999 (~10 s)
-    _, y = cl.step(n=8000)
-    assert y[0][10, 0] == pytest.approx(0.5023 / 1.5023, abs=0.05)
-    assert y[0][-1, 0] == pytest.approx(1.0, abs=2e-3)
+    num, den = polys()
+    np.testing.assert_allclose(np.polymul(ol.num, den), np.polymul(num, ol.den), atol=1e-12)
+    settled = {}
+    for pi_zero in (fd.PAPER_PI_ZERO, CELL_PI_ZERO):
+        d = fd.design_force_loop(pi_zero=pi_zero)
+        cl = fd.closed_loop(d.design_loop_gain, pi_zero=pi_zero)
+        # integral action: the desired force is reached
+        assert np.polyval(cl.num, 1.0) / np.polyval(cl.den, 1.0) == pytest.approx(1.0, rel=1e-9)
+        slowest = max(np.roots(cl.den), key=abs)
+        assert abs(slowest.imag) < 1e-9  # a real pole sets the creep
+        settled[pi_zero] = (-0.01 / math.log(abs(slowest)), cl.step(n=100)[1][0][-1, 0])
+    # the paper's PI zero leaves a closed-loop pole near z = 1 (seconds); the cell's is fast
+    tau_paper, y_paper = settled[fd.PAPER_PI_ZERO]
+    tau_cell, y_cell = settled[CELL_PI_ZERO]
+    assert tau_paper > 5.0 and y_paper < 0.9
+    assert tau_cell < 0.5 and y_cell == pytest.approx(1.0, abs=0.02)
 
 
 def test_root_locus_branches():
@@ -119,6 +168,8 @@ def test_root_locus_branches():
 
 
 def test_design_rejects_bad_values():
+    with pytest.raises(ValueError, match="delay of at least 1 sample"):
+        fd.design_force_loop(1.0, delay_samples=0)
     with pytest.raises(ValueError):
         fd.design_force_loop(-1.0)
     with pytest.raises(ValueError):
@@ -146,21 +197,49 @@ def run_cli(*argv: str) -> str:
     return out.getvalue()
 
 
-def test_cli_text_summary():
-    text = run_cli()
-    assert "model physical, stiffness 1 N/mm, zeta 0.5, delay 2 samples" in text
-    assert "critical (unstable)           1.8861      1.8861    0.005389" in text
-    assert "design (zeta 0.5)             0.5023      0.5023    0.001435" in text
+def table_row(text, label):
+    """The numbers of the summary line that starts with label."""
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith(label))
+    return [math.nan if x == "n/a" else float(x) for x in line.strip()[len(label):].split()]
+
+
+@pytest.mark.parametrize("argv, pi_zero", [((), CELL_PI_ZERO), (("--pi-zero", "0.997"), 0.997),
+                                           (("--pi-zero", "0.95", "--stiffness", "2"), 0.95)])
+def test_cli_text_summary(argv, pi_zero):
+    text = run_cli(*argv)
+    stiffness = float(argv[argv.index("--stiffness") + 1]) if "--stiffness" in argv else 1.0
+    d = fd.design_force_loop(stiffness, 0.5, pi_zero=pi_zero)
+    assert f"model physical, stiffness {stiffness:g} N/mm, zeta 0.5, delay 2 samples" in text
+    assert f"PI zero {pi_zero:g}," in text
+    crit = table_row(text, "critical (unstable)")
+    design = table_row(text, "design (zeta 0.5)")
+    expected = [(d.critical_loop_gain, d.critical_gain_mm_per_n, d.critical_gain_rad_per_n),
+                (d.design_loop_gain, d.design_gain_mm_per_n, d.design_gain_rad_per_n)]
+    for got, want in zip((crit, design), expected):
+        assert got == pytest.approx(want, abs=1e-4, rel=1e-5)
+
+
+def test_cli_text_summary_paper():
     paper = run_cli("--model", "paper")
-    assert "78.5552" in paper and "34.8409" in paper
+    dp = fd.design_force_loop(model="paper")
+    assert dp.pi_zero == fd.PAPER_PI_ZERO and "PI zero 0.997," in paper
+    assert table_row(paper, "critical (unstable)")[0] == pytest.approx(dp.critical_loop_gain, abs=1e-4)
+    assert table_row(paper, "design (zeta 0.5)")[0] == pytest.approx(dp.design_loop_gain, abs=1e-4)
 
 
 def test_cli_json():
     data = json.loads(run_cli("--json", "--stiffness", "4", "--zeta", "0.5", "--delay", "2"))
-    for key in ("critical_gain", "design_gain", "zeta", "stiffness_n_per_mm", "units"):
+    for key in ("critical_gain", "design_gain", "zeta", "stiffness_n_per_mm", "units", "pi_zero"):
         assert key in data
+    d = fd.design_force_loop(4.0, 0.5, delay_samples=2, pi_zero=CELL_PI_ZERO)
     assert data["stiffness_n_per_mm"] == 4.0
-    assert data["critical_gain"] == pytest.approx(1.8861 / 4.0, rel=1e-4)
+    assert data["pi_zero"] == CELL_PI_ZERO
+    assert data["critical_gain"] == pytest.approx(d.critical_gain_mm_per_n, rel=1e-12)
+    assert data["design_gain"] == pytest.approx(d.design_gain_mm_per_n, rel=1e-12)
+    assert data["critical_loop_gain"] == pytest.approx(4.0 * data["critical_gain"], rel=1e-12)
+    paper = json.loads(run_cli("--json", "--model", "paper", "--pi-zero", "0.99"))
+    assert paper["pi_zero"] == 0.99
+    assert paper["design_gain"] == pytest.approx(fd.design_force_loop(model="paper", pi_zero=0.99).design_gain_mm_per_n)
 
 
 def test_cli_plot(tmp_path):
@@ -177,6 +256,8 @@ def test_cli_plot(tmp_path):
         (["--zeta", "1.2"], "--zeta must lie strictly between 0 and 1"),
         (["--zeta", "0"], "--zeta must lie"),
         (["--delay", "-1"], "--delay must be 0 or more"),
+        (["--delay", "0"], "at least 1 sample"),
+        (["--pi-zero", "1"], "--pi-zero must lie in"),
     ],
 )
 def test_cli_bad_values(argv, message):
@@ -200,5 +281,13 @@ def test_model_table_updates_block(tmp_path):
     model_table.main(["--write", str(doc)])
     text = doc.read_text(encoding="utf-8")
     assert "old" not in text and text.startswith("# Model\n\nbefore\n") and text.endswith("after\n")
-    assert "| this model (default) | 1.8861 | 0.5023 |" in text
+    d = fd.design_force_loop()
+    assert f"| this model (default) | {d.critical_loop_gain:.4f} | {d.design_loop_gain:.4f} |" in text
+    dc = fd.design_force_loop(pi_zero=CELL_PI_ZERO)
+    assert f"| PI zero of the built-in cell ({CELL_PI_ZERO:g}) | {dc.critical_loop_gain:.4f} | " in text
+    assert "paper-like: K_u = 0, a = 70 rad/s, delay 1 sample" in text
+    assert "see note" not in text  # every variant has a design
+    # the paper's printed G(z) poles (eq. 7), and its root locus
     assert "0.9521, 0.4948, 0.0102, -0.0083" in text
+    dp = fd.design_force_loop(model="paper")
+    assert f"| {dp.critical_loop_gain:.2f} (printed-G units) | {dp.design_loop_gain:.2f} (printed-G units) |" in text

@@ -14,7 +14,7 @@ import pytest
 from rrl.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = sorted(ROOT.glob("tests/check/*.rrl")) + sorted(ROOT.glob("programs/*.rrl"))
+CASES = sorted(ROOT.glob("tests/check/*.rrl")) + sorted(ROOT.glob("programs/**/*.rrl"))
 
 
 def _expected_path(program: Path) -> Path:
@@ -39,5 +39,5 @@ def test_check_output(program: Path, capsys: pytest.CaptureFixture[str], monkeyp
 
 def test_every_program_checks() -> None:
     """The shipped programs are good programs."""
-    for program in ROOT.glob("programs/*.rrl"):
+    for program in ROOT.glob("programs/**/*.rrl"):
         assert _expected_path(program).read_text(encoding="utf-8").endswith("exit status: 0\n"), program

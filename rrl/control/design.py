@@ -2,8 +2,11 @@
 
 The open loop of position-based force control in one direction, sampled at T_s::
 
-    x_f ─► ZOH(T_s) ─► G1(s) ─► k (x − x_c) ─► a/(s + a) ─► sample ─► z^-d ─► C(z) ─► x_f
-                       servo    environment    anti-alias            delay   PI, eq. (9)
+    x_f ─► FOH(T_s) ─► G1(s) ─► k (x − x_c) ─► a/(s + a) ─► sample ─► z^-d ─► C(z) ─► x_f
+           interp.     servo    environment    anti-alias            delay   PI, eq. (9)
+
+The hold is first order because the axis computer interpolates the set points linearly
+(see :func:`servo_force_plant_z`); the physical model therefore needs ``d >= 1``.
 
 with ``C(z) = K (z − ζ)/(z − 1)``, i.e. the law ``x_f(k) = x_f(k−1) + K (e(k) − ζ e(k−1))``.
 ``G1(s)`` is the closed position loop of :mod:`rrl.control.servo` (analog, as the paper
@@ -120,6 +123,10 @@ def _check(model: str, pi_zero: float, delay_samples: int, sample_s: float) -> N
         raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     if delay_samples < 0:
         raise ValueError(f"delay_samples must be >= 0, got {delay_samples}")
+    if model == "physical" and delay_samples < 1:
+        # The interpolated set point reaches the plant within the sample it is computed
+        # for: with no delay the force at k would depend on the force at k.
+        raise ValueError("the physical model needs a delay of at least 1 sample (the set point of tick k acts after k)")
     if not sample_s > 0.0:
         raise ValueError(f"sample_s must be > 0, got {sample_s}")
     if not -1.0 < pi_zero < 1.0:
@@ -400,5 +407,8 @@ def _design_cached(stiffness, damping, delay, model, pi_zero, params, sample_s, 
 
 @functools.lru_cache(maxsize=1)
 def default_design() -> ForceLoopDesign:
-    """The simulator's default: physical model, 1 N/mm, ζ_d = 0.5, 2 samples delay."""
+    """Physical model, 1 N/mm, ζ_d = 0.5, 2 samples delay, the paper's PI zero 0.997.
+
+    The simulator designs with its cell's ``force.pi_zero`` (0.9 in the built-in cell).
+    """
     return design_force_loop()

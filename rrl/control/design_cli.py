@@ -37,6 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--model", choices=fd.MODELS, default="physical",
         help="physical: the joint model of rrl.control.servo; paper: the paper's printed G(z)",
     )
+    parser.add_argument(
+        "--pi-zero", type=float, default=None, metavar="ZETA_PI",
+        help="zero of the PI force law, eq. (9), in [0, 1) (default: the built-in cell's force.pi_zero "
+        "for the physical model, the paper's 0.997 for the paper model)",
+    )
     parser.add_argument("--plot", metavar="OUT.png", default=None, help="draw the discrete root locus to a file")
     parser.add_argument("--json", action="store_true", help="print the design as JSON")
 
@@ -46,6 +51,8 @@ def _validate(args: argparse.Namespace) -> None:
         raise UsageError(f"--stiffness must be a positive number of N/mm, got {args.stiffness:g}")
     if not (math.isfinite(args.zeta) and 0.0 < args.zeta < 1.0):
         raise UsageError(f"--zeta must lie strictly between 0 and 1, got {args.zeta:g}")
+    if args.pi_zero is not None and not (math.isfinite(args.pi_zero) and 0.0 <= args.pi_zero < 1.0):
+        raise UsageError(f"--pi-zero must lie in [0, 1), got {args.pi_zero:g}")
     if args.delay is not None and args.delay < 0:
         raise UsageError(f"--delay must be 0 or more samples, got {args.delay}")
 
@@ -134,7 +141,15 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     out = out if out is not None else sys.stdout
     _validate(args)
     try:
-        d = fd.design_force_loop(args.stiffness, args.zeta, delay_samples=args.delay, model=args.model)
+        pi_zero = args.pi_zero
+        if pi_zero is None:
+            if args.model == "physical":
+                from rrl.cell import default_cell
+
+                pi_zero = default_cell().force.pi_zero
+            else:
+                pi_zero = fd.PAPER_PI_ZERO
+        d = fd.design_force_loop(args.stiffness, args.zeta, delay_samples=args.delay, model=args.model, pi_zero=pi_zero)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
     if args.plot:

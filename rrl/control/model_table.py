@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rrl.cell import default_cell
 from rrl.control import design as fd
 from rrl.control.servo import continuous_poles, paper_joint3
 
@@ -47,14 +48,23 @@ def _plant_poles_zeros(**kw) -> tuple[np.ndarray, np.ndarray]:
     return np.array(poles), np.array(zeros)
 
 
+def _cell_pi_zero() -> float:
+    return default_cell().force.pi_zero
+
+
+# The physical model has a first-order hold (the axis computer's linear interpolation),
+# which feeds the input sample k through to the output at k; it needs at least one
+# sample of delay. The paper-like chain therefore takes one: FOH plus one sample has
+# relative degree 1, like the printed G(z) of eq. 7 (ZOH, no extra delay).
 VARIANTS = (
     ("this model (default)", {}),
+    ("PI zero of the built-in cell", {"pi_zero": None}),
     ("delay 1 sample", {"delay_samples": 1}),
     ("delay 3 samples", {"delay_samples": 3}),
     ("no anti-alias filter", {"filter_pole_rad_s": math.inf}),
     ("K_u = 0 (no feed-forward)", {"params": replace(paper_joint3(), k_u=0.0)}),
-    ("paper-like: K_u = 0, a = 70 rad/s, no extra delay",
-     {"params": replace(paper_joint3(), k_u=0.0), "filter_pole_rad_s": 70.0, "delay_samples": 0}),
+    ("paper-like: K_u = 0, a = 70 rad/s, delay 1 sample",
+     {"params": replace(paper_joint3(), k_u=0.0), "filter_pole_rad_s": 70.0, "delay_samples": 1}),
 )
 
 
@@ -71,7 +81,7 @@ def tables() -> str:
            f"{', '.join(f'{x.real:.1f}' for x in sorted(s_paper, key=lambda v: -v.real))} (and z = -0.0083) |",
            ""]
 
-    out += ["**Discrete force-loop plant, ZOH → G1 → filter → delay, without the PI controller "
+    out += ["**Discrete force-loop plant, FOH → G1 → filter → delay, without the PI controller "
             "(z-plane, T_s = 0.01 s)**", "", "| model | poles | zeros |", "|---|---|---|"]
     for name, kw in VARIANTS[:1] + VARIANTS[-1:]:
         poles, zeros = _plant_poles_zeros(**dict(kw))
@@ -79,11 +89,15 @@ def tables() -> str:
     out.append(f"| paper, printed G(z) (eq. 7) | {_roots(paper_poles)} | {_roots(np.roots(fd.PAPER_G_NUM))} |")
     out.append("")
 
-    out += ["**Force gains, PI zero 0.997, dominant damping 0.5** (loop gain L = K k, dimensionless; "
+    out += ["**Force gains, PI zero 0.997 (the paper's) unless stated, dominant damping 0.5** (loop gain L = K k, dimensionless; "
             "K in mm/N at 1 N/mm equals L; rad/N at K_se = 350 N/rad)", "",
             "| model | critical L | ζ = 0.5 L | ratio | critical rad/N | ζ = 0.5 rad/N |",
             "|---|---|---|---|---|---|"]
     for name, kw in VARIANTS:
+        kw = dict(kw)
+        if "pi_zero" in kw and kw["pi_zero"] is None:
+            kw["pi_zero"] = _cell_pi_zero()
+            name = f"{name} ({kw['pi_zero']:g})"
         try:
             d = fd.design_force_loop(1.0, 0.5, **kw)
         except ValueError:

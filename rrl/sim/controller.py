@@ -300,7 +300,8 @@ class Controller:
                 f"joint {j + 1} would reach {math.degrees(value):.1f} deg, its limit is {math.degrees(limit):.1f} deg",
             )
         qdot = np.abs(q_new - self._setpoints[2]) / MAIN_PERIOD_S
-        over = qdot > self.arm.limits.velocity_rad_s
+        # A joint move at 100 % runs its slowest joint exactly at the limit: allow rounding.
+        over = qdot > self.arm.limits.velocity_rad_s * (1.0 + 1e-9)
         if over.any():
             j = int(np.argmax(qdot / self.arm.limits.velocity_rad_s))
             raise self.fault(
@@ -349,9 +350,14 @@ class Controller:
         result: IKResult = (self.arm.ik_step if fast else self.arm.ik)(target, self.tool, seed)
         if not result.ok or result.q is None:
             code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
-            where = ", ".join(f"{v:.1f}" for v in matrix_to_pose(target))
-            detail = f": {result.detail}" if getattr(result, "detail", "") else ""
-            raise self.fault(code, f"pose [{where}] cannot be reached{detail}")
+            where = "[" + " ".join(f"{round(v, 1) + 0.0:.1f}" for v in matrix_to_pose(target)) + "]"
+            detail = getattr(result, "detail", "") or "no joint solution"
+            what = {
+                "E_UNREACHABLE": f"pose {where} is out of reach: {detail}",
+                "E_JOINT_LIMIT": f"pose {where} is beyond a joint limit: {detail}",
+                "E_SINGULAR": f"pose {where} is too close to a singularity: {detail}",
+            }[code]
+            raise self.fault(code, what)
         return result.q
 
     def set_tool(self, number: int, pose: np.ndarray) -> None:

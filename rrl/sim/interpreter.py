@@ -63,10 +63,13 @@ class FtrackSummary:
         return "\n".join(rows)
 
 
-def summarise_ftrack(line: int, motion: motions.ForceTrack, start_s: float, end_s: float) -> FtrackSummary:
+def summarise_ftrack(line: int, motion: motions.ForceTrack, start_s: float, end_s: float) -> FtrackSummary | None:
+    """The force summary of an FTRACK; None when it controlled no force."""
     mask = motion.selection.force_mask
     idx = np.flatnonzero(mask)
-    if not motion.samples or idx.size == 0:
+    if idx.size == 0:
+        return None
+    if not motion.samples:
         return FtrackSummary(line, start_s, end_s, None, ())
     times = np.array([t for t, _ in motion.samples])
     measured = np.array([m for _, m in motion.samples])[:, idx]
@@ -239,7 +242,9 @@ class Interpreter:
         try:
             c.run(motion)
         finally:
-            self.ftracks.append(summarise_ftrack(s.span.line, motion, start, c.time_s))
+            summary = summarise_ftrack(s.span.line, motion, start, c.time_s)
+            if summary is not None:
+                self.ftracks.append(summary)
 
     # ------------------------------------------------------------ values
 
