@@ -25,6 +25,14 @@ the tool stays in contact: a stiffer stretch raises the loop gain, the loop star
 ring, the ringing is excitation, a window opens and the gain comes down before the
 ringing grows. The covariance is bounded (no blow-up without excitation: it is not
 updated at all then).
+
+Torque directions pressed by a flat face have a tilt stiffness that is the normal
+stiffness times the face's mean squared lever arm, so while a force direction is
+controlled the torque directions take their stiffness from its estimate (scaled by
+the same ratio as at the design point) rather than from their own regression: the
+torques are small, noisy, and change with the normal force at a fixed tilt, which a
+regression on the tilt alone reads as a wrong stiffness. Without a controlled force
+direction, torque directions are identified on their own.
 """
 
 from __future__ import annotations
@@ -164,6 +172,9 @@ class StiffnessAdaptation:
             mask & excited & (self._window_left > 0)
             & (np.abs(dx) > self.psi_min) & (np.abs(force) > self.force_min)
         )  # fmt: skip
+        translational = mask[:3]
+        if translational.any():
+            use[3:] = False  # torque directions follow the force direction (docstring)
         self.identifying = use
         if self.active and use.any():
             lam = self.settings.forgetting
@@ -172,5 +183,8 @@ class StiffnessAdaptation:
             k = self.k_hat[use] + gain * (dF[use] - psi * self.k_hat[use])
             self.k_hat[use] = np.clip(k, self.k_min[use], self.k_max[use])
             self.P[use] = np.minimum((P - gain * psi * P) / lam, self.p_max[use])
+        if self.active and translational.any():
+            ratio = float(np.mean(self.k_hat[:3][translational] / self.k_design[:3][translational]))
+            self.k_hat[3:] = self.k_design[3:] * ratio
         self._window_left = np.maximum(self._window_left - 1, 0)
         return self.gains()
