@@ -145,15 +145,19 @@ def test_force_along_local_normal_on_a_slope(slope):
     n = np.array([-math.sin(alpha), 0.0, math.cos(alpha)])
     x_c = 50.0
     on_surface = np.array([x_c, 0.0, x_c * slope])
-    # face parallel to the surface, pressed by d along the normal: pure normal force
+    # The compliance acts along W's z: a point pressed by d along the normal overlaps the
+    # surface by d / cos(alpha) along z; the spring force k * overlap is the z component
+    # of a force along the normal, so its magnitude is k d / cos^2(alpha).
     R_aligned = rot_y(-alpha) @ R_DOWN  # rot_y(-alpha) turns Z_W into n
     c = wp.contact(pose(R_aligned, on_surface - d * n))
-    np.testing.assert_allclose(c.wrench, [0.0, k * d, 0.0, 0.0, 0.0, 0.0], atol=1e-9)
-    # tool upright on the slope: the force on the work still points along -n
+    np.testing.assert_allclose(c.wrench, [0.0, k * d / math.cos(alpha) ** 2, 0.0, 0.0, 0.0, 0.0], atol=1e-9)
+    # tool upright on the slope: the force on the work still points along -n, and the
+    # reported normal force is its z component, k times the overlap
     c = wp.contact(pose(R_DOWN, on_surface - d * n))
     F_w = R_DOWN @ c.wrench[:3]
     np.testing.assert_allclose(F_w / np.linalg.norm(F_w), -n, atol=1e-12)
-    assert c.normal_force_n == pytest.approx(np.linalg.norm(F_w), rel=1e-12)
+    # (rel 1e-9: cos and sin come from linear interpolation in the profile table)
+    assert c.normal_force_n == pytest.approx(np.linalg.norm(F_w) * math.cos(alpha), rel=1e-9)
 
 
 def test_stiffness_gradient():

@@ -8,8 +8,14 @@ linearly in a table and never calls scipy.
 
 The tool face is a disc normal to the tool's approach axis (+y), centred at the TCP and
 sampled by a fixed set of points (a centre and rings). Each point is a unilateral spring
-of stiffness ``k(x) / n_points`` along the local surface normal: it pushes, never pulls,
-so a bouncing tool really leaves the surface. The summed wrench is the one the tool
+of stiffness ``k(x) / n_points``: it pushes, never pulls, so a bouncing tool really
+leaves the surface. The spring is compressed by the point's overlap with the surface
+along W's z, and its force acts along the local surface normal with z component
+``k/n * overlap`` (frictionless contact pushes along the normal; the slope adds a
+sideways part). The compliance stands for the sensor, tool and work in series, whose
+deflection at the paper's 1 N/mm is tens of mm at the working force: it acts along the
+work's normal direction, so a step in the surface moves the tool by the step, and a
+slope does not read as a softer surface. The summed wrench is the one the tool
 exerts ON the work, at the TCP, in the tool frame (docs/design.md): pressing along +y
 gives ``fy > 0``; a face tilted against the surface gives torques about the two axes in
 the face plane. docs/world.md derives the numbers.
@@ -189,9 +195,9 @@ class Contact:
     """The contact state for one tool pose.
 
     ``wrench``: [fx fy fz mx my mz] the tool exerts on the work, at the TCP, in the tool
-    frame (N, Nm). ``normal_force_n``: sum of the point spring forces along the surface
-    normals (N, >= 0). ``penetration_mm``: deepest point along the normal (mm); negative
-    is the gap when clear, ``-inf`` when no face point is over the workpiece.
+    frame (N, Nm). ``normal_force_n``: the contact force along W's z, the sum of the point
+    springs (N, >= 0). ``penetration_mm``: deepest overlap along W's z (mm); negative is
+    the gap when clear, ``-inf`` when no face point is over the workpiece.
     """
 
     wrench: np.ndarray
@@ -310,18 +316,21 @@ class Workpiece:
             r = s - i
             h0, dh, c0, dc, s0, ds = table[i]
             cos_a = c0 + r * dc
-            # Distance below the local tangent plane: exact on a plane of any slope.
-            depth = (h0 + r * dh - (az_u * pu + az_v * pv + tz)) * cos_a
+            # Overlap along W's z, the axis the contact's compliance acts along (see the
+            # module docstring: the deflection is tens of mm at 1 N/mm, so measuring it
+            # from the local tangent plane would make a slope look like a softer surface).
+            depth = h0 + r * dh - (az_u * pu + az_v * pv + tz)
             if depth > deepest:
                 deepest = depth
             if depth <= 0.0:
                 continue
             f = depth * k0 if g == 0.0 else depth * max(k0 + g * x, 0.0)
             sin_a = s0 + r * ds
-            # The surface pushes the tool along n = (-sin, 0, cos); the tool pushes the
-            # work the other way.
-            px = f * sin_a
-            pz = -f * cos_a
+            # The surface pushes the tool along its normal n = (-sin, 0, cos) with the
+            # magnitude whose z component is the spring force f; the tool pushes the work
+            # the other way.
+            px = f * sin_a / cos_a
+            pz = -f
             if friction:
                 vn = cos_a * vz - sin_a * vx
                 tvx, tvy, tvz = vx + sin_a * vn, vy, vz - cos_a * vn  # tangential sliding
