@@ -256,6 +256,12 @@ class JointServos:
         return (v - p.k_b * x[:, 1]) / p.resistance
 
     @property
+    def is_linear(self) -> bool:
+        """True when stepping is linear in the state and inputs, so steps may be composed
+        into one map (rrl.sim.frame). Nonlinear joint effects must return False."""
+        return True
+
+    @property
     def state_rows(self) -> np.ndarray:
         """The live (n_joints, 7) state array [θ, θ', ∫e, u, τ_ext, q_d, q̇_d] (a view):
         for callers that compose several steps into one linear map."""

@@ -199,7 +199,7 @@ class Controller:
 
     def _advance_plant_to_next_main_tick(self) -> None:
         target = self.tick + MAIN_TICKS - self.tick % MAIN_TICKS
-        if not self.fine_contact and self.tick % MAIN_TICKS == 0:
+        if not self.fine_contact and self.servos.is_linear and self.tick % MAIN_TICKS == 0:
             self._axis_q = self._frames.advance(self.tick, self._setpoints[0], self._setpoints[1], self._tau)
             self.tick = target
             return
@@ -211,7 +211,7 @@ class Controller:
             if fine:
                 self._fine_plant(nxt - self.tick)
             else:
-                self.servos.advance(nxt - self.tick, self._tau)
+                self.servos.advance(nxt - self.tick, self._tau)  # held over the period
             self.tick = nxt
 
     def _axis_computer(self) -> None:
