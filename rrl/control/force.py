@@ -103,9 +103,9 @@ class HybridForceLaw:
         self.gains = np.asarray(gains, dtype=float).copy()
         self.pi_zero = float(pi_zero)
         self._max_step = np.asarray(speed_limit, dtype=float) * period_s
+        self._max_step_list = self._max_step.tolist()
         self._max_contact_step = contact_speed_limit_m_s * period_s
         self.contact_threshold_n = float(contact_threshold_n)
-        self._translational = np.array([True, True, True, False, False, False])
         self.selection = Selection((0, 0, 0, 0, 0, 0))
         self.desired = np.zeros(6)
         self._mask = np.zeros(6, dtype=bool)
@@ -116,18 +116,24 @@ class HybridForceLaw:
         self.selection = selection
         self._mask = selection.force_mask
         self.desired = np.where(self._mask, desired, 0.0)
-        self._integral = np.zeros(6)
-        self._output = np.zeros(6)  # x_f as applied so far
-        self._previous_error = np.zeros(6)
-        self._previous_clamped = np.zeros(6, dtype=bool)
-        self.clamped = np.zeros(6, dtype=bool)
-        self.free_space = np.ones(6, dtype=bool)
+        # Per-direction state as Python floats: at most six short loops per 10 ms are
+        # cheaper than a dozen numpy calls on 6-vectors.
+        self._active = [i for i, s in enumerate(selection.values) if s]
+        self._wiring = [(abs(s) - 1, 1.0 if s > 0 else -1.0) for s in selection.values]
+        self._desired = self.desired.tolist()
+        self._integral = [0.0] * 6
+        self._output = [0.0] * 6  # x_f as applied so far
+        self._previous_error = [0.0] * 6
+        self._previous_clamped = [False] * 6
+        self.clamped = [False] * 6
+        self.free_space = [True] * 6
 
     def set_gains(self, gains: np.ndarray) -> None:
         """New gains without a jump of x_f (bumpless transfer)."""
-        gains = np.asarray(gains, dtype=float)
-        self._integral += (self.gains - gains) * self._previous_error
-        self.gains = gains.copy()
+        new = np.asarray(gains, dtype=float)
+        for i, (old_k, new_k) in enumerate(zip(self.gains.tolist(), new.tolist())):
+            self._integral[i] += (old_k - new_k) * self._previous_error[i]
+        self.gains = new.copy()
 
     def error(self, channels: np.ndarray) -> np.ndarray:
         """F_d - F in the force-controlled directions, 0 elsewhere."""
@@ -135,24 +141,31 @@ class HybridForceLaw:
 
     def step(self, channels: np.ndarray) -> np.ndarray:
         """Position-offset increment (tool frame, m / rad) for this sample."""
-        measured = self.selection.measured(channels)
-        e = np.where(self._mask, self.desired - measured, 0.0)
-        self._integral += np.where(
-            self._previous_clamped, 0.0, self.gains * (1.0 - self.pi_zero) * self._previous_error
-        )
-        free = ~self._translational | (np.abs(measured) < self.contact_threshold_n)
-        # Contact sensed: the unlimited law starts from where the limited one got to.
-        touched = self.free_space & ~free
-        self._integral = np.where(touched, self._output - self.gains * e, self._integral)
-        self.free_space = free
-        wanted = np.where(self._mask, self.gains * e + self._integral - self._output, 0.0)
-        limit = np.where(free, self._max_step, self._max_contact_step)
-        increment = np.clip(wanted, -limit, limit)
-        self.clamped = np.abs(wanted) > limit
-        self._output += increment
-        self._previous_error = e
-        self._previous_clamped = self.clamped
-        return increment
+        values = channels.tolist()
+        gains = self.gains.tolist()
+        one_minus_zero = 1.0 - self.pi_zero
+        out = [0.0] * 6
+        for i in self._active:
+            channel, sign = self._wiring[i]
+            measured = sign * values[channel]
+            e = self._desired[i] - measured
+            k = gains[i]
+            if not self._previous_clamped[i]:
+                self._integral[i] += k * one_minus_zero * self._previous_error[i]
+            free = i >= 3 or abs(measured) < self.contact_threshold_n
+            if self.free_space[i] and not free:
+                # Contact sensed: the unlimited law starts from where the limited one got to.
+                self._integral[i] = self._output[i] - k * e
+            self.free_space[i] = free
+            wanted = k * e + self._integral[i] - self._output[i]
+            limit = self._max_step_list[i] if free else self._max_contact_step
+            increment = min(max(wanted, -limit), limit)
+            self.clamped[i] = increment != wanted
+            self._output[i] += increment
+            self._previous_error[i] = e
+            self._previous_clamped[i] = self.clamped[i]
+            out[i] = increment
+        return np.array(out)
 
     def gains_in_use(self) -> np.ndarray:
         """Gains of the force-controlled directions (0 elsewhere), SI."""

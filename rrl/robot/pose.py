@@ -51,6 +51,16 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     return np.array([roll, pitch, yaw])
 
 
+def matrix_to_rpy_many(R: np.ndarray) -> np.ndarray:
+    """:func:`matrix_to_rpy` of a stack of rotation matrices, shape (n, 3, 3) -> (n, 3)."""
+    R = np.asarray(R, dtype=float)
+    pitch = np.arctan2(-R[:, 2, 0], np.hypot(R[:, 0, 0], R[:, 1, 0]))
+    locked = np.hypot(R[:, 2, 1], R[:, 2, 2]) < 1e-12
+    roll = np.where(locked, 0.0, np.arctan2(R[:, 2, 1], R[:, 2, 2]))
+    yaw = np.where(locked, np.arctan2(-R[:, 0, 1], R[:, 1, 1]), np.arctan2(R[:, 1, 0], R[:, 0, 0]))
+    return np.stack((roll, pitch, yaw), axis=1)
+
+
 def pose_to_matrix(pose: Sequence[float]) -> np.ndarray:
     """4x4 matrix (metres) of a user pose ``[x, y, z, roll, pitch, yaw]`` (mm, deg)."""
     p = np.asarray(pose, dtype=float)

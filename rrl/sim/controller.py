@@ -34,7 +34,7 @@ from rrl.control.force import HybridForceLaw, Selection
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
-from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
+from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix
 from rrl.sim.frame import FrameStepper
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.world.workpiece import Contact
@@ -71,11 +71,18 @@ def _skew(w: np.ndarray) -> np.ndarray:
 
 def rotation_from_vector(w: np.ndarray) -> np.ndarray:
     """Rodrigues: the rotation by angle |w| about w (rad)."""
-    angle = math.sqrt(float(w @ w))
+    x, y, z = (float(v) for v in w)
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-12:
-        return np.eye(3) + _skew(w)
-    k = _skew(w / angle)
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+        return np.array(((1.0, -z, y), (z, 1.0, -x), (-y, x, 1.0)))
+    s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
+    return np.array(
+        (
+            (1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
+            (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
+            (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)),
+        )
+    )
 
 
 def move_in_tool(T: np.ndarray, twist: np.ndarray) -> np.ndarray:
@@ -99,6 +106,8 @@ class Controller:
         self.home_q = q_home
         self.servos.reset(q_home)
         self._frames = FrameStepper(self.servos)
+        # largest joint step per 10 ms set point (rad), with room for rounding
+        self._joint_speed_limits = (self.arm.limits.velocity_rad_s * MAIN_PERIOD_S * (1.0 + 1e-9)).tolist()
         self.q_cmd = q_home.copy()
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
@@ -292,23 +301,22 @@ class Controller:
         q_new = self.q_cmd
         if not np.all(np.isfinite(q_new)):
             raise self.fault("E_DIVERGED", "the commanded joint set point is not finite")
-        violation = self.arm.limit_violation(q_new)
-        if violation is not None:
-            j, value, limit = violation
+        if not self.arm.within_limits(q_new):
+            j, value, limit = self.arm.limit_violation(q_new)  # type: ignore[misc]
             raise self.fault(
                 "E_JOINT_LIMIT",
                 f"joint {j + 1} would reach {math.degrees(value):.1f} deg, its limit is {math.degrees(limit):.1f} deg",
             )
-        qdot = np.abs(q_new - self._setpoints[2]) / MAIN_PERIOD_S
         # A joint move at 100 % runs its slowest joint exactly at the limit: allow rounding.
-        over = qdot > self.arm.limits.velocity_rad_s * (1.0 + 1e-9)
-        if over.any():
-            j = int(np.argmax(qdot / self.arm.limits.velocity_rad_s))
-            raise self.fault(
-                "E_SPEED_LIMIT",
-                f"joint {j + 1} would move at {math.degrees(qdot[j]):.0f} deg/s, "
-                f"its limit is {math.degrees(self.arm.limits.velocity_rad_s[j]):.0f} deg/s",
-            )
+        previous = self._setpoints[2]
+        for j, (a, b, vmax) in enumerate(zip(q_new.tolist(), previous.tolist(), self._joint_speed_limits)):
+            if abs(a - b) > vmax:
+                speed, limit = abs(a - b) / MAIN_PERIOD_S, self.arm.limits.velocity_rad_s[j]
+                raise self.fault(
+                    "E_SPEED_LIMIT",
+                    f"joint {j + 1} would move at {math.degrees(speed):.0f} deg/s, "
+                    f"its limit is {math.degrees(limit):.0f} deg/s",
+                )
         # Servo lag: the TCP's distance from the set point the axis computer follows now
         # (the 20 ms pipeline to that set point is not lag).
         lag_mm = float(np.linalg.norm(self._J_ref[:3] @ (self._axis_q - self._q_ref))) / MM
@@ -334,12 +342,11 @@ class Controller:
                 self._fired.add(i)
 
     def _log(self) -> None:
-        pose = matrix_to_pose(self.T_act)
-        wrench = self.sensor.wrench_from_channels(self.channels)
-        gains = self.force_law.gains_in_use() * _GAIN_TO_USER
+        # Raw state only: poses, units and the wrench layout are converted once, for all
+        # rows together, in log_arrays (keeps the 10 ms loop short).
         self.log_rows.append(
-            (self.time_s, float(self.line), *pose, *np.degrees(self._q_ref), *wrench,
-             self.contact.normal_force_n, 1.0 if self.contact.in_contact else 0.0, *gains)
+            (self.tick, self.line, self.T_act, self._q_ref, self.channels,
+             self.contact.normal_force_n, self.contact.in_contact, self.force_law.gains_in_use())
         )  # fmt: skip
 
     # ------------------------------------------------------------ helpers for motions
@@ -366,5 +373,30 @@ class Controller:
         self.T_cmd = self.arm.tcp(self.q_cmd, self.tool)
 
     def log_arrays(self) -> dict[str, np.ndarray]:
-        data = np.array(self.log_rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
-        return {name: data[:, i].copy() for i, name in enumerate(LOG_COLUMNS)}
+        """The log: one array per LOG_COLUMNS name, one row per 10 ms main-CPU sample."""
+        n = len(self.log_rows)
+        out: dict[str, np.ndarray] = {}
+        if n == 0:
+            return {name: np.zeros(0) for name in LOG_COLUMNS}
+        ticks, lines, poses, qs, channels, f_contact, contact, gains = zip(*self.log_rows)
+        out["t"] = np.array(ticks, dtype=float) * TICK_S
+        out["line"] = np.array(lines, dtype=float)
+        T = np.array(poses)
+        rpy = np.degrees(matrix_to_rpy_many(T[:, :3, :3]))
+        for i, name in enumerate(("x", "y", "z")):
+            out[name] = T[:, i, 3] / MM
+        for i, name in enumerate(("roll", "pitch", "yaw")):
+            out[name] = rpy[:, i]
+        q = np.degrees(np.array(qs))
+        for j in range(6):
+            out[f"q{j + 1}"] = q[:, j]
+        wrench = np.zeros((n, 6))
+        wrench[:, list(self.sensor.channel_component)] = np.array(channels)
+        for i, name in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
+            out[name] = wrench[:, i]
+        out["f_contact"] = np.array(f_contact, dtype=float)
+        out["contact"] = np.array(contact, dtype=float)
+        g = np.array(gains) * _GAIN_TO_USER
+        for i, name in enumerate(("kf_x", "kf_y", "kf_z", "kf_roll", "kf_pitch", "kf_yaw")):
+            out[name] = g[:, i]
+        return {name: out[name] for name in LOG_COLUMNS}
