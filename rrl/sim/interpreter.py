@@ -222,6 +222,10 @@ class Interpreter:
 
     def _straight(self, target: np.ndarray) -> None:
         c = self.c
+        # The end must be reachable before the robot sets off (as VAL refuses a motion to
+        # a location out of reach); limits and singularities on the way are checked every
+        # 10 ms by the motion itself.
+        c.solve(target)
         fraction = c.speed_percent / 100.0
         c.run(
             motions.LinearMove(

@@ -61,8 +61,9 @@ def run(
 ) -> RunResult:
     """Run an RRL program on the virtual RIKO 106.
 
-    ``source_or_path``: a path to a .rrl file, a Source, or program text (a string with a
-    newline, or one that is not an existing file). ``cell``: a Cell, a cell file path, or
+    ``source_or_path``: a Path, a Source, or a string: a string with no newline that names
+    an existing file or ends in ``.rrl`` is a path (a missing one is a UsageError), any
+    other string is program text. ``cell``: a Cell, a cell file path, or
     None for ``P.cell.toml`` beside the program / the built-in cell. ``overrides``: dotted
     cell keys, e.g. ``{"workpiece.stiffness": 4}`` or ``["workpiece.stiffness=4"]``.
     A program that fails the check raises SourceError; robot faults are returned in
@@ -71,7 +72,9 @@ def run(
     path: Path | None = None
     if isinstance(source_or_path, Source):
         source = source_or_path
-    elif isinstance(source_or_path, Path) or ("\n" not in source_or_path and Path(source_or_path).is_file()):
+    elif isinstance(source_or_path, Path) or (
+        "\n" not in source_or_path and (source_or_path.endswith(".rrl") or Path(source_or_path).is_file())
+    ):
         path = Path(source_or_path)
         source = read_source(path)
     else:

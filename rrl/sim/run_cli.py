@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from rrl.errors import EXIT_FAULT, EXIT_OK, render
 
@@ -27,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     def show(line: str) -> None:
         print(line, flush=False)
 
-    result = run_program(args.file, args.cell, args.overrides, on_trace=None if args.quiet else show)
+    result = run_program(Path(args.file), args.cell, args.overrides, on_trace=None if args.quiet else show)
     # The log and the plot are written also after a fault: they show what led to it.
     if args.log:
         write_log_csv(result, args.log)
