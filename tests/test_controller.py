@@ -1,0 +1,151 @@
+"""The controller's parts against their definitions: frame stepping, the PI law, faults."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rrl.cell import default_cell
+from rrl.control.force import DIRECTION_COMPONENT, HybridForceLaw, Selection, direction_to_twist, twist_to_direction
+from rrl.control.servo import JointServos, paper_joint3
+from rrl.errors import RobotFault
+from rrl.lang.parser import parse_line
+from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S, next_event
+from rrl.sim.controller import Controller
+from rrl.sim.frame import FrameStepper
+from rrl.sim.interpreter import Interpreter
+
+
+def test_clock_has_no_rounding_between_rates() -> None:
+    assert AXIS_TICKS * TICK_S == pytest.approx(0.0016) and MAIN_TICKS * TICK_S == pytest.approx(0.01)
+    events = [0]
+    while events[-1] < 200:
+        events.append(next_event(events[-1]))
+    axis = [t for t in events if t % AXIS_TICKS == 0]
+    main = [t for t in events if t % MAIN_TICKS == 0]
+    assert len(axis) == 51 and len(main) == 9  # 80 ms: 50 axis and 8 main periods (+ t = 0)
+
+
+def _step_by_step(servos: JointServos, start: int, q_a: np.ndarray, q_b: np.ndarray, tau: np.ndarray) -> None:
+    """The axis computer and plant, one event at a time (the definition)."""
+    tick, end = start, start + MAIN_TICKS
+    while tick < end:
+        if tick % AXIS_TICKS == 0:
+            phase = (tick - start) / MAIN_TICKS
+            servos.command(q_a + phase * (q_b - q_a), (q_b - q_a) / MAIN_PERIOD_S)
+        nxt = min(tick + AXIS_TICKS - tick % AXIS_TICKS, end)
+        servos.advance(nxt - tick, tau)
+        tick = nxt
+
+
+def test_frame_stepper_equals_step_by_step_stepping() -> None:
+    rng = np.random.default_rng(3)
+    a, b = JointServos(paper_joint3()), JointServos(paper_joint3())
+    q0 = rng.uniform(-1, 1, 6)
+    a.reset(q0)
+    b.reset(q0)
+    frames = FrameStepper(a)
+    q_prev = q0.copy()
+    for m in range(16):  # two full 80 ms patterns, every phase of the two rates
+        q_next = q_prev + rng.uniform(-0.01, 0.01, 6)
+        tau = rng.uniform(-5, 5, 6)
+        frames.advance(m * MAIN_TICKS, q_prev, q_next, tau)
+        _step_by_step(b, m * MAIN_TICKS, q_prev, q_next, tau)
+        q_prev = q_next
+        np.testing.assert_allclose(a.state_rows, b.state_rows, rtol=1e-9, atol=1e-12)
+
+
+def _law(threshold: float = 1e9) -> HybridForceLaw:
+    return HybridForceLaw(np.full(6, 1e-3), 0.9, np.full(6, 1.0), 0.01, threshold, 10.0)
+
+
+def test_pi_law_is_equation_9_while_unlimited() -> None:
+    """Without limits the increments are K (e(k) - zeta e(k-1)), eq. (9)."""
+    law = _law(threshold=0.0)  # every translational direction 'in contact': contact limit only
+    law.start(Selection((0, 1, 0, 0, 0, 0)), np.array([0, 50.0, 0, 0, 0, 0]))
+    rng = np.random.default_rng(1)
+    law.step(np.array([20.0, 0.0, 0.0]))  # contact sensed: the law takes over without a jump
+    previous = 30.0
+    for _ in range(50):
+        measured = rng.uniform(0, 100)
+        e = 50.0 - measured
+        increment = law.step(np.array([measured, 0.0, 0.0]))  # FSEL 1 = channel 1
+        assert increment[1] == pytest.approx(1e-3 * (e - 0.9 * previous), rel=1e-12, abs=1e-15)
+        assert np.count_nonzero(increment) <= 1
+        previous = e
+
+
+def test_free_space_limit_and_wiring() -> None:
+    """In free space the increment is the speed limit; FSEL's sign and channel are used as wired."""
+    law = HybridForceLaw(np.full(6, 1e-3), 0.9, np.full(6, 0.02), 0.01, 3.0, 1.0)
+    law.start(Selection((0, -2, 0, 0, 0, 0)), np.array([0, 50.0, 0, 0, 0, 0]))
+    increment = law.step(np.array([0.0, -1.0, 0.0]))  # channel 2 reversed: +1 N, free space
+    assert increment[1] == pytest.approx(0.02 * 0.01)
+    assert law.error(np.array([0.0, -1.0, 0.0]))[1] == pytest.approx(49.0)
+
+
+def test_bumpless_gain_change() -> None:
+    law = _law(threshold=0.0)
+    law.start(Selection((0, 1, 0, 0, 0, 0)), np.array([0, 50.0, 0, 0, 0, 0]))
+    for measured in (10.0, 20.0, 30.0, 30.0):
+        steady = law.step(np.array([measured, 0.0, 0.0]))[1]
+    law.set_gains(np.full(6, 0.25e-3))
+    after = law.step(np.array([30.0, 0.0, 0.0]))[1]
+    # no jump of the offset: with the error steady, the next increment is the new gain's
+    # integral action alone, K_new (1 - zeta) e, as it was K_old (1 - zeta) e before
+    assert steady == pytest.approx(1e-3 * 0.1 * 20.0)
+    assert after == pytest.approx(0.25e-3 * 0.1 * 20.0)
+
+
+def test_directions_map_rotations_from_the_approach_axis() -> None:
+    # roll turns about the tool's approach axis y, pitch about x, yaw about z
+    assert DIRECTION_COMPONENT == (0, 1, 2, 4, 3, 5)
+    d = np.arange(6.0)
+    assert list(direction_to_twist(d)) == [0, 1, 2, 4, 3, 5]
+    assert np.array_equal(twist_to_direction(direction_to_twist(d)), d)
+
+
+def _execute(text: str, controller: Controller) -> None:
+    line = parse_line(text)
+    assert line is not None
+    Interpreter(controller).execute(line.statement)
+
+
+def test_ftrack_without_fsel_is_fault_e_no_fsel() -> None:
+    """The checker refuses such programs; a statement typed alone can still do it."""
+    c = Controller(default_cell())
+    with pytest.raises(RobotFault) as info:
+        _execute("FTRACK 0 10 0 0 0 0 UNTIL TIME 1", c)
+    assert info.value.code == "E_NO_FSEL"
+
+
+def test_diverging_state_is_fault_e_diverged() -> None:
+    c = Controller(default_cell())
+    c.servos.state_rows[:, 1] = np.nan
+    with pytest.raises(RobotFault) as info:
+        _execute("DELAY 0.1", c)
+    assert info.value.code == "E_DIVERGED"
+    assert all(np.all(np.isfinite(v)) for v in c.log_arrays().values())  # nothing non-finite logged
+
+
+def test_holding_after_ftrack_keeps_contact() -> None:
+    """After an FTRACK the robot holds its last commanded pose: a tool in contact stays."""
+    c = Controller(default_cell())
+    for text in ("APPRO TO 1 FOR 0 -10 0", "CALIBRATE FS", "FSEL 0 1 0 0 0 0",
+                 "FTRACK 0 40 0 0 0 0 UNTIL TIME 2", "DELAY 1"):
+        _execute(text, c)
+    log = c.log_arrays()
+    held = log["t"] > log["t"][-1] - 1.0
+    assert log["contact"][held].min() == 1.0
+    assert log["f_contact"][held].mean() == pytest.approx(40.0, rel=0.05)
+
+
+def test_calibration_zeroes_offsets_and_gravity() -> None:
+    c = Controller(default_cell())
+    raw_before = c.raw.copy()
+    _execute("CALIBRATE FS", c)
+    _execute("DELAY 0.5", c)
+    log = c.log_arrays()
+    late = log["t"] > log["t"][-1] - 0.4
+    assert abs(raw_before[0]) > 5.0  # offset and tool weight load channel 1 before
+    assert abs(log["fy"][late].mean()) < 0.5  # N: calibrated reading at rest is zero-mean
