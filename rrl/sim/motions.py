@@ -22,10 +22,12 @@ from rrl.sim.trajectory import Profile
 def tool_frame_motion(T0: np.ndarray, T1: np.ndarray) -> np.ndarray:
     """Small motion from T0 to T1 in T0's tool frame: [dp (m), dtheta (rad)]."""
     R0 = T0[:3, :3]
-    dp = R0.T @ (T1[:3, 3] - T0[:3, 3])
+    dp = (T1[:3, 3] - T0[:3, 3]) @ R0  # R0^T (p1 - p0)
     dR = R0.T @ T1[:3, :3]
-    dtheta = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
-    return np.concatenate((dp, dtheta))
+    return np.array(
+        (dp[0], dp[1], dp[2],
+         0.5 * (dR[2, 1] - dR[1, 2]), 0.5 * (dR[0, 2] - dR[2, 0]), 0.5 * (dR[1, 0] - dR[0, 1]))
+    )  # fmt: skip
 
 
 @dataclass
