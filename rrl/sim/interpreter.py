@@ -119,6 +119,7 @@ class Interpreter:
         self._source_line = program.source.line_text
         state = self.state
         state.index = 0
+        state.executed = 0
         lines = program.lines
         while state.index < len(lines):
             line = lines[state.index]
