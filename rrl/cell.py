@@ -88,6 +88,14 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class JointsConfig:
+    """Nonlinear gear effects of every joint, off (0) by default (docs/model.md, section 8)."""
+
+    coulomb_friction_nm: float = 0.0  # Nm at the joint
+    backlash_deg: float = 0.0  # total play, deg at the joint
+
+
+@dataclass(frozen=True)
 class LimitsConfig:
     ftrack_timeout_s: float
     run_time_s: float
@@ -109,6 +117,7 @@ class Cell:
     limits: LimitsConfig
     inputs: tuple[InputSignal, ...]
     data: Mapping[str, Any]  # the merged TOML tree, for `rrl repl` SAVE
+    joints: JointsConfig = JointsConfig()
 
 
 # ------------------------------------------------------------------ loading
@@ -337,6 +346,11 @@ def _build(tree: dict[str, Any], file: str) -> Cell:
         ftrack_timeout_s=_positive(lim["ftrack_timeout"], file, "limits.ftrack_timeout"),
         run_time_s=_positive(lim["run_time"], file, "limits.run_time"),
     )
+    j = tree["joints"]
+    joints = JointsConfig(
+        coulomb_friction_nm=_positive(j["coulomb_friction"], file, "joints.coulomb_friction", allow_zero=True),
+        backlash_deg=_positive(j["backlash"], file, "joints.backlash", allow_zero=True),
+    )
     inputs = tuple(_input_signal(i, entry, file) for i, entry in enumerate(tree.get("signals", {}).get("input", [])))
     return Cell(
         source=file,
@@ -351,6 +365,7 @@ def _build(tree: dict[str, Any], file: str) -> Cell:
         limits=limits,
         inputs=inputs,
         data=tree,
+        joints=joints,
     )
 
 

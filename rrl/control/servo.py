@@ -51,6 +51,13 @@ class ServoParams:
       resistance   armature resistance, Ohm
       damping      effective viscous damping at the motor, Nm s/rad
       inertia      effective inertia at the motor, kg m^2 (= Nm s^2/rad)
+      coulomb_friction  Coulomb friction of the gear, Nm at the joint (0 = off); it acts
+                   on the motor shaft as gear * coulomb_friction (docs/model.md, section 8)
+      backlash     total play of the gear, rad at the joint (0 = off): the link angle
+                   lies within ±backlash/2 of gear * θ (docs/model.md, section 8)
+
+    Either nonlinearity makes the joint nonlinear (:attr:`JointServos.is_linear`);
+    the linear model (design, frame stepping) ignores them.
     """
 
     gear: float = 1.0 / 70.0
@@ -64,16 +71,29 @@ class ServoParams:
     resistance: float = 0.91
     damping: float = 0.0003
     inertia: float = 0.00046
+    coulomb_friction: float = 0.0
+    backlash: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("gear", "k_v", "k_vi", "k_t", "k_i", "resistance", "inertia"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"ServoParams.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("coulomb_friction", "backlash"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"ServoParams.{name} must be >= 0, got {getattr(self, name)!r}")
+
+    @property
+    def is_linear(self) -> bool:
+        """False when Coulomb friction or backlash is on."""
+        return self.coulomb_friction == 0.0 and self.backlash == 0.0
 
 
-def paper_joint3() -> ServoParams:
-    """Joint 3 of the paper's table, with K_u read as perfect feed-forward K_t / n."""
-    return ServoParams()
+def paper_joint3(*, coulomb_friction: float = 0.0, backlash: float = 0.0) -> ServoParams:
+    """Joint 3 of the paper's table, with K_u read as perfect feed-forward K_t / n.
+
+    ``coulomb_friction`` (Nm at the joint) and ``backlash`` (rad at the joint) add the
+    gear's nonlinearities, which the paper's model leaves out (0 = off)."""
+    return ServoParams(coulomb_friction=coulomb_friction, backlash=backlash)
 
 
 # --- continuous model -------------------------------------------------------------
@@ -190,6 +210,23 @@ def _step_matrices(params: ServoParams, tick_s: float, max_ticks: int) -> tuple[
     return tuple(steps)
 
 
+# Sub-steps per 0.4 ms tick while Coulomb friction is on: the friction torque is held
+# over each (docs/model.md, section 8 measures the error against 4x finer steps).
+FRICTION_SUBSTEPS = 4
+# A joint-side load below this (Nm) does not move a link that floats in the gear's play.
+BACKLASH_LOAD_NM = 1e-3
+
+
+def _row_map(params: ServoParams, h: float) -> np.ndarray:
+    """(7, 7) map of a state row [x, u, τ, q_d, q̇_d] over h seconds, inputs held."""
+    a, b = plant_matrices(params)
+    m = np.eye(7)
+    phi, gam = zoh(a, b, h)
+    m[:3, :3] = phi.T
+    m[3:5, :3] = gam.T
+    return m
+
+
 class JointServos:
     """n identical joints (the paper tunes all joints to equal closed-loop dynamics), vectorised over joints.
 
@@ -214,6 +251,14 @@ class JointServos:
         self._law = np.array([-params.k_p * params.gear, 0.0, 0.0, 0.0, 0.0, params.k_p, params.k_u])
         self._u = np.zeros(n_joints)
         self._n = params.gear
+        # Nonlinear joints (docs/model.md, section 8): link angles behind the play, and
+        # the sub-step map for friction.
+        self._linear = params.is_linear
+        self._link_q = np.zeros(n_joints)
+        self._half_play = 0.5 * params.backlash
+        self._substeps = FRICTION_SUBSTEPS
+        self._sub_h = tick_s / self._substeps
+        self._sub_map = _row_map(params, self._sub_h) if params.coulomb_friction > 0.0 else None
 
     # state ------------------------------------------------------------------------
     @property
@@ -226,10 +271,18 @@ class JointServos:
         for buf in self._buf:
             buf[:] = 0.0
             buf[:, 0] = q / self._n
+        self._link_q = np.array(q, dtype=float)  # the link in the middle of the play
 
     @property
     def q(self) -> np.ndarray:
-        """Joint angles (rad), a new array."""
+        """Joint angles (rad), a new array: the link side (behind the gear's play)."""
+        if self._half_play > 0.0:
+            return self._link_q.copy()
+        return self._buf[self._cur][:, 0] * self._n
+
+    @property
+    def motor_q(self) -> np.ndarray:
+        """gear * θ (rad): the joint angle the motor side (and its encoder) sees."""
         return self._buf[self._cur][:, 0] * self._n
 
     @property
@@ -258,8 +311,8 @@ class JointServos:
     @property
     def is_linear(self) -> bool:
         """True when stepping is linear in the state and inputs, so steps may be composed
-        into one map (rrl.sim.frame). Nonlinear joint effects must return False."""
-        return True
+        into one map (rrl.sim.frame). False with Coulomb friction or backlash on."""
+        return self._linear
 
     @property
     def state_rows(self) -> np.ndarray:
@@ -287,7 +340,13 @@ class JointServos:
         x[:, 3] = self._u
 
     def advance(self, ticks: int, tau_ext: np.ndarray) -> None:
-        """Exact ZOH step of ticks * tick_s with u and tau_ext (Nm, joint side) held."""
+        """Exact ZOH step of ticks * tick_s with u and tau_ext (Nm, joint side) held.
+
+        With friction or backlash on, the step is taken in sub-steps instead
+        (:meth:`_advance_nonlinear`)."""
+        if not self._linear:
+            self._advance_nonlinear(ticks, tau_ext)
+            return
         buf = self._buf
         cur = self._cur
         buf[cur][:, 4] = tau_ext
@@ -301,3 +360,58 @@ class JointServos:
             np.dot(buf[cur], steps[ticks], out=buf[1 - cur])
             cur = 1 - cur
         self._cur = cur
+
+    # nonlinear joints --------------------------------------------------------------
+    def _play(self, tau_ext: np.ndarray) -> None:
+        """Backlash as a play (dead zone) between the motor side m = n θ and the link.
+
+        The link is massless: a load pushes it against one flank of the gear
+        (q_l = m ± b/2, on the side the load pushes to); without a load it stays where it
+        is until a flank drags it (q_l clamped to [m − b/2, m + b/2])."""
+        m = self._buf[self._cur][:, 0] * self._n
+        half = self._half_play
+        q_l = np.clip(self._link_q, m - half, m + half)
+        q_l = np.where(tau_ext > BACKLASH_LOAD_NM, m + half, q_l)
+        self._link_q = np.where(tau_ext < -BACKLASH_LOAD_NM, m - half, q_l)
+
+    def _advance_nonlinear(self, ticks: int, tau_ext: np.ndarray) -> None:
+        tau_ext = np.broadcast_to(np.asarray(tau_ext, dtype=float), (self.n_joints,))
+        play = self._half_play > 0.0
+        if self._sub_map is None:  # backlash only: the motor side is linear, tick by tick
+            step1 = self._steps[1]
+            buf = self._buf
+            for _ in range(int(ticks)):
+                buf[self._cur][:, 4] = tau_ext
+                np.dot(buf[self._cur], step1, out=buf[1 - self._cur])
+                self._cur = 1 - self._cur
+                self._play(tau_ext)
+            return
+        p = self.params
+        n = self._n
+        fc_motor = n * p.coulomb_friction  # Nm at the motor shaft
+        drive_u = p.k_i * p.k_v / p.resistance
+        drive_i = p.k_i * p.k_vi / p.resistance
+        h = self._sub_h
+        sub_map = self._sub_map
+        x = self._buf[self._cur]
+        for _ in range(int(ticks) * self._substeps):
+            w = x[:, 1]
+            # Motor torque if the shaft were at rest (θ' = 0): the velocity loop's output
+            # and the load through the gear. Karnopp: at rest and below the friction
+            # limit, the shaft sticks.
+            drive = drive_u * x[:, 3] + drive_i * x[:, 2] + n * tau_ext
+            stuck = (w == 0.0) & (np.abs(drive) <= fc_motor)
+            direction = np.where(w != 0.0, np.sign(w), np.sign(drive))
+            x[:, 4] = tau_ext - p.coulomb_friction * direction  # friction held over h
+            y = x @ sub_map
+            if stuck.any():  # at rest: θ and θ' stay, the velocity integrator sees e = u
+                y[stuck, 0] = x[stuck, 0]
+                y[stuck, 1] = 0.0
+                y[stuck, 2] = x[stuck, 2] + h * x[stuck, 3]
+            # Slipping shafts that reversed within the step: friction stops them at 0.
+            y[:, 1] = np.where(~stuck & (np.sign(y[:, 1]) != direction), 0.0, y[:, 1])
+            x[:] = y
+            if play:
+                x[:, 4] = tau_ext
+                self._play(tau_ext)
+        x[:, 4] = tau_ext

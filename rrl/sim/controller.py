@@ -100,7 +100,10 @@ class Controller:
         self.cell = cell
         self.arm = arm if arm is not None else Arm()
         self.rng = np.random.default_rng(cell.seed)
-        self.servos = JointServos(paper_joint3(), n_joints=6, tick_s=TICK_S, max_ticks=MAIN_TICKS)
+        self.servos = JointServos(
+            paper_joint3(coulomb_friction=cell.joints.coulomb_friction_nm, backlash=math.radians(cell.joints.backlash_deg)),
+            n_joints=6, tick_s=TICK_S, max_ticks=MAIN_TICKS,
+        )  # fmt: skip
         self.tick = 0
         q_home = np.radians(np.asarray(cell.home_deg, dtype=float))
         self.home_q = q_home

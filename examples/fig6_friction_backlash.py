@@ -1,0 +1,70 @@
+"""Fig. 6 of the paper: the adaptive loop on a stiff environment, with the gears'
+nonlinear Coulomb friction and backlash switched on (cell keys ``joints.*``).
+
+The paper's real robot found the right gain and stayed stable, with an oscillation at
+impact that its (linear) simulation did not show; the paper blames friction and
+backlash. Prints the impact ringing, settling and gain with and without them, and
+writes docs/img/fig6_friction_backlash.png.
+
+    python examples/fig6_friction_backlash.py [--fast] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+from rrl.reproduce import PRESS_FORCE_N, designer_gain_mm_per_n, fast_mode, oscillation_after_contact, output_dir, press
+
+STIFFNESS = 32.0  # N/mm: stiff (32 x the design stiffness)
+FRICTION_NM = 10.0  # Nm at each joint
+BACKLASH_DEG = 0.1  # deg of play at each joint
+
+
+def main() -> None:
+    fast = fast_mode()
+    out = output_dir()
+    duration = 0.8 if fast else 2.0
+    cases = [("linear joints", 0.0, 0.0), (f"friction {FRICTION_NM:g} Nm + backlash {BACKLASH_DEG:g} deg", FRICTION_NM, BACKLASH_DEG)]
+    if not fast:
+        cases += [(f"friction {FRICTION_NM:g} Nm only", FRICTION_NM, 0.0), (f"backlash {BACKLASH_DEG:g} deg only", 0.0, BACKLASH_DEG),
+                  ("friction 50 Nm + backlash 0.5 deg", 50.0, 0.5)]
+    target = designer_gain_mm_per_n(STIFFNESS)
+    print(f"Fig. 6: adaptive press, {PRESS_FORCE_N:g} N on {STIFFNESS:g} N/mm (design 1 N/mm), {duration:g} s")
+    print(f"{'joints':<40} {'ringing p-p (N)':>15} {'overshoot':>9} {'settle (s)':>10} {'lift-offs':>9} {'K_f / designer':>14}")
+    runs = []
+    for name, fr, bl in cases:
+        result, rows, m = press(STIFFNESS, True, duration_s=duration,
+                                overrides={"joints.coulomb_friction": fr, "joints.backlash": bl})
+        ring = oscillation_after_contact(rows)
+        settle = "never" if m.settle_s is None else f"{m.settle_s:.2f}"
+        faults = " ".join(f.code for f in result.faults)
+        print(f"{name:<40} {ring:15.1f} {100 * m.overshoot:8.1f}% {settle:>10} {m.liftoffs:9d} {m.kf_final / target:14.3f} {faults}")
+        runs.append((name, rows, m))
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    for (name, rows, m), color in zip(runs, ("tab:blue", "tab:red", "tab:orange", "tab:green", "tab:purple")):
+        t = rows["t"] - m.contact_s
+        axes[0].plot(t, rows["f_contact"], color=color, lw=1.1, label=name)
+        axes[1].plot(t, rows["kf_y"], color=color, lw=1.1, label=name)
+    axes[0].axhspan(0.95 * PRESS_FORCE_N, 1.05 * PRESS_FORCE_N, color="0.85")
+    axes[0].set_ylabel("contact force (N)")
+    axes[0].legend(fontsize=8)
+    axes[1].axhline(target, color="k", ls="--", lw=0.8, label=f"designer, {STIFFNESS:g} N/mm")
+    axes[1].set_yscale("log")
+    axes[1].set_ylabel("K_f (mm/N)")
+    axes[1].set_xlabel("time from first contact (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].set_xlim(-0.1, min(duration - 0.3, 1.2))
+    fig.suptitle(f"Adaptive loop on {STIFFNESS:g} N/mm with gear friction and backlash (Fig. 6)")
+    fig.tight_layout()
+    path = out / "fig6_friction_backlash.png"
+    fig.savefig(path, dpi=90)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,242 @@
+"""Scenarios and measures of the paper's results (docs/reproduction.md).
+
+The example scripts in ``examples/`` and ``tests/test_reproduction.py`` share these
+functions, so the numbers the documentation quotes and the numbers the tests check
+come from one place. Every scenario is an ordinary ``rrl.run`` of an RRL program on a
+cell overridden by dotted keys; nothing here reaches into the controller.
+
+Measures are taken on the **true contact force** (``f_contact`` of the log), not on the
+noisy sensor reading: "on the desired force within 5 %" is a statement about what the
+tool does to the work. ``sensor_*`` figures give the same on the measured force.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+import rrl
+from rrl.cell import default_cell
+from rrl.control.design import design_force_loop
+
+BAND = 0.05  # "within 5 % of the desired force"
+PRESS_FORCE_N = 50.0
+DEBURR_FORCE_N = 70.0
+DEBURR_FTRACK_LINE = 13  # line of FTRACK in programs/deburr.rrl
+
+# A pure press: 10 mm above the surface, calibrate, approach along tool y under force
+# control and hold the force. The FTRACK is line 4.
+PRESS_PROGRAM = """\
+APPRO TO 1 FOR 0 -10 0
+CALIBRATE FS
+FSEL 0 1 0 0 0 0
+FTRACK 0 {force:g} 0 0 0 0 UNTIL TIME {duration:g}
+"""
+PRESS_FTRACK_LINE = 4
+
+
+def designer_gain_mm_per_n(stiffness_n_per_mm: float) -> float:
+    """K (mm/N) the root-locus designer gives for this stiffness with the built-in
+    cell's damping and PI zero: the gain the adaptation should converge to."""
+    f = default_cell().force
+    # The design is one loop gain L = K k for every stiffness: design once, divide by k.
+    return design_force_loop(1.0, f.damping, pi_zero=f.pi_zero).design_loop_gain / stiffness_n_per_mm
+
+
+def ftrack_rows(result: rrl.RunResult, line: int) -> dict[str, np.ndarray]:
+    """The log rows of one FTRACK line."""
+    m = result.log["line"] == line
+    return {k: v[m] for k, v in result.log.items()}
+
+
+@dataclass
+class ForceMetrics:
+    """How one FTRACK held its force. Times in s from the first contact."""
+
+    desired: float
+    contact_s: float | None  # absolute time of the first contact (None: never touched)
+    settle_s: float | None  # from contact to the first sample after which the force stays in the band
+    overshoot: float  # (max force - desired) / desired after contact, fraction (0 if none)
+    liftoffs: int  # contact losses after the first contact
+    liftoffs_after_settle: int
+    max_error_after_settle: float  # N, largest |f - F_d| after settling (nan if never settled)
+    mean_after_settle: float  # N
+    fraction_in_band: float  # of the samples from contact + 1 s to the end
+    sensor_fraction_in_band: float  # the same on the measured force
+    kf_final: float  # mm/N at the end of the FTRACK, force direction
+    rms_after_1s: float = math.nan  # N rms of f - F_d from contact + 1 s to the end
+    settle_mean_s: float | None = None  # settle_s of the 0.1 s running mean of the force
+    liftoffs_after_settle_mean: int = 0  # contact losses after settle_mean_s
+    t: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    force: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def stable(self) -> bool:
+        """On the desired force within 5 % and contact never lost after settling."""
+        return self.settle_s is not None and self.liftoffs_after_settle == 0
+
+    @property
+    def settled_within_1s(self) -> bool:
+        return self.settle_s is not None and self.settle_s <= 1.0 + 1e-9
+
+    @property
+    def stable_mean(self) -> bool:
+        """As :attr:`stable`, on the 0.1 s running mean of the force (sensor noise)."""
+        return self.settle_mean_s is not None and self.liftoffs_after_settle_mean == 0
+
+
+def _settle_index(f: np.ndarray, desired: float, tol: float, i0: int) -> int | None:
+    out = np.abs(f - desired) > tol
+    out[:i0] = True
+    last_out = int(np.flatnonzero(out)[-1]) if out.any() else -1
+    return last_out + 1 if last_out + 1 < len(f) else None
+
+
+def force_metrics(rows: Mapping[str, np.ndarray], desired: float, axis: str = "y", band: float = BAND) -> ForceMetrics:
+    """Measures of one FTRACK's force in direction ``axis`` (true force: ``f_contact``)."""
+    t, f, contact = rows["t"], rows["f_contact"], rows["contact"]
+    measured = rows["f" + axis] if ("f" + axis) in rows else f
+    kf = rows["kf_" + axis]
+    touched = contact > 0
+    if not touched.any():
+        return ForceMetrics(desired, None, None, 0.0, 0, 0, math.nan, math.nan, 0.0, 0.0, float(kf[-1]), t=t, force=f)
+    i0 = int(np.argmax(touched))
+    t0 = float(t[i0])
+    tol = band * abs(desired)
+    out = np.abs(f - desired) > tol
+    out[:i0] = True
+    last_out = int(np.flatnonzero(out)[-1]) if out.any() else -1
+    settle_i = last_out + 1 if last_out + 1 < len(t) else None
+    liftoff = np.flatnonzero(np.diff(contact) < 0) + 1  # first sample without contact
+    liftoffs = int(np.count_nonzero(liftoff > i0))
+    after1 = t >= t0 + 1.0
+    frac = float(np.mean(~out[after1])) if after1.any() else 0.0
+    sensor_frac = float(np.mean(np.abs(measured[after1] - desired) <= tol)) if after1.any() else 0.0
+    n = 10  # 0.1 s causal running mean
+    mean_f = np.convolve(f, np.ones(n) / n)[: len(f)]
+    settle_m = _settle_index(mean_f, desired, tol, min(i0 + n, len(f) - 1))
+    settle_mean_s = None if settle_m is None else float(t[settle_m] - t0)
+    lift_after_mean = liftoffs if settle_m is None else int(np.count_nonzero(liftoff > settle_m))
+    rms = float(np.sqrt(np.mean((f[after1] - desired) ** 2))) if after1.any() else math.nan
+    if settle_i is None:
+        settle_s, lift_after, max_err, mean_after = None, liftoffs, math.nan, math.nan
+    else:
+        settle_s = float(t[settle_i] - t0)
+        lift_after = int(np.count_nonzero(liftoff > settle_i))
+        max_err = float(np.max(np.abs(f[settle_i:] - desired)))
+        mean_after = float(np.mean(f[settle_i:]))
+    overshoot = max(0.0, float((f[i0:].max() - desired) / desired))
+    return ForceMetrics(desired, t0, settle_s, overshoot, liftoffs, lift_after, max_err, mean_after,
+                        frac, sensor_frac, float(kf[-1]), rms, settle_mean_s, lift_after_mean, t, f)  # fmt: skip
+
+
+def gain_settle_s(rows: Mapping[str, np.ndarray], target: float, band: float = BAND, axis: str = "y") -> float | None:
+    """Seconds from the first contact until the gain stays within ``band`` of ``target``."""
+    t, kf, contact = rows["t"], rows["kf_" + axis], rows["contact"]
+    if not (contact > 0).any():
+        return None
+    i0 = int(np.argmax(contact > 0))
+    out = np.abs(kf - target) > band * target
+    out[:i0] = True
+    last = int(np.flatnonzero(out)[-1])
+    return None if last + 1 >= len(t) else float(t[last + 1] - t[i0])
+
+
+# ------------------------------------------------------------------ scenarios
+
+
+def press(
+    stiffness: float = 4.0,
+    adaptive: bool = True,
+    *,
+    duration_s: float = 3.0,
+    force_n: float = PRESS_FORCE_N,
+    overrides: Mapping[str, Any] | None = None,
+) -> tuple[rrl.RunResult, dict[str, np.ndarray], ForceMetrics]:
+    """The pure press on a workpiece of ``stiffness`` N/mm."""
+    cell = {"workpiece.stiffness": float(stiffness), "force.adaptive": bool(adaptive)}
+    cell.update(overrides or {})
+    result = rrl.run(PRESS_PROGRAM.format(force=force_n, duration=duration_s), overrides=cell)
+    rows = ftrack_rows(result, PRESS_FTRACK_LINE)
+    return result, rows, force_metrics(rows, force_n)
+
+
+def deburr(
+    stiffness: float = 1.0,
+    adaptive: bool = True,
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    program: str = "programs/deburr.rrl",
+) -> tuple[rrl.RunResult, dict[str, np.ndarray], ForceMetrics]:
+    """The paper's deburring run (Fig. 8) on a workpiece of ``stiffness`` N/mm."""
+    cell = {"workpiece.stiffness": float(stiffness), "force.adaptive": bool(adaptive)}
+    cell.update(overrides or {})
+    result = rrl.run(program, overrides=cell)
+    rows = ftrack_rows(result, DEBURR_FTRACK_LINE)
+    return result, rows, force_metrics(rows, DEBURR_FORCE_N)
+
+
+def shape_tracking(rows: Mapping[str, np.ndarray], settled_abs_s: float, face_radius_mm: float | None = None) -> tuple[float, float, float]:
+    """(slope, correlation, surface span mm) of the TCP height against the surface height
+    under the tool face (mean over the face), after ``settled_abs_s``: 1:1 is tracking."""
+    from rrl.world.workpiece import ToolFace, paper_profile
+
+    cell = default_cell()
+    radius = cell.tools[1].face_radius_mm if face_radius_mm is None else face_radius_mm
+    window = rows["t"] > settled_abs_s
+    x, z = rows["x"][window], rows["z"][window]
+    face_x = ToolFace(radius_mm=radius).points_mm()[:, 0]
+    work_x = x - cell.workpiece.pose[0]
+    surface = paper_profile().height_mm(work_x[:, None] + face_x[None, :]).mean(axis=1)
+    n = 50  # 0.5 s running mean: the force noise
+    if len(z) <= 2 * n + 2:
+        return math.nan, math.nan, 0.0
+    smooth = np.convolve(z, np.ones(n) / n, mode="same")[n:-n]
+    surface = surface[n:-n]
+    slope = float(np.polyfit(surface, smooth, 1)[0])
+    corr = float(np.corrcoef(surface, smooth)[0, 1])
+    return slope, corr, float(np.ptp(surface))
+
+
+def oscillation_after_contact(rows: Mapping[str, np.ndarray], window_s: float = 0.5) -> float:
+    """Peak-to-peak (N) of the true force from contact + 0.1 s over ``window_s``, minus
+    its linear trend: the ringing right after impact."""
+    t, f, contact = rows["t"], rows["f_contact"], rows["contact"]
+    if not (contact > 0).any():
+        return math.nan
+    t0 = t[int(np.argmax(contact > 0))]
+    m = (t >= t0 + 0.1) & (t <= t0 + 0.1 + window_s)
+    if np.count_nonzero(m) < 3:
+        return math.nan
+    trend = np.polyval(np.polyfit(t[m], f[m], 1), t[m])
+    return float(np.ptp(f[m] - trend))
+
+
+def fast_mode(argv: list[str] | None = None) -> bool:
+    """Example scripts' fast flag: ``--fast`` or the environment ``RRL_EXAMPLES_FAST=1``."""
+    import os
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    return "--fast" in args or os.environ.get("RRL_EXAMPLES_FAST", "") not in ("", "0")
+
+
+def output_dir(argv: list[str] | None = None) -> "Path":
+    """Where example scripts write figures: ``--out DIR`` or the environment
+    ``RRL_EXAMPLES_OUT``, else docs/img of the repository."""
+    import os
+    import sys
+    from pathlib import Path
+
+    args = sys.argv[1:] if argv is None else argv
+    if "--out" in args:
+        d = Path(args[args.index("--out") + 1])
+    elif os.environ.get("RRL_EXAMPLES_OUT"):
+        d = Path(os.environ["RRL_EXAMPLES_OUT"])
+    else:
+        d = Path(__file__).resolve().parents[1] / "docs" / "img"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
