@@ -146,13 +146,21 @@ class StiffnessAdaptation:
     def reset(self) -> None:
         """Forget the filters' state (a new FTRACK); the stiffness estimate is kept."""
         n = len(self.k_design)
-        self._dforce = StateVariableFilter(n, self._sample_s, self.settings.filter_time_s)
-        self._dpos = StateVariableFilter(n, self._sample_s, self.settings.filter_time_s)
-        self._lag = FirstOrderLag(n, self._sample_s, self._pole)
+        # The three filters (StateVariableFilter twice, FirstOrderLag once) run inline on
+        # Python floats in update(): six short loops per 10 ms beat ~40 numpy calls.
+        self._sv_a = math.exp(-self._sample_s / self.settings.filter_time_s)
+        self._lag_c = math.exp(-self._sample_s * self._pole)
+        self._filters_started = False
+        self._force_state = [0.0] * n
+        self._lag_state = [0.0] * n
+        self._position_state = [0.0] * n
         self.P = self.settings.covariance_initial / self._psi_ref**2
-        self._window_left = np.zeros(n, dtype=int)
-        self._quiet_count = np.full(n, self.settings.quiet, dtype=int)
+        self._window_left = [0] * n
+        self._quiet_count = [self.settings.quiet] * n
         self.identifying = np.zeros(n, dtype=bool)
+        self._epsilon = self.epsilon.tolist()
+        self._psi_min = self.psi_min.tolist()
+        self._force_min = self.force_min.tolist()
 
     def gains(self) -> np.ndarray:
         """K_f = K_0 / k_hat per direction (m/N, rad/Nm)."""
@@ -161,30 +169,50 @@ class StiffnessAdaptation:
     def update(self, force: np.ndarray, position: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """One 10 ms sample: measured force and tool position per direction (SI); ``mask``
         marks the force-controlled directions. Returns the gains to use."""
-        dF = self._dforce(np.asarray(force, dtype=float))
-        dx = self._dpos(self._lag(np.asarray(position, dtype=float)))
-        excited = np.abs(dF) > self.epsilon
-        # An onset: excitation after a quiet spell opens a window of identification.
-        onset = excited & (self._quiet_count >= self.settings.quiet)
-        self._window_left = np.where(onset, self.settings.window, self._window_left)
-        self._quiet_count = np.where(excited, 0, self._quiet_count + 1)
-        use = (
-            mask & excited & (self._window_left > 0)
-            & (np.abs(dx) > self.psi_min) & (np.abs(force) > self.force_min)
-        )  # fmt: skip
-        translational = mask[:3]
-        if translational.any():
-            use[3:] = False  # torque directions follow the force direction (docstring)
-        self.identifying = use
-        if self.active and use.any():
-            lam = self.settings.forgetting
-            P, psi = self.P[use], dx[use]
-            gain = P * psi / (lam + psi * P * psi)
-            k = self.k_hat[use] + gain * (dF[use] - psi * self.k_hat[use])
-            self.k_hat[use] = np.clip(k, self.k_min[use], self.k_max[use])
-            self.P[use] = np.minimum((P - gain * psi * P) / lam, self.p_max[use])
-        if self.active and translational.any():
-            ratio = float(np.mean(self.k_hat[:3][translational] / self.k_design[:3][translational]))
-            self.k_hat[3:] = self.k_design[3:] * ratio
-        self._window_left = np.maximum(self._window_left - 1, 0)
+        f = np.asarray(force, dtype=float).tolist()
+        x = np.asarray(position, dtype=float).tolist()
+        m = np.asarray(mask, dtype=bool).tolist()
+        n = len(f)
+        if not self._filters_started:
+            # At rest on the first sample: the derivative filters start at zero output.
+            self._force_state = list(f)
+            self._lag_state = list(x)
+            self._position_state = list(x)
+            self._filters_started = True
+        a, c, T = self._sv_a, self._lag_c, self.settings.filter_time_s
+        settings = self.settings
+        translational = any(m[:3])
+        identifying = [False] * n
+        for i in range(n):
+            # state variable filter s / (1 + T s) of the force ...
+            dF = (f[i] - self._force_state[i]) / T
+            self._force_state[i] = a * self._force_state[i] + (1.0 - a) * f[i]
+            # ... and of the position, after a twin of the sensor's anti-alias filter
+            lagged = c * self._lag_state[i] + (1.0 - c) * x[i]
+            self._lag_state[i] = lagged
+            dx = (lagged - self._position_state[i]) / T
+            self._position_state[i] = a * self._position_state[i] + (1.0 - a) * lagged
+            excited = abs(dF) > self._epsilon[i]
+            # An onset: excitation after a quiet spell opens a window of identification.
+            if excited and self._quiet_count[i] >= settings.quiet:
+                self._window_left[i] = settings.window
+            self._quiet_count[i] = 0 if excited else self._quiet_count[i] + 1
+            use = (
+                m[i] and excited and self._window_left[i] > 0 and abs(dx) > self._psi_min[i]
+                and abs(f[i]) > self._force_min[i] and not (translational and i >= 3)
+            )  # fmt: skip  (torque directions follow the force direction: docstring)
+            identifying[i] = use
+            if use and self.active:
+                lam = settings.forgetting
+                P = float(self.P[i])
+                gain = P * dx / (lam + dx * P * dx)
+                k = float(self.k_hat[i])
+                k += gain * (dF - dx * k)
+                self.k_hat[i] = min(max(k, self.k_min[i]), self.k_max[i])
+                self.P[i] = min((P - gain * dx * P) / lam, self.p_max[i])
+            self._window_left[i] = max(self._window_left[i] - 1, 0)
+        self.identifying = np.array(identifying)
+        if self.active and translational:
+            ratios = [self.k_hat[i] / self.k_design[i] for i in range(3) if m[i]]
+            self.k_hat[3:] = self.k_design[3:] * (sum(ratios) / len(ratios))
         return self.gains()
