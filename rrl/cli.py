@@ -137,6 +137,9 @@ COMMANDS: list[Command] = [
             _add_run_arguments, _run_run),
     Command("design", "design the force loop by discrete root locus: critical and design gains",
             _add_design_arguments, _run_design),
+    Command("repl", "interactive teach session on the virtual RIKO 106 (reads commands from a pipe too)",
+            lambda parser: __import__("rrl.repl.cli", fromlist=["add_arguments"]).add_arguments(parser),
+            lambda args: __import__("rrl.repl.cli", fromlist=["run"]).run(args)),
 ]
 
 

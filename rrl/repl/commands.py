@@ -1,0 +1,592 @@
+"""The monitor commands of the teach session (VAL / V+ tradition; docs/repl.md).
+
+Each command is a :class:`MonitorCommand`: its usage and one-line summary (what HELP
+prints), a ``parse`` that checks the arguments without doing anything (the terminal's
+validator uses it too) and a ``run`` that does the command on a
+:class:`~rrl.repl.session.TeachSession`. Command words are whole words: like RRL's
+keywords they are not abbreviated. Arguments that are wrong raise
+:class:`~rrl.repl.session.CommandError` with the column of the culprit.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from rrl.cell import Cell, cell_for_program, default_cell, load_cell
+from rrl.control.force import DIRECTIONS, direction_to_twist
+from rrl.errors import Source, Span, render_diagnostic
+from rrl.lang import ast, check, parse, read_source
+from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
+from rrl.sim import motions
+from rrl.sim.controller import move_in_tool
+from rrl.repl.journal import atomic_write
+from rrl.repl.session import (
+    MAX_LINE, CommandError, Output, TeachSession, exact_number, fmt, pose_numbers, _location_sort_key,
+)
+
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+LANGUAGE_MD = DOCS / "language.md"
+JOINT_AXES = tuple(f"J{i}" for i in range(1, 7))
+JOG_AXES = tuple(d.upper() for d in DIRECTIONS) + JOINT_AXES
+
+
+@dataclass(frozen=True)
+class Word:
+    text: str
+    column: int  # 1-based
+
+    @property
+    def end(self) -> int:
+        return self.column + len(self.text)
+
+
+def words(text: str) -> list[Word]:
+    return [Word(m.group(), m.start() + 1) for m in re.finditer(r"\S+", text)]
+
+
+def _rest(text: str, after: Word) -> tuple[str, int]:
+    """The text after a word, stripped, and its column."""
+    tail = text[after.end - 1 :]
+    stripped = tail.strip()
+    return stripped, (after.end + len(tail) - len(tail.lstrip()) if stripped else len(text) + 1)
+
+
+@dataclass(frozen=True)
+class MonitorCommand:
+    name: str
+    usage: str
+    summary: str
+    parse: Callable[[str, list[Word]], Any]
+    run: Callable[[TeachSession, Any, Output], None]
+
+
+# ------------------------------------------------------------------ argument parsers
+
+
+def _no_arguments(text: str, ws: list[Word]) -> None:
+    if len(ws) > 1:
+        extra = ws[1]
+        raise CommandError(f"{ws[0].text.upper()} takes no arguments", extra.column, len(text) - extra.column + 1)
+
+
+def _line_number(word: Word) -> int:
+    if not word.text.isdigit() or not 1 <= int(word.text) <= MAX_LINE:
+        raise CommandError(f"a line number is 1 to {MAX_LINE}, got '{word.text}'", word.column, len(word.text))
+    return int(word.text)
+
+
+def _parse_list(text: str, ws: list[Word]) -> tuple[int, int]:
+    if len(ws) > 3:
+        raise CommandError("LIST [from [to]]: at most two line numbers", ws[3].column, len(ws[3].text))
+    first = _line_number(ws[1]) if len(ws) > 1 else 1
+    last = _line_number(ws[2]) if len(ws) > 2 else MAX_LINE
+    if last < first:
+        raise CommandError(f"LIST {first} {last}: the last line is before the first", ws[2].column, len(ws[2].text))
+    return first, last
+
+
+def _parse_file(text: str, ws: list[Word]) -> Path:
+    name, column = _rest(text, ws[0])
+    if not name:
+        raise CommandError(f"{ws[0].text.upper()} needs a file name: {ws[0].text.upper()} FILE.rrl", column)
+    return Path(name)
+
+
+def _parse_optional_file(text: str, ws: list[Word]) -> Path | None:
+    name, _ = _rest(text, ws[0])
+    return Path(name) if name else None
+
+
+def _parse_jog(text: str, ws: list[Word]) -> tuple[str, float, str]:
+    if len(ws) < 2:
+        raise CommandError(f"JOG needs an axis and a distance: JOG axis delta, axis one of {' '.join(JOG_AXES)}",
+                           len(text) + 1)
+    axis = ws[1].text.upper()
+    if axis not in JOG_AXES:
+        raise CommandError(f"JOG axis '{ws[1].text}' is not one of {' '.join(JOG_AXES)}", ws[1].column, len(ws[1].text))
+    if len(ws) < 3:
+        raise CommandError(f"JOG {axis} needs a distance ({'mm' if axis in ('X', 'Y', 'Z') else 'deg'})", len(text) + 1)
+    if len(ws) > 3:
+        raise CommandError("JOG takes an axis and one distance", ws[3].column, len(ws[3].text))
+    try:
+        delta = float(ws[2].text)
+    except ValueError:
+        delta = math.nan
+    if not math.isfinite(delta):
+        raise CommandError(f"JOG distance must be a number, got '{ws[2].text}'", ws[2].column, len(ws[2].text))
+    return axis, delta, text
+
+
+def _parse_help(text: str, ws: list[Word]) -> tuple[str, int] | None:
+    topic, column = _rest(text, ws[0])
+    return (topic, column) if topic else None
+
+
+# ------------------------------------------------------------------ program commands
+
+
+def _list(session: TeachSession, span: tuple[int, int], out: Output) -> None:
+    first, last = span
+    numbers = [n for n in sorted(session.buffer) if first <= n <= last]
+    if not session.buffer:
+        out.add("the program is empty")
+        return
+    width = len(str(max(session.buffer)))
+    for n in numbers:
+        out.add(f"{n:>{width}} {session.buffer[n]}")
+
+
+def _new(session: TeachSession, _: None, out: Output) -> None:
+    if session.program_dirty and session.buffer:
+        if not session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True):
+            return
+    session.buffer = {}
+    session.path = None
+    session.program_dirty = False
+    out.add("new program")
+
+
+def _run(session: TeachSession, _: None, out: Output) -> None:
+    session.refuse_motion_while_faulted()
+    if not session.buffer:
+        raise CommandError("the program is empty: type numbered lines or LOAD a file")
+    source = session.buffer_source()
+    program = parse(source)
+    c = session.controller
+    diagnostics = check(program, locations=tuple(c.locations), channels=len(session.cell.sensor.channels))
+    for diag in diagnostics:
+        out.add(render_diagnostic(diag, source))
+    if any(d.severity == "error" for d in diagnostics):
+        out.add("not run: the program has errors")
+        return
+    _rearm_inputs(session)
+    interpreter = session.interpreter
+    interpreter.on_trace = out.add
+    try:
+        done = session.run_on_robot(lambda: interpreter.run_program(program), source, None, out, watch=False)
+    finally:
+        interpreter.on_trace = None
+    if done:
+        c = session.controller
+        out.add(f"robot time {c.time_s:.3f} s")
+        for summary in interpreter.ftracks:
+            out.add(summary.text())
+        if c.outputs:
+            out.add("outputs: " + " ".join(f"{n}={'on' if v else 'off'}" for n, v in sorted(c.outputs.items())))
+
+
+def _rearm_inputs(session: TeachSession) -> None:
+    """RUN sees the cell's input signals as ``rrl run`` does: all off, none fired yet.
+    (The Controller has no public call for this; its set of fired events is reset.)"""
+    c = session.controller
+    c.inputs.clear()
+    fired = getattr(c, "_fired", None)
+    if isinstance(fired, set):
+        fired.clear()
+
+
+LABEL = re.compile(r"[ \t]*(\d+)(?=[ \t]|$)")
+
+
+def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], bool]:
+    """The program buffer of a file: (line number -> statement text, renumbered?).
+
+    When every non-blank line starts with a label and the labels increase (1 to
+    MAX_LINE), the labels are the line numbers. Otherwise the lines are numbered 10,
+    20, ... and the targets of GOTO and IF ... THEN GOTO follow their lines. Blank
+    lines are dropped; a lone label becomes the comment ``*`` (it labels the next
+    statement, as before).
+    """
+    rows: list[tuple[int, int | None, str]] = []  # (physical line, label, text)
+    for i, text in enumerate(source.lines, 1):
+        if not text.strip():
+            continue
+        m = LABEL.match(text)
+        rows.append((i, int(m.group(1)) if m else None, text))
+    labels = [label for _, label, _ in rows]
+    keep = all(label is not None and 1 <= label <= MAX_LINE for label in labels) and all(
+        a < b for a, b in zip(labels, labels[1:])  # type: ignore[operator]
+    )
+    if keep:
+        return {label: _strip_label(text) for _, label, text in rows}, False  # type: ignore[misc]
+    step = 10 if len(rows) * 10 <= MAX_LINE else 1
+    number_of_line = {i: (k + 1) * step for k, (i, _, _) in enumerate(rows)}
+    number_of_label = {label: number_of_line[i] for i, label, _ in rows if label is not None}
+    jumps = {line.statement.span.line: line.statement for line in program.lines
+             if isinstance(line.statement, (ast.Goto, ast.IfGoto))}
+    buffer: dict[int, str] = {}
+    for i, label, text in rows:
+        jump = jumps.get(i)
+        if jump is not None and jump.label in number_of_label:
+            s = jump.label_span
+            text = text[: s.column - 1] + str(number_of_label[jump.label]) + text[s.end_column - 1 :]
+        buffer[number_of_line[i]] = _strip_label(text) if label is not None else text.strip()
+    return buffer, True
+
+
+def _strip_label(text: str) -> str:
+    m = LABEL.match(text)
+    rest = text[m.end():].strip() if m else text.strip()
+    return rest or "*"
+
+
+def load_program(session: TeachSession, path: Path, out: Output, *, missing_ok: bool = False) -> None:
+    """LOAD: the program at ``path`` into the buffer, and its cell (unless --cell)."""
+    if missing_ok and not path.exists():
+        session.path = path
+        out.add(f"new program {path}")
+        return
+    source = read_source(path)
+    program = parse(source)  # a file with syntax errors is not loaded
+    buffer, renumbered = number_lines(source, program)
+    cell = cell_for_program(path, session.cell_option)
+    session.buffer = buffer
+    session.path = path
+    session.program_dirty = False
+    if cell.source != session.cell.source:
+        switch_cell(session, cell)
+        out.add(f"cell {cell.source}")
+    how = ", numbered 10, 20, ... (GOTO targets follow)" if renumbered else ""
+    out.add(f"loaded {path}: {len(buffer)} line{'s' if len(buffer) != 1 else ''}{how}")
+
+
+def switch_cell(session: TeachSession, cell: Cell) -> None:
+    """Another cell: a controller in it holding the current joint angles; its locations
+    are the cell's and those taught in the session."""
+    session.restart(cell, session.controller.servos.q.copy())
+    c = session.controller
+    c.locations = {name: pose_to_matrix(pose) for name, pose in cell.locations.items()}
+    c.locations.update({name: pose.copy() for name, pose in session.taught.items()})
+    old = session.origins
+    session.origins = {name: "cell" for name in cell.locations}
+    session.origins.update({name: old.get(name, "HERE") for name in session.taught})
+
+
+def _load(session: TeachSession, path: Path, out: Output) -> None:
+    if session.program_dirty and session.buffer:
+        if not session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True):
+            return
+    load_program(session, path, out)
+
+
+def cell_path_beside(program: Path) -> Path:
+    stem = program.name[: -len(program.suffix)] if program.suffix else program.name
+    return program.with_name(stem + ".cell.toml")
+
+
+def _save(session: TeachSession, path: Path | None, out: Output) -> None:
+    target = path if path is not None else session.path
+    if target is None:
+        raise CommandError("SAVE needs a file name: SAVE FILE.rrl (no program was loaded)", 5)
+    if not target.suffix:
+        target = target.with_suffix(".rrl")
+    cell_path = cell_path_beside(target)
+    locations = known_locations(session)
+    tools = known_tools(session)
+    text = cell_toml(session.cell, locations, tools, target)
+    old_journal = session.journal()
+    atomic_write(cell_path, text)
+    atomic_write(target, session.program_text())
+    session.path = target
+    session.program_dirty = False
+    session.unsaved.clear()
+    old_journal.remove()
+    session.journal().remove()
+    if session.cell_option is None:  # the same cell, now under its new name
+        saved = load_cell(cell_path)
+        session.cell = saved
+        session.controller.cell = saved
+    n = len(session.buffer)
+    out.add(f"saved {target} ({n} line{'s' if n != 1 else ''}) and {cell_path} "
+            f"({len(locations)} location{'s' if len(locations) != 1 else ''}, {len(tools)} tool{'s' if len(tools) != 1 else ''})")
+
+
+# ------------------------------------------------------------------ the cell file SAVE writes
+
+
+def known_locations(session: TeachSession) -> dict[str, tuple[float, ...]]:
+    """The cell's locations with those taught in the session laid over them (mm, deg)."""
+    table = {name: tuple(pose) for name, pose in session.cell.locations.items()}
+    table.update({name: tuple(float(v) for v in matrix_to_pose(T)) for name, T in session.taught.items()})
+    return dict(sorted(table.items(), key=lambda kv: _location_sort_key(kv[0])))
+
+
+def known_tools(session: TeachSession) -> dict[int, dict[str, Any]]:
+    """Every tool table of the cell, with the poses typed with TCP laid over them."""
+    raw = session.cell.data["tools"]
+    tools = {int(n): copy.deepcopy(t) for n, t in raw.items()}
+    for number, T in session.taught_tools.items():
+        table = tools.setdefault(number, copy.deepcopy(raw.get("1", next(iter(raw.values())))))
+        table["pose"] = [float(v) for v in matrix_to_pose(T)]
+    return dict(sorted(tools.items()))
+
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _key(name: str) -> str:
+    return name if _BARE_KEY.fullmatch(name) else json.dumps(name)
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_toml(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"cannot write {value!r} as TOML")
+
+
+def _difference(data: dict[str, Any], default: dict[str, Any]) -> dict[str, Any]:
+    """The keys of ``data`` whose values differ from ``default`` (tables compared key by key)."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        base = default.get(key)
+        if isinstance(value, dict) and isinstance(base, dict):
+            sub = _difference(value, base)
+            if sub:
+                out[key] = sub
+        elif value != base:
+            out[key] = value
+    return out
+
+
+def _is_table_array(value: Any) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
+
+
+def _table(name: str, table: dict[str, Any], rows: list[str]) -> None:
+    nested = []
+    scalars = [(k, v) for k, v in table.items() if not (isinstance(v, dict) or _is_table_array(v))]
+    if scalars or not table:
+        rows.append("")
+        rows.append(f"[{name}]")
+    for key, value in table.items():
+        if isinstance(value, dict) or _is_table_array(value):
+            nested.append((key, value))
+        else:
+            rows.append(f"{_key(key)} = {_toml(value)}")
+    for key, value in nested:
+        if isinstance(value, dict):
+            _table(f"{name}.{_key(key)}", value, rows)
+        else:
+            for entry in value:
+                rows.append("")
+                rows.append(f"[[{name}.{_key(key)}]]")
+                rows.extend(f"{_key(k)} = {_toml(v)}" for k, v in entry.items())
+
+
+def cell_toml(cell: Cell, locations: dict[str, tuple[float, ...]], tools: dict[int, dict[str, Any]],
+              program: Path) -> str:
+    """The cell file SAVE writes beside ``program``: the keys of the session's cell that
+    differ from the built-in cell, every tool, and every location the session knows."""
+    default = default_cell().data
+    diff = _difference({k: v for k, v in cell.data.items() if k not in ("tools", "locations")}, dict(default))
+    rows = [
+        f"# Cell of {program.name}, written by rrl repl SAVE: the settings of the session's cell",
+        f"# ({cell.source}) that differ from the built-in cell, every tool and every location",
+        "# the session knows (mm, deg). See docs/cell.md.",
+    ]
+    for key, value in diff.items():
+        if not isinstance(value, dict):
+            rows.append(f"{_key(key)} = {_toml(value)}")
+    for key in default:
+        if key == "tools":
+            for number, table in tools.items():
+                _table(f"tools.{number}", table, rows)
+        elif key == "locations":
+            rows.append("")
+            rows.append("[locations]")
+            for name, pose in locations.items():
+                rows.append(f"{_key(name)} = [{', '.join(exact_number(v) for v in pose)}]")
+        elif isinstance(diff.get(key), dict):
+            _table(_key(key), diff[key], rows)
+    for key, value in diff.items():  # tables the built-in cell does not have (none today)
+        if key not in default and isinstance(value, dict):
+            _table(_key(key), value, rows)
+    return "\n".join(rows) + "\n"
+
+
+# ------------------------------------------------------------------ teaching commands
+
+
+def _jog(session: TeachSession, args: tuple[str, float, str], out: Output) -> None:
+    axis, delta, text = args
+    c = session.controller
+    fraction = c.speed_percent / 100.0
+    if axis in JOINT_AXES:
+        q = c.q_cmd.copy()
+        q[JOINT_AXES.index(axis)] += math.radians(delta)
+        motion: Any = motions.JointMove(q, fraction)
+    else:
+        values = np.zeros(6)
+        i = JOG_AXES.index(axis)
+        values[i] = delta * (MM if i < 3 else math.pi / 180.0)
+        target = move_in_tool(c.T_cmd, direction_to_twist(values))
+        motion = motions.LinearMove(target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction))
+    source = Source("<input>", text)
+    start = len(text) - len(text.lstrip())
+    span = Span(1, start + 1, 1, len(text.rstrip()) + 1)
+    if session.run_on_robot(lambda: session.controller.run(motion), source, span, out, watch=True):
+        out.add(session.reached_text())
+
+
+def _where(session: TeachSession, _: None, out: Output) -> None:
+    c = session.controller
+    joints = " ".join(fmt(v).rjust(8) for v in np.degrees(c.servos.q))
+    pose = " ".join(fmt(v).rjust(8) for v in matrix_to_pose(c.T_act))
+    out.add(f"joints  {joints}  deg (J1..J6)")
+    out.add(f"tcp     {pose}  mm, deg (x y z roll pitch yaw), tool {c.tool_number}")
+    readings = []
+    for name, value in zip(session.cell.sensor.channels, c.channels):
+        torque = name.startswith("m")
+        readings.append(f"{name} {fmt(value, 3 if torque else 2)} {'Nm' if torque else 'N'}")
+    state = "calibrated" if c.calibrated else "not calibrated"
+    out.add(f"sensor  {'  '.join(readings)}  ({state})")
+    contact = f"yes, {fmt(c.contact.normal_force_n)} N" if c.contact.in_contact else "no"
+    out.add(f"contact {contact}")
+    if session.fault is not None:
+        out.add(f"fault   {session.fault.code}: RESET clears it")
+
+
+def _listl(session: TeachSession, _: None, out: Output) -> None:
+    c = session.controller
+    names = sorted(c.locations, key=_location_sort_key)
+    width = max([8] + [len(n) for n in names])
+    header = "".join(h.rjust(9) for h in ("x", "y", "z", "roll", "pitch", "yaw"))
+    out.add(f"{'location':<{width}}{header}  from")
+    for name in names:
+        values = "".join(fmt(v).rjust(9) for v in matrix_to_pose(c.locations[name]))
+        out.add(f"{name:<{width}}{values}  {session.origins.get(name, 'program')}")
+    tools = {n: tuple(t.pose) for n, t in session.cell.tools.items()}
+    tools.update({n: tuple(matrix_to_pose(T)) for n, T in session.taught_tools.items()})
+    for number in sorted(tools):
+        pose = tools[number]
+        if number == c.tool_number:
+            pose = tuple(matrix_to_pose(c.tool))
+        values = "".join(fmt(v).rjust(9) for v in pose)
+        how = "TCP" if number in session.taught_tools else "cell"
+        active = ", active" if number == c.tool_number else ""
+        out.add(f"{f'tool {number}':<{width}}{values}  {how}{active}")
+
+
+def _reset(session: TeachSession, _: None, out: Output) -> None:
+    if session.fault is None:
+        out.add("no fault to clear")
+        return
+    out.add(f"fault {session.fault.code} cleared")
+    session.fault = None
+
+
+def _exit(session: TeachSession, _: None, out: Output) -> None:
+    session.quit(out)
+
+
+# ------------------------------------------------------------------ HELP
+
+
+def language_sections(path: Path = LANGUAGE_MD) -> dict[str, str]:
+    """The ``### KEYWORD`` sections under ``## Statements`` of docs/language.md, keyed by
+    the upper-case heading, as plain text (backticks removed)."""
+    sections: dict[str, list[str]] = {}
+    current: list[str] | None = None
+    in_statements = False
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("## "):
+            in_statements = line[3:].strip() == "Statements"
+            current = None
+        elif line.startswith("### ") and in_statements:
+            current = sections.setdefault(line[4:].strip().upper(), [line[4:].strip()])
+        elif current is not None:
+            current.append(line.replace("`", ""))
+    return {key: "\n".join(rows).strip() for key, rows in sections.items()}
+
+
+def _help_sections() -> dict[str, str] | None:
+    try:
+        return language_sections()
+    except OSError:
+        return None
+
+
+def _help(session: TeachSession, topic: tuple[str, int] | None, out: Output) -> None:
+    sections = _help_sections()
+    if topic is None:
+        out.add("RRL statements (HELP name for one; the text of docs/language.md):")
+        if sections is None:
+            out.add(f"  (not available: {LANGUAGE_MD} is not installed)")
+        else:
+            out.add("  " + " ".join(sections))
+        out.add("monitor commands:")
+        width = max(len(c.usage) for c in COMMANDS.values())
+        for command in COMMANDS.values():
+            out.add(f"  {command.usage:<{width}}  {command.summary}")
+        out.add(f"  {'<n> statement':<{width}}  store or replace program line n")
+        out.add(f"  {'<n>':<{width}}  delete program line n")
+        out.add(f"  {'statement':<{width}}  run an RRL statement at once")
+        return
+    text, column = topic
+    key = text.split()[0].upper()
+    if key == "=":
+        key = "ASSIGNMENT"
+    if key in COMMANDS:
+        command = COMMANDS[key]
+        out.add(f"{command.usage}\n\n{command.summary}")
+        return
+    if sections is None:
+        raise CommandError(f"no help text: {LANGUAGE_MD} is not installed", column)
+    if key in sections:
+        out.add(sections[key])
+        return
+    raise CommandError(f"no help for '{text}': HELP lists the statements and commands", column, len(text))
+
+
+# ------------------------------------------------------------------ the table
+
+
+COMMANDS: dict[str, MonitorCommand] = {
+    c.name: c
+    for c in (
+        MonitorCommand("LIST", "LIST [from [to]]", "list the program lines (from line 'from' to 'to')", _parse_list, _list),
+        MonitorCommand("NEW", "NEW", "clear the program (locations stay)", _no_arguments, _new),
+        MonitorCommand("RUN", "RUN", "check the program and run it, with the trace of rrl run", _no_arguments, _run),
+        MonitorCommand("LOAD", "LOAD FILE", "read a program (and its cell) into the buffer", _parse_file, _load),
+        MonitorCommand("SAVE", "SAVE [FILE]", "write the program and FILE's .cell.toml with every location and tool",
+                       _parse_optional_file, _save),
+        MonitorCommand("JOG", "JOG axis delta", "move the robot: X Y Z (mm) ROLL PITCH YAW (deg) in the tool frame, "
+                       "J1..J6 (deg)", _parse_jog, _jog),
+        MonitorCommand("WHERE", "WHERE", "joints, TCP pose, sensor channels, contact", _no_arguments, _where),
+        MonitorCommand("LISTL", "LISTL", "list the locations and tools", _no_arguments, _listl),
+        MonitorCommand("RESET", "RESET", "clear a fault after the robot stopped", _no_arguments, _reset),
+        MonitorCommand("HELP", "HELP [statement]", "this list, or the reference of one statement or command",
+                       _parse_help, _help),
+        MonitorCommand("EXIT", "EXIT", "quit (asks before unsaved work is thrown away); also Ctrl-D", _no_arguments, _exit),
+    )
+}
+
+
+def parse_command(text: str) -> tuple[MonitorCommand, Any]:
+    """The command of a monitor line and its parsed arguments; CommandError if bad."""
+    ws = words(text)
+    command = COMMANDS[ws[0].text.upper()]
+    return command, command.parse(text, ws)
+
+
+def run_command(session: TeachSession, text: str, out: Output) -> None:
+    command, args = parse_command(text)
+    command.run(session, args, out)

@@ -1,0 +1,576 @@
+"""The teach session engine: one virtual RIKO 106, a program buffer, taught locations.
+
+:class:`TeachSession` has no terminal code. ``execute(line)`` runs one line typed at the
+monitor and returns its output text; both front ends (the prompt-toolkit terminal and
+the line-by-line reader for piped input) only pass lines in and print what comes back.
+It drives the same :class:`~rrl.sim.controller.Controller` and
+:class:`~rrl.sim.interpreter.Interpreter` as ``rrl run``.
+
+A line is one of (docs/repl.md):
+
+- a monitor command (``LIST``, ``RUN``, ``JOG``, ... in :mod:`rrl.repl.commands`),
+- ``<n> <statement>`` / ``<n>``: store / delete program line n,
+- an RRL statement: executed at once on the controller.
+
+Nothing raises out of :meth:`TeachSession.execute`: errors and faults become text with
+the caret under the place, as ``rrl check`` and ``rrl run`` print them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import signal
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from rrl.cell import Cell, cell_for_program
+from rrl.errors import Diagnostic, RobotFault, RRLError, Source, SourceError, Span, render, render_diagnostic
+from rrl.lang import ast, parse_line
+from rrl.robot.pose import matrix_to_pose
+from rrl.sim import motions
+from rrl.sim.controller import Controller, Motion, StopRequested
+from rrl.sim.interpreter import Interpreter
+from rrl.repl.journal import Journal, journal_path
+
+MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
+PROGRESS_EVERY_S = 1.0  # a motion reports its pose every second of robot time
+STOP_HOLD_S = 0.1  # after Ctrl-C the robot holds this long so it is at rest
+INPUT_NAME = "<input>"  # source name of a line typed without a number
+BUFFER_NAME = "<buffer>"  # source name of the program buffer before it has a file
+
+# Statements that move the robot: refused while a fault is active (JOG is not).
+MOTIONS = (ast.Move, ast.Appro, ast.Depart, ast.Home, ast.Calibrate, ast.Ftrack)
+# Errors of the statement itself, raised before anything moves: no controlled stop.
+PROGRAM_ERRORS = frozenset({"E_PROGRAM", "E_NO_FSEL"})
+
+Ask = Callable[[str, bool], bool]  # (question, default when Enter is pressed) -> answer
+
+
+class CommandError(RRLError):
+    """A monitor command or program line that cannot be done, at ``column`` (1-based)
+    of the typed line."""
+
+    def __init__(self, message: str, column: int = 1, width: int = 1, hint: str | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.column = max(column, 1)
+        self.width = max(width, 1)
+        self.hint = hint
+
+    def diagnostic(self) -> Diagnostic:
+        return Diagnostic("error", self.message, Span.point(1, self.column, self.width), hint=self.hint)
+
+
+def fmt(value: float, digits: int = 2) -> str:
+    """A fixed-format number without a negative zero."""
+    return f"{round(float(value), digits) + 0.0:.{digits}f}"
+
+
+def pose_numbers(values: np.ndarray | tuple[float, ...], digits: int = 2) -> str:
+    return " ".join(fmt(v, digits) for v in values)
+
+
+def exact_number(value: float) -> str:
+    """A number as a program or cell file stores it: up to 6 decimals, no trailing zeros."""
+    text = f"{round(float(value), 6) + 0.0:.6f}".rstrip("0").rstrip(".")
+    return "0" if text in ("", "-0") else text
+
+
+def exact_pose(values: np.ndarray | tuple[float, ...]) -> str:
+    return " ".join(exact_number(v) for v in values)
+
+
+class Output:
+    """Lines of one command's output."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def add(self, text: str) -> None:
+        if text:
+            self.lines.append(text)
+
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+
+@dataclasses.dataclass
+class _Watched:
+    """A motion whose every 10 ms step is reported to ``watcher`` (progress display)."""
+
+    motion: Motion
+    watcher: Callable[[Controller], None]
+
+    def tick(self, c: Controller) -> bool:
+        done = self.motion.tick(c)
+        self.watcher(c)
+        return done
+
+
+class _TeachController(Controller):
+    """The Controller of ``rrl run`` with an observer of each 10 ms step."""
+
+    on_tick: Callable[[Controller], None] | None = None
+
+    def run(self, motion: Motion) -> None:
+        if self.on_tick is None:
+            return super().run(motion)
+        return super().run(_Watched(motion, self.on_tick))
+
+
+def _location_sort_key(name: str) -> tuple[int, int, str]:
+    return (0, int(name), "") if name.isdigit() else (1, 0, name)
+
+
+class TeachSession:
+    """One teach session: the virtual controller, the program buffer and what was taught.
+
+    ``program``: a program file to load at :meth:`start` (it need not exist yet: then it
+    is the name a later ``SAVE`` writes). ``cell``: the cell file (``--cell``); without
+    it the cell is the program's (``P.cell.toml`` beside it) or the built-in one.
+    ``ask``: how to ask the user a yes/no question (the terminal); None when input is
+    not a terminal: every question then gets its documented default answer, and the
+    output says so. ``progress``: where progress lines of a running motion go as they
+    happen; None puts them into the command's output.
+    """
+
+    def __init__(
+        self,
+        program: str | Path | None = None,
+        cell: str | Path | None = None,
+        *,
+        ask: Ask | None = None,
+        progress: Callable[[str], None] | None = None,
+    ) -> None:
+        self.cell_option = Path(cell) if cell is not None else None
+        self.start_program = Path(program) if program is not None else None
+        self.cell: Cell = cell_for_program(self.start_program, self.cell_option)
+        self.controller: _TeachController = _TeachController(self.cell)
+        self.interpreter = Interpreter(self.controller)
+        self.ask = ask
+        self.progress = progress
+        self.buffer: dict[int, str] = {}  # line number -> statement text (without the number)
+        self.path: Path | None = None  # the program file LOAD read or SAVE wrote
+        self.program_dirty = False
+        self.taught: dict[str, np.ndarray] = {}  # locations taught at the prompt (4x4, m)
+        self.taught_tools: dict[int, np.ndarray] = {}  # tools typed with TCP (4x4, m)
+        self.unsaved: list[str] = []  # what was taught since the last SAVE ("P1", "tool 1")
+        self.origins: dict[str, str] = {name: "cell" for name in self.cell.locations}
+        self.fault: RobotFault | None = None  # active fault: motions refused until RESET
+        self.finished = False
+        self._started = False
+
+    # ------------------------------------------------------------ public
+
+    def start(self) -> str:
+        """Load the program given at construction and offer the journal; the banner."""
+        from rrl.repl import commands
+
+        if self._started:
+            return ""
+        self._started = True
+        out = Output()
+        out.add(f"rrl teach session: virtual RIKO 106, cell {self.cell.source}. HELP lists the commands.")
+        if self.start_program is not None:
+            try:
+                commands.load_program(self, self.start_program, out, missing_ok=True)
+            except RRLError as error:
+                out.add(render(error))
+                out.add("starting with an empty program")
+        self._offer_journal(out)
+        return out.text()
+
+    def execute(self, line: str) -> str:
+        """Run one line typed at the monitor; its output text. Never raises."""
+        out = Output()
+        text = line.rstrip("\r\n")
+        try:
+            with self._ctrl_c_stops_robot():
+                self._dispatch(text, out)
+        except CommandError as error:
+            out.add(render_diagnostic(error.diagnostic(), Source(INPUT_NAME, text)))
+        except RRLError as error:
+            out.add(render(error))
+        except KeyboardInterrupt:
+            out.add("interrupted")
+        except Exception as error:  # the loop never dies
+            out.add(f"rrl: internal error: {type(error).__name__}: {error}")
+        return out.text()
+
+    def end_of_input(self) -> str:
+        """Input ended (Ctrl-D, end of a piped file): quit, asking about unsaved work."""
+        out = Output()
+        self.quit(out)
+        return out.text()
+
+    def diagnose(self, text: str) -> tuple[Source, Diagnostic] | None:
+        """The first error of a typed line without running it (for the validator of the
+        terminal); None when the line is acceptable."""
+        from rrl.repl import commands
+
+        try:
+            kind = self.classify(text)
+            if kind == "command":
+                commands.parse_command(text)
+            elif kind == "numbered":
+                self._parse_numbered(text)
+            elif kind == "statement":
+                parse_line(text, 1, INPUT_NAME)
+        except CommandError as error:
+            return Source(INPUT_NAME, text), error.diagnostic()
+        except SourceError as error:
+            errors = [d for d in error.diagnostics() if d.severity == "error"]
+            if errors and error.source is not None:
+                return error.source, errors[0]
+        return None
+
+    @staticmethod
+    def classify(text: str) -> str:
+        """"empty", "numbered" (starts with a line number), "command" or "statement"."""
+        from rrl.repl.commands import COMMANDS
+
+        stripped = text.strip()
+        if not stripped:
+            return "empty"
+        if stripped[0].isdigit():
+            return "numbered"
+        if stripped.split()[0].upper() in COMMANDS:
+            return "command"
+        return "statement"
+
+    # ------------------------------------------------------------ state questions
+
+    @property
+    def dirty(self) -> bool:
+        return self.program_dirty or bool(self.unsaved)
+
+    def unsaved_description(self) -> str:
+        parts = []
+        if self.program_dirty:
+            parts.append("the program")
+        names = list(dict.fromkeys(self.unsaved))
+        locations = [n for n in names if not n.startswith("tool ")]
+        tools = [n[5:] for n in names if n.startswith("tool ")]
+        if locations:
+            parts.append(f"{len(locations)} taught location{'s' if len(locations) != 1 else ''} ({' '.join(locations)})")
+        if tools:
+            parts.append(f"tool{'s' if len(tools) != 1 else ''} {' '.join(tools)}")
+        return " and ".join(parts)
+
+    def confirm(self, question: str, out: Output, *, default: bool, batch_answer: bool) -> bool:
+        """Ask a yes/no question. Interactively Enter gives ``default``; without a
+        terminal the answer is ``batch_answer`` and the output says so."""
+        if self.ask is not None:
+            return self.ask(question, default)
+        out.add(f"{question} -> {'yes' if batch_answer else 'no'} (input is not a terminal)")
+        return batch_answer
+
+    def journal(self) -> Journal:
+        return Journal(journal_path(self.path if self.path is not None else self.start_program))
+
+    def source_name(self) -> str:
+        return str(self.path) if self.path is not None else BUFFER_NAME
+
+    def quit(self, out: Output) -> None:
+        """EXIT / end of input: quit, asking before unsaved work is thrown away."""
+        if self.dirty:
+            what = self.unsaved_description()
+            if not self.confirm(f"not saved: {what}. Quit without saving?", out, default=False, batch_answer=True):
+                return
+            if self.unsaved:
+                out.add(f"the taught locations stay in the journal {self.journal().path}: the next rrl repl offers them")
+        self.finished = True
+
+    # ------------------------------------------------------------ dispatch
+
+    def _dispatch(self, text: str, out: Output) -> None:
+        from rrl.repl import commands
+
+        kind = self.classify(text)
+        if kind == "empty":
+            return
+        if kind == "command":
+            commands.run_command(self, text, out)
+        elif kind == "numbered":
+            self._edit_line(text, out)
+        else:
+            self._immediate(text, out)
+
+    # ------------------------------------------------------------ program lines
+
+    def _parse_numbered(self, text: str) -> tuple[int, str | None]:
+        """``<n> <statement>`` -> (n, statement text), ``<n>`` -> (n, None); the
+        statement is checked for syntax errors (SourceError, as rrl check reports them)."""
+        m = re.match(r"[ \t]*(\d+)", text)
+        assert m is not None
+        digits = m.group(1)
+        column = m.start(1) + 1
+        rest = text[m.end():]
+        if rest and rest[0] not in " \t":
+            parse_line(text, 1, BUFFER_NAME)  # raises the parser's own message
+            raise CommandError("put a blank between the line number and the statement", m.end() + 1)
+        number = int(digits)
+        if not 1 <= number <= MAX_LINE:
+            raise CommandError(f"line numbers are 1 to {MAX_LINE}, got {digits}", column, len(digits))
+        statement = rest.strip()
+        if not statement:
+            return number, None
+        if statement[0].isdigit():
+            at = len(text) - len(rest.lstrip(" \t")) + 1
+            raise CommandError("one line number per line: a statement does not start with a number", at,
+                               hint="the leading number is the line number; GOTO goes to it")
+        parse_line(text, number, BUFFER_NAME)  # SourceError shows <buffer>:n:col
+        return number, statement
+
+    def _edit_line(self, text: str, out: Output) -> None:
+        number, statement = self._parse_numbered(text)
+        if statement is None:
+            if self.buffer.pop(number, None) is None:
+                out.add(f"no line {number} to delete")
+            else:
+                self.program_dirty = True
+                out.add(f"deleted line {number}")
+            return
+        self.buffer[number] = statement
+        self.program_dirty = True
+
+    def buffer_source(self) -> Source:
+        """The buffer as a program text in which physical line n is program line n,
+        written ``n statement`` so the line numbers are its labels (GOTO goes to them)."""
+        if not self.buffer:
+            return Source(self.source_name(), "")
+        last = max(self.buffer)
+        rows = [""] * last
+        for n, statement in self.buffer.items():
+            rows[n - 1] = f"{n} {statement}"
+        return Source(self.source_name(), "\n".join(rows) + "\n")
+
+    def program_text(self) -> str:
+        """The buffer as SAVE writes it: ``n statement`` with the numbers right-aligned."""
+        if not self.buffer:
+            return ""
+        width = len(str(max(self.buffer)))
+        return "".join(f"{n:>{width}} {self.buffer[n]}\n" for n in sorted(self.buffer))
+
+    # ------------------------------------------------------------ immediate statements
+
+    def _immediate(self, text: str, out: Output) -> None:
+        parsed = parse_line(text, 1, INPUT_NAME)
+        if parsed is None:  # a comment
+            return
+        statement = parsed.statement
+        span = statement.span
+        if isinstance(statement, (ast.Goto, ast.IfGoto)):
+            raise CommandError(f"{ast.keyword(statement)} works only in a program: store it with a line number and RUN",
+                               span.column, span.end_column - span.column)
+        if isinstance(statement, MOTIONS):
+            self.refuse_motion_while_faulted(span.column, span.end_column - span.column)
+        source = Source(INPUT_NAME, text)
+        c = self.controller
+        moving = isinstance(statement, MOTIONS + (ast.Delay, ast.WaitSignal))
+        ftracks_before = len(self.interpreter.ftracks)
+        done = self.run_on_robot(lambda: self.interpreter.execute(statement), source, span, out,
+                                 watch=isinstance(statement, MOTIONS))
+        if not done:
+            return
+        c = self.controller
+        match statement:
+            case ast.Here() | ast.Point():
+                self.record_location(statement.location.name, "HERE" if isinstance(statement, ast.Here) else "POINT")
+                out.add(f"{statement.location.name} = {pose_numbers(matrix_to_pose(c.locations[statement.location.name]))}")
+            case ast.Tcp():
+                self.record_tool(c.tool_number, c.tool)
+                out.add(f"tool {c.tool_number} = {pose_numbers(matrix_to_pose(c.tool))}")
+            case ast.Assign():
+                out.add(f"{statement.name} = {self.interpreter.state.variables[statement.name]:g}")
+            case ast.Calibrate():
+                out.add("force sensor calibrated")
+        for summary in self.interpreter.ftracks[ftracks_before:]:
+            out.add(summary.text())
+        if moving:
+            out.add(self.reached_text())
+
+    def reached_text(self) -> str:
+        c = self.controller
+        return f"at {pose_numbers(matrix_to_pose(c.T_act))} (mm, deg) after {c.time_s:.3f} s"
+
+    def refuse_motion_while_faulted(self, column: int = 1, width: int = 1) -> None:
+        if self.fault is not None:
+            raise CommandError(f"the robot is stopped by fault {self.fault.code}: RESET clears it "
+                               "(JOG is allowed meanwhile)", column, width)
+
+    # ------------------------------------------------------------ running on the robot
+
+    def begin_command(self) -> None:
+        """Every command starts the robot clock at 0 (as ``rrl run`` does) with an empty
+        log: times printed are times since the command started."""
+        c = self.controller
+        c.tick = 0
+        c.log_rows.clear()
+        c.stop_requested = False
+        self.interpreter.trace.clear()
+        self.interpreter.ftracks.clear()
+
+    def run_on_robot(self, action: Callable[[], object], source: Source, span: Span | None, out: Output,
+                     *, watch: bool) -> bool:
+        """Run ``action`` (which drives the controller); report a fault or a user stop.
+        True when it ran to its end."""
+        self.begin_command()
+        c = self.controller
+        if watch:
+            c.on_tick = self._progress_watcher(out)
+        try:
+            action()
+            return True
+        except RobotFault as fault:
+            self.robot_fault(fault if fault.source is not None else fault.located(source, span), out)
+        except StopRequested:
+            self.user_stop(out)
+        finally:
+            c.on_tick = None
+            c.stop_requested = False
+        return False
+
+    def _progress_watcher(self, out: Output) -> Callable[[Controller], None]:
+        next_report = [PROGRESS_EVERY_S]
+
+        def watch(c: Controller) -> None:
+            if c.time_s >= next_report[0] - 1e-9:
+                next_report[0] += PROGRESS_EVERY_S
+                line = f"  ... {c.time_s:7.3f} s  {pose_numbers(matrix_to_pose(c.T_act))}"
+                if self.progress is not None:
+                    self.progress(line)
+                else:
+                    out.add(line)
+
+        return watch
+
+    def robot_fault(self, fault: RobotFault, out: Output) -> None:
+        """Print the fault; unless it is an error of the statement itself (nothing
+        moved), the robot makes a controlled stop and the fault stays until RESET."""
+        out.add(render(fault))
+        if fault.code in PROGRAM_ERRORS:
+            return
+        old = self.controller
+        self.restart(self.cell, old.servos.q.copy())
+        self.fault = fault
+        note = "; the force sensor needs CALIBRATE FS again" if old.calibrated else ""
+        out.add(f"robot stopped at {pose_numbers(matrix_to_pose(self.controller.T_act))}: "
+                f"RESET clears the fault (JOG is allowed meanwhile){note}")
+
+    def user_stop(self, out: Output) -> None:
+        """Ctrl-C: the motion was stopped between two 10 ms steps; the robot holds."""
+        c = self.controller
+        stopped_at = c.time_s
+        try:
+            c.run(motions.Hold(STOP_HOLD_S))
+        except StopRequested:
+            pass
+        except RobotFault as fault:
+            self.robot_fault(fault, out)
+            return
+        out.add(f"stopped (Ctrl-C) after {stopped_at:.3f} s at {pose_numbers(matrix_to_pose(c.T_act))}: the robot holds")
+
+    def restart(self, cell: Cell, q: np.ndarray) -> None:
+        """A fresh controller in ``cell`` holding joint angles ``q`` (rad): the state of
+        the robot after a controlled stop. Locations, tool, speeds, force selection,
+        outputs and variables are kept; the robot clock and the sensor calibration start
+        afresh; HOME stays the cell's home."""
+        old = self.controller
+        holding = dataclasses.replace(cell, home_deg=tuple(float(v) for v in np.degrees(q)))
+        new = _TeachController(holding)
+        new.cell = cell
+        new.home_q = np.radians(np.asarray(cell.home_deg, dtype=float))
+        new.locations = {name: pose.copy() for name, pose in old.locations.items()}
+        new.set_tool(old.tool_number, old.tool.copy())
+        new.max_speed_mm_s = old.max_speed_mm_s
+        new.max_speed_deg_s = old.max_speed_deg_s
+        new.speed_percent = old.speed_percent
+        new.selection = old.selection
+        new.outputs = dict(old.outputs)
+        new.inputs = dict(old.inputs)
+        self.cell = cell
+        self.controller = new
+        self.interpreter.c = new
+
+    # ------------------------------------------------------------ teaching
+
+    def record_location(self, name: str, how: str) -> None:
+        """A location taught at the prompt: remembered for SAVE and journalled."""
+        pose = self.controller.locations[name].copy()
+        self.taught[name] = pose
+        self.origins[name] = how
+        self.unsaved.append(name)
+        self.journal().append(f"POINT {name} = {exact_pose(matrix_to_pose(pose))}")
+
+    def record_tool(self, number: int, tool: np.ndarray) -> None:
+        self.taught_tools[number] = tool.copy()
+        self.unsaved.append(f"tool {number}")
+        self.journal().append(f"TCP {number} = {exact_pose(matrix_to_pose(tool))}")
+
+    def _offer_journal(self, out: Output) -> None:
+        journal = self.journal()
+        entries = journal.entries()
+        if not entries:
+            return
+        question = (f"{journal.path} holds {len(entries)} entr{'ies' if len(entries) != 1 else 'y'} taught in an "
+                    "earlier session. Restore them?")
+        if not self.confirm(question, out, default=True, batch_answer=False):
+            if self.ask is not None:
+                journal.remove()
+                out.add(f"{journal.path} removed")
+            else:
+                out.add(f"{journal.path} kept; new entries are added to it")
+            return
+        restored: list[str] = []
+        for number, entry in enumerate(entries, 1):
+            try:
+                parsed = parse_line(entry, number, str(journal.path))
+            except SourceError as error:
+                out.add(render(error))
+                continue
+            if parsed is None or not isinstance(parsed.statement, (ast.Point, ast.Tcp)):
+                continue
+            stmt = parsed.statement
+            self.interpreter.execute(stmt)
+            if isinstance(stmt, ast.Point):
+                name = stmt.location.name
+                self.taught[name] = self.controller.locations[name].copy()
+                self.origins[name] = "journal"
+                self.unsaved.append(name)
+                restored.append(name)
+            else:
+                self.taught_tools[stmt.tool] = self.controller.tool.copy()
+                self.unsaved.append(f"tool {stmt.tool}")
+                restored.append(f"tool {stmt.tool}")
+        out.add(f"restored from {journal.path}: {' '.join(dict.fromkeys(restored))}")
+
+    # ------------------------------------------------------------ Ctrl-C
+
+    @contextmanager
+    def _ctrl_c_stops_robot(self) -> Iterator[None]:
+        """While a command runs, Ctrl-C asks the controller for a controlled stop (it
+        checks every 10 ms); a second Ctrl-C interrupts whatever is running."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        presses = 0
+
+        def on_sigint(signum: int, frame: object) -> None:
+            nonlocal presses
+            presses += 1
+            if presses > 1:
+                raise KeyboardInterrupt
+            self.controller.stop_requested = True
+
+        previous = signal.signal(signal.SIGINT, on_sigint)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            self.controller.stop_requested = False

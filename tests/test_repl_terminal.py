@@ -1,0 +1,157 @@
+"""The interactive path of `rrl repl` through prompt-toolkit's pipe input: completion,
+validation before a line is accepted, Ctrl-C during a motion, Ctrl-D."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from prompt_toolkit.completion import CompleteEvent
+from prompt_toolkit.document import Document
+from prompt_toolkit.history import InMemoryHistory
+from prompt_toolkit.input import create_pipe_input
+from prompt_toolkit.output import DummyOutput
+
+from rrl.repl.session import TeachSession
+from rrl.repl.terminal import RRLCompleter, RRLLexer, RRLValidator, run_terminal
+
+ENTER = "\r"
+TAB = "\t"
+CTRL_D = "\x04"
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # the journal is written to the working directory
+
+
+def _started() -> TeachSession:
+    session = TeachSession()
+    session.start()
+    return session
+
+
+def _complete(session: TeachSession, text: str) -> list[str]:
+    completer = RRLCompleter(session)
+    return [c.text for c in completer.get_completions(Document(text, len(text)), CompleteEvent())]
+
+
+def _drive(keys: str, session: TeachSession | None = None, *, later: tuple[str, ...] = (),
+           **kwargs: object) -> tuple[TeachSession, list[str]]:
+    """Run the terminal loop on typed keys; the session and what it printed. Each of
+    ``later`` is typed 0.25 s after the one before (completion while typing runs
+    asynchronously: a Tab typed at once would race it)."""
+    printed: list[str] = []
+    session = session if session is not None else _started()
+    with create_pipe_input() as pipe:
+        pipe.send_text(keys)
+        timers = [threading.Timer(0.25 * (i + 1), pipe.send_text, (chunk,)) for i, chunk in enumerate(later)]
+        for timer in timers:
+            timer.start()
+        try:
+            run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
+                         write=printed.append, session=session, **kwargs)  # type: ignore[arg-type]
+        finally:
+            for timer in timers:
+                timer.cancel()
+    return session, printed
+
+
+def test_completion_offers_statements_commands_and_locations() -> None:
+    session = _started()
+    session.execute("POINT start = 450 0 350 -90 0 0")
+    assert {"MOVE", "MOVES"} <= set(_complete(session, "MO"))
+    assert "LISTL" in _complete(session, "LIS") and "LIST" in _complete(session, "LIS")
+    assert "START" in _complete(session, "MOVE TO ")
+    assert _complete(session, "MOVES TO st") == ["START"]
+    assert "1" in _complete(session, "APPRO TO ")  # the cell's location
+    assert _complete(session, "JOG RO") == ["ROLL"]
+    assert "LIST" not in _complete(session, "10 LI")  # a program line holds statements only
+
+
+def test_completion_offers_file_names_after_load(tmp_path: Path) -> None:
+    (tmp_path / "cycle.rrl").write_text("HOME\n")
+    session = _started()
+    assert "cycle.rrl" in [c.strip("/") for c in _complete(session, "LOAD cy")] or \
+        "cle.rrl" in _complete(session, "LOAD cy")
+
+
+def test_tab_completes_a_location_name_in_the_prompt() -> None:
+    session = _started()
+    session.execute("POINT above = 450 0 400 -90 0 0")
+    session, printed = _drive("MOVE TO ab", session, later=(TAB, ENTER + "EXIT" + ENTER + "y" + ENTER))
+    reached = [line.split()[1:4] for text in printed for line in text.splitlines() if line.startswith("at ")]
+    assert reached, printed
+    assert np.allclose([float(v) for v in reached[0]], [450, 0, 400], atol=0.5)
+
+
+def test_validator_rejects_a_bad_line_and_reports_the_column() -> None:
+    session = _started()
+    validator = RRLValidator(session)
+    from prompt_toolkit.validation import ValidationError
+
+    with pytest.raises(ValidationError) as info:
+        validator.validate(Document("FSEL 0 1 0 0 2"))
+    assert info.value.cursor_position == 5
+    assert info.value.message == "column 6: error: FSEL takes 6 values, got 5"
+    with pytest.raises(ValidationError) as info:
+        validator.validate(Document("30 MOVE TO"))
+    assert info.value.message.startswith("column ")
+    with pytest.raises(ValidationError) as info:
+        validator.validate(Document("JOG Q 5"))
+    assert info.value.cursor_position == 4 and "JOG axis 'Q'" in info.value.message
+    validator.validate(Document("MOVE TO 1"))  # good lines pass
+    validator.validate(Document("10 FSEL 0 1 0 0 2 3"))
+
+
+def test_a_bad_line_is_not_accepted_at_the_prompt() -> None:
+    # Enter on a bad line keeps it in the buffer; the next keys go on editing it:
+    # Ctrl-E (end of line) and Backspace make it "SPEED = 20", which is accepted.
+    session, printed = _drive("SPEED = 20)" + ENTER + "\x05\x7f" + ENTER + "10 HOME" + ENTER + "EXIT" + ENTER + "y" + ENTER)
+    assert session.controller.speed_percent == 20.0
+    assert session.buffer == {10: "HOME"}
+    assert not any("error" in text for text in printed)
+
+
+def test_ctrl_c_during_a_long_motion_returns_to_the_prompt_with_the_robot_stopped() -> None:
+    session = _started()
+    session.execute("SPEED = 10")
+    session.execute("POINT far = 450 200 350 -90 0 0")
+    presses: list[str] = []
+
+    def press_ctrl_c(line: str) -> None:  # the first progress report: the motion is running
+        if not presses:
+            presses.append(line)
+            signal.raise_signal(signal.SIGINT)
+
+    keys = "MOVE TO far" + ENTER + "WHERE" + ENTER + "EXIT" + ENTER + "y" + ENTER
+    session, printed = _drive(keys, session, progress=press_ctrl_c)
+    text = "\n".join(printed)
+    assert presses, "the motion never reported progress"
+    assert "stopped (Ctrl-C) after 1.000 s" in text
+    assert "joints" in text  # the prompt came back: WHERE ran
+    c = session.controller
+    assert np.max(np.abs(c.servos.qdot)) < 1e-3  # at rest
+    pose = c.T_act[:3, 3] * 1000
+    assert abs(pose[1] - 200) > 20  # far from the target: the motion did not finish
+    assert session.fault is None  # a user stop is not a fault
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_ctrl_d_quits_and_asks_about_unsaved_work() -> None:
+    session, printed = _drive("HERE p" + ENTER + CTRL_D + "n" + ENTER + "EXIT" + ENTER + "y" + ENTER)
+    assert session.finished
+    assert any("taught locations stay in the journal" in t for t in printed)
+
+
+def test_lexer_colours_keywords_commands_numbers_and_locations() -> None:
+    session = _started()
+    styles = dict((text, style) for style, text in RRLLexer(session).fragments("MOVE TO 1"))
+    assert styles["MOVE"] == "class:keyword" and styles["1"] == "class:number"
+    styles = dict((text, style) for style, text in RRLLexer(session).fragments("LISTL"))
+    assert styles["LISTL"] == "class:command"
+    frags = RRLLexer(session).fragments("10 * a comment")
+    assert frags[0] == ("class:linenumber", "10") and frags[-1] == ("class:comment", "* a comment")
