@@ -51,6 +51,9 @@ LOG_COLUMNS: tuple[str, ...] = (
 
 IK_FAULT = {"unreachable": "E_UNREACHABLE", "joint_limit": "E_JOINT_LIMIT", "singular": "E_SINGULAR"}
 
+# The contact threshold is at least this many rms of the measured force's noise.
+CONTACT_NOISE_SIGMAS = 6.0
+
 # Gains are logged in the user's units: mm/N for translations, deg/Nm for rotations.
 _GAIN_TO_USER = np.array([1e3, 1e3, 1e3, math.degrees(1.0), math.degrees(1.0), math.degrees(1.0)])
 
@@ -131,9 +134,12 @@ class Controller:
         self.calibrated = False
         self.selection: Selection | None = None
         loop_gain, k_design = self._design()
+        # Contact is sensed where the force rises clear of the sensor's noise: a threshold
+        # inside the noise would let noise end the free-space speed limit before contact.
+        threshold = max(cell.force.contact_threshold_n, CONTACT_NOISE_SIGMAS * self._force_noise()[0])
         self.force_law = HybridForceLaw(
             loop_gain / k_design, cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S,
-            cell.force.contact_threshold_n, cell.force.contact_speed_limit_mm_s * MM,
+            threshold, cell.force.contact_speed_limit_mm_s * MM,
         )
         self.adaptive = cell.force.adaptive
         self.adaptation = StiffnessAdaptation(
