@@ -312,7 +312,7 @@ class TeachSession:
         column = m.start(1) + 1
         rest = text[m.end():]
         if rest and rest[0] not in " \t":
-            parse_line(text, 1, BUFFER_NAME)  # raises the parser's own message
+            parse_line(text, 1, INPUT_NAME)  # raises the parser's own message
             raise CommandError("put a blank between the line number and the statement", m.end() + 1)
         number = int(digits)
         if not 1 <= number <= MAX_LINE:
