@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from prompt_toolkit import PromptSession
 from prompt_toolkit.completion import CompleteEvent
 from prompt_toolkit.document import Document
 from prompt_toolkit.history import InMemoryHistory
@@ -39,24 +41,14 @@ def _complete(session: TeachSession, text: str) -> list[str]:
     return [c.text for c in completer.get_completions(Document(text, len(text)), CompleteEvent())]
 
 
-def _drive(keys: str, session: TeachSession | None = None, *, later: tuple[str, ...] = (),
-           **kwargs: object) -> tuple[TeachSession, list[str]]:
-    """Run the terminal loop on typed keys; the session and what it printed. Each of
-    ``later`` is typed 0.25 s after the one before (completion while typing runs
-    asynchronously: a Tab typed at once would race it)."""
+def _drive(keys: str, session: TeachSession | None = None, **kwargs: object) -> tuple[TeachSession, list[str]]:
+    """Run the terminal loop on typed keys; the session and what it printed."""
     printed: list[str] = []
     session = session if session is not None else _started()
     with create_pipe_input() as pipe:
         pipe.send_text(keys)
-        timers = [threading.Timer(0.25 * (i + 1), pipe.send_text, (chunk,)) for i, chunk in enumerate(later)]
-        for timer in timers:
-            timer.start()
-        try:
-            run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
-                         write=printed.append, session=session, **kwargs)  # type: ignore[arg-type]
-        finally:
-            for timer in timers:
-                timer.cancel()
+        run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
+                     write=printed.append, session=session, **kwargs)  # type: ignore[arg-type]
     return session, printed
 
 
@@ -79,10 +71,41 @@ def test_completion_offers_file_names_after_load(tmp_path: Path) -> None:
         "cle.rrl" in _complete(session, "LOAD cy")
 
 
-def test_tab_completes_a_location_name_in_the_prompt() -> None:
+def test_tab_completes_a_location_name_in_the_prompt(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rrl.repl import terminal
+
+    prompts: list[PromptSession[str]] = []
+    make = terminal.make_prompt
+    monkeypatch.setattr(terminal, "make_prompt", lambda *a, **k: prompts.append(make(*a, **k)) or prompts[-1])
     session = _started()
     session.execute("POINT above = 450 0 400 -90 0 0")
-    session, printed = _drive("MOVE TO ab", session, later=(TAB, ENTER + "EXIT" + ENTER + "y" + ENTER))
+    printed: list[str] = []
+
+    def text_is(pipe_text: str, timeout_s: float = 5.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if prompts and prompts[0].default_buffer.text == pipe_text:
+                return True
+            time.sleep(0.02)
+        return False
+
+    with create_pipe_input() as pipe:
+        def type_keys() -> None:
+            # Completion while typing runs asynchronously: Tab goes in once the typed
+            # text is there (again if a Tab raced the completion), Enter once it completed.
+            text_is("MOVE TO ab")
+            for _ in range(20):
+                pipe.send_text(TAB)
+                if text_is("MOVE TO ABOVE", 0.25):
+                    break
+            pipe.send_text(ENTER + "EXIT" + ENTER + "y" + ENTER)
+
+        typist = threading.Thread(target=type_keys)
+        pipe.send_text("MOVE TO ab")
+        typist.start()
+        run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
+                     write=printed.append, session=session)
+        typist.join()
     reached = [line.split()[1:4] for text in printed for line in text.splitlines() if line.startswith("at ")]
     assert reached, printed
     assert np.allclose([float(v) for v in reached[0]], [450, 0, 400], atol=0.5)
