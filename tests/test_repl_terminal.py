@@ -67,8 +67,8 @@ def test_completion_offers_statements_commands_and_locations() -> None:
 def test_completion_offers_file_names_after_load(tmp_path: Path) -> None:
     (tmp_path / "cycle.rrl").write_text("HOME\n")
     session = _started()
-    assert "cycle.rrl" in [c.strip("/") for c in _complete(session, "LOAD cy")] or \
-        "cle.rrl" in _complete(session, "LOAD cy")
+    assert _complete(session, "LOAD cy") == ["cle.rrl"]  # the rest of the file name
+    assert _complete(session, "save cy") == ["cle.rrl"]
 
 
 def test_tab_completes_a_location_name_in_the_prompt(monkeypatch: pytest.MonkeyPatch) -> None:

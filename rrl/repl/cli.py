@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Callable, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 from rrl.errors import EXIT_OK
+
+if TYPE_CHECKING:
+    from rrl.repl.session import TeachSession
 
 PROMPT = "rrl> "
 
@@ -26,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)")
 
 
-def run_lines(session: "TeachSession", lines: Iterable[str], write: Callable[[str], None]) -> int:  # noqa: F821
+def run_lines(session: "TeachSession", lines: Iterable[str], write: Callable[[str], None]) -> int:
     """The reader for input that is not a terminal: each line echoed after the prompt,
     then its output; at the end of input the session quits as after EXIT."""
     banner = session.start()

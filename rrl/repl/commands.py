@@ -29,7 +29,7 @@ from rrl.sim import motions
 from rrl.sim.controller import move_in_tool
 from rrl.repl.journal import atomic_write
 from rrl.repl.session import (
-    MAX_LINE, CommandError, Output, TeachSession, exact_number, fmt, pose_numbers, _location_sort_key,
+    MAX_LINE, CommandError, Output, TeachSession, exact_number, fmt, location_sort_key,
 )
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
@@ -316,7 +316,7 @@ def known_locations(session: TeachSession) -> dict[str, tuple[float, ...]]:
     """The cell's locations with those taught in the session laid over them (mm, deg)."""
     table = {name: tuple(pose) for name, pose in session.cell.locations.items()}
     table.update({name: tuple(float(v) for v in matrix_to_pose(T)) for name, T in session.taught.items()})
-    return dict(sorted(table.items(), key=lambda kv: _location_sort_key(kv[0])))
+    return dict(sorted(table.items(), key=lambda kv: location_sort_key(kv[0])))
 
 
 def known_tools(session: TeachSession) -> dict[int, dict[str, Any]]:
@@ -466,7 +466,7 @@ def _where(session: TeachSession, _: None, out: Output) -> None:
 
 def _listl(session: TeachSession, _: None, out: Output) -> None:
     c = session.controller
-    names = sorted(c.locations, key=_location_sort_key)
+    names = sorted(c.locations, key=location_sort_key)
     width = max([8] + [len(n) for n in names])
     header = "".join(h.rjust(9) for h in ("x", "y", "z", "roll", "pitch", "yaw"))
     out.add(f"{'location':<{width}}{header}  from")

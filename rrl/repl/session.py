@@ -123,7 +123,7 @@ class _TeachController(Controller):
         return super().run(_Watched(motion, self.on_tick))
 
 
-def _location_sort_key(name: str) -> tuple[int, int, str]:
+def location_sort_key(name: str) -> tuple[int, int, str]:
     return (0, int(name), "") if name.isdigit() else (1, 0, name)
 
 
