@@ -52,7 +52,7 @@ LOG_COLUMNS: tuple[str, ...] = (
 IK_FAULT = {"unreachable": "E_UNREACHABLE", "joint_limit": "E_JOINT_LIMIT", "singular": "E_SINGULAR"}
 
 # The contact threshold is at least this many rms of the measured force's noise.
-CONTACT_NOISE_SIGMAS = 6.0
+CONTACT_NOISE_SIGMAS = 5.0
 
 # Gains are logged in the user's units: mm/N for translations, deg/Nm for rotations.
 _GAIN_TO_USER = np.array([1e3, 1e3, 1e3, math.degrees(1.0), math.degrees(1.0), math.degrees(1.0)])
