@@ -134,14 +134,19 @@ class ForceTrack:
     samples: list[tuple[float, np.ndarray]] = field(default_factory=list)  # (t, measured) for the summary
     _previous_pose: np.ndarray | None = None
     _travel: np.ndarray = field(default_factory=lambda: np.zeros(6))  # actual motion, tool frame, integrated
+    _mask: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=bool))
+    _position_step: np.ndarray = field(default_factory=lambda: np.zeros(6))  # per 10 ms, m / rad
 
     def tick(self, c: Controller) -> bool:
-        mask = self.selection.force_mask
         if not self.started:
+            mask = self._mask = self.selection.force_mask
             c.force_law.start(self.selection, np.where(mask, self.values, 0.0))
             c.adaptation.reset()
+            velocity = np.where(mask, 0.0, self.values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
+            self._position_step = velocity * MAIN_PERIOD_S
             self._previous_pose = c.T_act
             self.started = True
+        mask = self._mask
         measured = self.selection.measured(c.channels)
         self._travel += twist_to_direction(tool_frame_motion(self._previous_pose, c.T_act))
         self._previous_pose = c.T_act
@@ -155,8 +160,7 @@ class ForceTrack:
         if self.elapsed_s >= self.timeout_s:
             what = f"input {self.until_signal} never came on" if self.until_signal is not None else "no end condition"
             raise c.fault("E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout")
-        velocity = np.where(mask, 0.0, self.values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
-        step = velocity * MAIN_PERIOD_S + c.force_law.step(c.channels)
+        step = self._position_step + c.force_law.step(c.channels)
         c.T_cmd = move_in_tool(c.T_cmd, direction_to_twist(step))
         c.q_cmd = c.solve(c.T_cmd, fast=True)
         self.samples.append((c.time_s, measured))
