@@ -2,7 +2,10 @@
 
 Generates a program of N lines (default 100 000) with a realistic mix of statements
 (motions, force control, I/O, comments, some variables and loops), then times
-``rrl.lang.parse`` and ``parse`` + ``check`` and prints lines per second.
+``rrl.lang.parse`` and ``parse`` + ``check`` and prints lines per second. It also
+prints a machine reference measured in the same run: the time of 10**7 iterations of
+``total += i`` in a Python for loop, so figures from different machines (or a loaded
+one) can be compared.
 
     python benchmarks/bench_parse.py [--lines N] [--repeat R]
 """
@@ -64,6 +67,15 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
+def reference_loop() -> float:
+    """Seconds for 10**7 iterations of ``total += i`` in a Python for loop."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(10**7):
+        total += i
+    return time.perf_counter() - start
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lines", type=int, default=100_000, help="program length (default 100000)")
@@ -78,9 +90,11 @@ def main() -> None:
     assert not problems, problems[:3]
     t_parse = best(lambda: parse(source), args.repeat)
     t_both = best(lambda: check(parse(source), locations=locations), args.repeat)
+    t_ref = min(reference_loop() for _ in range(args.repeat))
     print(f"{'stage':<14} {'lines':>8} {'seconds':>8} {'lines/s':>10}")
     for name, t in (("parse", t_parse), ("parse+check", t_both)):
         print(f"{name:<14} {args.lines:>8} {t:>8.3f} {args.lines / t:>10.0f}")
+    print(f"machine reference: 10**7 iterations of 'total += i' take {t_ref:.3f} s")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ Message format (gcc style)::
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Literal, NamedTuple, Sequence
 
 Severity = Literal["error", "warning", "fault"]
 
@@ -24,11 +24,12 @@ EXIT_FAULT = 2  # a robot fault during `rrl run`
 EXIT_USAGE = 2  # bad command line, unreadable file
 
 
-@dataclass(frozen=True, slots=True)
-class Span:
+class Span(NamedTuple):
     """A region of one source file. Lines and columns are 1-based; ends are exclusive.
 
-    Columns count characters (code points) of the decoded line, not bytes.
+    Columns count characters (code points) of the decoded line, not bytes. Immutable;
+    a named tuple because the parser makes several per line and a tuple is the cheapest
+    object to build.
     """
 
     line: int
@@ -42,7 +43,7 @@ class Span:
 
     def to(self, other: "Span") -> "Span":
         """The span from the start of self to the end of other."""
-        return Span(self.line, self.column, other.end_line, other.end_column)
+        return Span(self[0], self[1], other[2], other[3])
 
 
 @dataclass(frozen=True, slots=True)

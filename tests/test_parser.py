@@ -280,3 +280,112 @@ def test_fast_path_agrees_on_shipped_programs() -> None:
         except UnicodeDecodeError:
             continue
         assert _outcome(text, True) == _outcome(text, False), path
+
+
+# Statements of every kind, built from the grammar's pieces with random spelling: signs,
+# case, blanks and tabs (or none) between tokens, labels, expressions; some of them are
+# wrong (value counts, missing words, adjacent values) so that both paths' errors meet.
+_BLANK = st.sampled_from(["", " ", " ", " ", "  ", "\t", " \t "])
+_NAMES = st.sampled_from(["a", "N", "back", "p1", "x_2", "To1", "_q", "Movez", "TO", "for", "é"])
+_NUMBERS = st.sampled_from(["0", "1", "10", "007", "2.5", "1.", ".5", "1e3", "2E-2", "1e", "1.2.3",
+                            "99999999999", "1234567890", "-0", "+0"])
+_SIGN = st.sampled_from(["", "", "-", "+"])
+_OPS = st.sampled_from(["+", "-", "*", "/"])
+
+
+def _case(text: str, flips: list[bool]) -> str:
+    return "".join(c.lower() if f else c for c, f in zip(text, flips + [False] * len(text)))
+
+
+@st.composite
+def _expr(draw: st.DrawFn, depth: int = 0) -> str:
+    kind = draw(st.integers(0, 5 if depth < 3 else 1))
+    if kind == 0:
+        return draw(_SIGN) + draw(_NUMBERS)
+    if kind == 1:
+        return draw(_SIGN) + draw(_NAMES)
+    if kind in (2, 3):
+        return draw(_expr(depth + 1)) + draw(_BLANK) + draw(_OPS) + draw(_BLANK) + draw(_expr(depth + 1))
+    if kind == 4:
+        return draw(_SIGN) + "(" + draw(_BLANK) + draw(_expr(depth + 1)) + draw(_BLANK) + ")"
+    return draw(st.sampled_from(["-", "+", "- ", "-\t"])) + draw(_expr(depth + 1))
+
+
+@st.composite
+def _value(draw: st.DrawFn) -> str:
+    kind = draw(st.integers(0, 3))
+    if kind == 0:
+        return draw(_SIGN) + draw(_NUMBERS)
+    if kind == 1:
+        return draw(_SIGN) + draw(_NAMES)
+    return draw(_SIGN) + "(" + draw(_BLANK) + draw(_expr()) + draw(_BLANK) + ")"
+
+
+def _values(n: int) -> st.SearchStrategy[list[str]]:
+    return st.lists(_value(), min_size=max(n - 1, 0), max_size=n + 1)
+
+
+def _ints() -> st.SearchStrategy[str]:
+    return st.builds(lambda s, n: s + n, _SIGN, st.sampled_from(["0", "1", "3", "20", "007", "1.5", "a", "1234567890"]))
+
+
+_LOCATION = st.one_of(_NAMES, st.sampled_from(["1", "01", "20", "1.5", "-1", "1234567890", "(1)"]))
+_STATEMENTS = st.one_of(
+    st.builds(lambda v: ["MAXSP", "=", *v], _values(2)),
+    st.builds(lambda v: ["SPEED", "=", *v], _values(1)),
+    st.builds(lambda t, v: ["TCP", t, "=", *v], _ints(), _values(6)),
+    st.builds(lambda p, v: ["POINT", p, "=", *v], _LOCATION, _values(6)),
+    st.builds(lambda p, q: ["POINT", p, "=", q], _LOCATION, _LOCATION),
+    st.builds(lambda p: ["HERE", p], _LOCATION),
+    st.builds(lambda k, p: [k, "TO", p], st.sampled_from(["MOVE", "MOVES"]), _LOCATION),
+    st.builds(lambda p, v: ["APPRO", "TO", p, "FOR", *v], _LOCATION, st.one_of(_values(3), _values(6))),
+    st.builds(lambda v: ["DEPART", "FOR", *v], st.one_of(_values(3), _values(6))),
+    st.sampled_from([["HOME"], ["END"], ["CALIBRATE", "FS"], ["CALIBRATE"], ["HOME", "1"]]),
+    st.builds(lambda v: ["FSEL", *v], st.lists(_ints(), min_size=5, max_size=7)),
+    st.builds(lambda v, u: ["FTRACK", *v, *u], _values(6),
+              st.one_of(st.just([]), st.builds(lambda n: ["UNTIL", "SIG", n], _ints()),
+                        st.builds(lambda v: ["UNTIL", "TIME", *v], _values(1)), st.just(["UNTIL"]))),
+    st.builds(lambda v: ["DELAY", *v], _values(1)),
+    st.builds(lambda n: ["SIGNAL", n], _ints()),
+    st.builds(lambda n: ["WAIT", "SIG", n], _ints()),
+    st.builds(lambda n: ["GOTO", n], _ints()),
+    st.builds(lambda a, op, b, n: ["IF", a, op, b, "THEN", "GOTO", n], _expr(),
+              st.sampled_from(["=", "<>", "<", ">", "<=", ">=", "=="]), _expr(), _ints()),
+    st.builds(lambda name, e: [name, "=", e], _NAMES, _expr()),
+)
+
+
+@st.composite
+def _line(draw: st.DrawFn) -> str:
+    words = draw(_STATEMENTS)
+    if draw(st.integers(0, 9)) == 0 and words:  # drop or repeat a word
+        k = draw(st.integers(0, len(words) - 1))
+        words = words[:k] + words[k + 1 :] if draw(st.booleans()) else words[: k + 1] + words[k:]
+    text = draw(_BLANK)
+    for w in words:
+        text += w + draw(st.sampled_from([" ", " ", " ", "  ", "\t", ""]))
+    text = _case(text, draw(st.lists(st.booleans(), max_size=len(text))))
+    label = draw(st.sampled_from(["", "", "", "10 ", "0020\t", "7", "1234567890 "]))
+    comment = draw(st.sampled_from(["", "", "", "", " * note", "*"]))
+    return draw(_BLANK) + label + (comment.lstrip() if comment and not words else text + comment)
+
+
+@settings(max_examples=1500, deadline=None)
+@given(st.lists(_line(), min_size=1, max_size=5).map("\n".join))
+def test_fast_path_agrees_with_lark_on_statements(text: str) -> None:
+    assert _outcome(text, True) == _outcome(text, False)
+
+
+def test_fast_path_agrees_on_expressions_and_edge_lines() -> None:
+    lines = ["N = N + 1", "N = N +1", "n = n -1", "N = N-1", "N = -N", "N = - N", "N = +N", "N = + 5", "N = -5",
+             "N = --5", "N = a * -b", "N = a*-(b)", "N = a -(b)", "N = -(a)", "N = (a)", "N = +(a)", "x = (a -5)",
+             "IF N < 3 THEN GOTO 10", "IF n<3 THEN GOTO 10", "IF N <-3 THEN GOTO 10", "if a<>b then goto 1",
+             "IF a = b THEN GOTO 1", "IF a == b THEN GOTO 1", "IF a -TO THEN GOTO 1", "N = A -TO",
+             "DEPART FOR 0 (BACK - 5) 0", "DEPART FOR 0 -(BACK) +(x) 0 0 0", "DEPART FOR 0 (a)(b) 0",
+             "DEPART FOR 0 1-5 0", "DEPART FOR 0 - 5 0", "DEPART FOR 0 -TO 0", "APPRO TO 1FOR 0 0 0",
+             "10HOME", "10*x", "10 * café", "10", "1.5 HOME", "MOVE TO é", "N = " + "(" * 60 + "1" + ")" * 60,
+             "N = " + "1 + " * 60 + "1", "N = " + "-" * 60 + "1", "DELAY " + "-(" * 45 + "1" + ")" * 45,
+             "FTRACK 1 2 3 4 5 6 UNTIL SIG -0", "FTRACK 1 2 3 4 5 6 UNTIL SIG +3", "SIGNAL +0", "WAIT SIG -0",
+             "POINT 1 = 1234567890", "POINT 1 = 02", "POINT 1 = -2", "TCP +1 = 1 2 3 4 5 6", "FSEL 0 1 0 0 2 +3"]
+    for line in lines:
+        assert _outcome(line, True) == _outcome(line, False), line

@@ -73,6 +73,9 @@ _INT_RE = re.compile(r"[+-]?[0-9]+\Z")
 _FIRST_WORD = re.compile(r"[ \t]*(?:[0-9]+[ \t]+)?([A-Z_][A-Z0-9_]*)[ \t]*(=?)")
 
 
+_Label = tuple[str, int, int]  # a listing label: its digits, column and end column
+
+
 class _Bad:
     """A line that parsed but does not make a statement; carries its diagnostics."""
 
@@ -562,123 +565,385 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
     return Diagnostic("error", "syntax error", Span.point(lineno, max(getattr(exc, "column", 1), 1)), hint=hint)
 
 
-class _FastToken(Token):
-    """A lark Token made without lark's (slower) constructor; always on line 1."""
+# One token of a line: (kind, text, column, end_column). Kinds: "NUM" (a number, signed
+# or not), "NAME", "SNAME" (a signed name), "LPAR", "SLPAR" (a signed "("), "RPAR",
+# "+", "-", "*", "/", "=", "CMP", a keyword (its own text), "$END" (after the last one).
+_Tok = tuple[str, str, int, int]
 
-    __slots__ = ()
-
-    def __new__(cls, type_: str, value: str, column: int) -> "_FastToken":
-        self = str.__new__(cls, value)
-        self.type = type_
-        self.value = value
-        self.start_pos = column - 1
-        self.end_pos = column - 1 + len(value)
-        self.line = self.end_line = 1
-        self.column = column
-        self.end_column = column + len(value)
-        return self
-
-
-_FAST_TOKEN = re.compile(
-    r"[ \t]*(?:(?P<NUMBER>[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:E[+-]?[0-9]+)?)"
-    r"|(?P<NAME>[A-Z_][A-Z0-9_]*)|(?P<SNAME>[+-][A-Z_][A-Z0-9_]*)|(?P<EQ>=)|(?P<OTHER>[^ \t]))"
+# Blanks, then one token: a number, a (signed) word, a (signed) "(", a two-character
+# comparison or any other single character. Every character of a line is in a match.
+_TOKEN = re.compile(
+    r"([ \t]*)([+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:E[+-]?[0-9]+)?|[+-]?[A-Z_][A-Z0-9_]*|[+-]?\(|<>|<=|>=|[^ \t])"
 )
-_VALUE_TYPES = frozenset({"NUMBER", "NAME", "SNAME"})
+_CLASS: dict[str, str] = {c: "NUM" for c in string.digits}
+_CLASS.update({c: "W" for c in string.ascii_uppercase + "_"})
+_CLASS.update({"+": "S", "-": "S", ".": ".", "(": "LPAR", ")": "RPAR", "*": "*", "/": "/", "=": "=",
+               "<": "CMP", ">": "CMP"})
+_WORD_START = frozenset(string.ascii_uppercase + "_")
 _NOT_FAST = object()
+_PAREN_LIMIT = 40  # deeper nesting is left to lark (and its MAX_DEPTH check)
+_DEPTH_CHECKED_FROM = MAX_DEPTH  # a statement ending before this column cannot nest too deeply
 
 
-def _values_only(tokens: list[Token]) -> bool:
-    for t in tokens:
-        if t.type not in _VALUE_TYPES:
-            return False
-    return True
+class _Decline(Exception):
+    """The direct builder leaves this line to lark."""
 
 
-def _fast_line(build: _Build, upper: str) -> Any:
-    """The parse of one common, flat line without lark, or _NOT_FAST.
+def _tokens(upper: str) -> list[_Tok] | None:
+    """The tokens of a line as lark's contextual lexer makes them in an argument list or
+    where an operand may start; None for a character RRL has no token for."""
+    out: list[_Tok] = []
+    pos = 0
+    classes = _CLASS
+    keywords = KEYWORDS
+    for blanks, text in _TOKEN.findall(upper):
+        pos += len(blanks)
+        kind = classes.get(text[0])
+        if kind is None:
+            return None
+        if kind == "*" and (not out or (len(out) == 1 and out[0][0] == "NUM")):
+            return out  # a comment, or a comment after a label: the rest does not matter
+        n = len(text)
+        if kind == "W":
+            if text in keywords:
+                kind = text
+            else:
+                kind = "NAME"
+        elif kind == "S":
+            if n == 1:
+                kind = text
+            else:
+                second = text[1]
+                kind = "SLPAR" if second == "(" else "SNAME" if second in _WORD_START else "NUM"
+        elif kind == ".":
+            if n == 1:
+                return None
+            kind = "NUM"
+        out.append((kind, text, pos + 1, pos + 1 + n))
+        pos += n
+    return out
 
-    Flat lines hold only keywords, numbers, (signed) names and '='. The tokens are the
-    ones lark would make (same regular expressions), and they go to the same
-    callbacks, so the result is lark's; anything else (parentheses, operators, IF,
-    misplaced words) is left to lark. tests/test_parser.py checks the two agree.
-    """
-    tokens: list[Token] = []
-    label: Token | None = None
-    for m in _FAST_TOKEN.finditer(upper):
-        kind = m.lastgroup
-        assert kind is not None
-        text = m.group(kind)
-        column = m.start(kind) + 1
-        if kind == "OTHER":
-            if text == "*" and not tokens:
-                return (label, None)  # a (labelled) comment
-            return _NOT_FAST
-        if kind == "NAME" and text in KEYWORDS:
-            kind = text
-        elif kind == "NUMBER" and label is None and not tokens and column == len(upper) - len(upper.lstrip(" \t")) + 1:
-            if not text.isdigit():
-                return _NOT_FAST
-            label = _FastToken("LABEL", text, column)
-            continue
-        tokens.append(_FastToken(kind, text, column))
-    if not tokens:
-        return (label, None)
-    first = tokens[0]
-    kind = first.type
-    n = len(tokens)
-    stmt: Any = _NOT_FAST
+
+def _span(line: int, tok: _Tok) -> Span:
+    return Span(line, tok[2], line, tok[3])
+
+
+def _operand(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
+    """``unary`` of the grammar, at an operand position."""
+    t = toks[i]
+    kind = t[0]
+    if kind == "NUM":
+        return ast.Number(float(t[1]), Span(line, t[2], line, t[3])), i + 1
+    if kind == "NAME":
+        return ast.Variable(t[1], Span(line, t[2], line, t[3])), i + 1
+    if kind == "SNAME":
+        var = ast.Variable(t[1][1:], Span(line, t[2] + 1, line, t[3]))
+        return (ast.Negate(var, Span(line, t[2], line, t[3])) if t[1][0] == "-" else var), i + 1
+    if depth > _PAREN_LIMIT:
+        raise _Decline
+    if kind == "LPAR" or kind == "SLPAR":
+        inner, i = _sum(toks, i + 1, line, depth + 1)
+        r = toks[i]
+        if r[0] != "RPAR":
+            raise _Decline
+        if t[1][0] == "-":
+            return ast.Negate(inner, Span(line, t[2], line, r[3])), i + 1
+        return inner, i + 1
+    if kind == "-":
+        operand, i = _operand(toks, i + 1, line, depth + 1)
+        return ast.Negate(operand, Span(line, t[2], line, operand.span.end_column)), i
+    if kind == "+":
+        return _operand(toks, i + 1, line, depth + 1)
+    raise _Decline
+
+
+def _product(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
+    left, i = _operand(toks, i, line, depth)
+    while True:
+        op = toks[i][0]
+        if op != "*" and op != "/":
+            return left, i
+        right, i = _operand(toks, i + 1, line, depth)
+        left = ast.Binary(op, left, right, Span(line, left.span.column, line, right.span.end_column))
+
+
+def _sum(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
+    """``expr`` of the grammar. After an operand only operators are acceptable, so lark
+    lexes a sign written before a number, a name or "(" as a binary + or -."""
+    left, i = _product(toks, i, line, depth)
+    while True:
+        t = toks[i]
+        kind = t[0]
+        if kind == "+" or kind == "-":
+            i += 1
+        elif (kind == "NUM" or kind == "SNAME" or kind == "SLPAR") and t[1][0] in "+-":
+            rest = t[1][1:]
+            if kind == "SNAME":
+                if rest in KEYWORDS:
+                    raise _Decline
+                kind_rest = "NAME"
+            else:
+                kind_rest = "NUM" if kind == "NUM" else "LPAR"
+            toks[i] = (kind_rest, rest, t[2] + 1, t[3])
+            kind = t[1][0]
+        else:
+            return left, i
+        right, i = _product(toks, i, line, depth)
+        left = ast.Binary(kind, left, right, Span(line, left.span.column, line, right.span.end_column))  # type: ignore[arg-type]
+
+
+def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], int]:
+    """An argument list (``args``) of values separated by blanks, up to the next other token."""
+    out: list[ast.Expr] = []
+    prev_end = -1
+    while True:
+        t = toks[i]
+        kind = t[0]
+        if t[2] == prev_end:  # values must be separated (lark would report it)
+            if kind in ("NUM", "NAME", "SNAME", "LPAR", "SLPAR"):
+                raise _Decline
+        if kind == "NUM":
+            out.append(ast.Number(float(t[1]), Span(line, t[2], line, t[3])))
+            prev_end = t[3]
+            i += 1
+        elif kind == "NAME":
+            out.append(ast.Variable(t[1], Span(line, t[2], line, t[3])))
+            prev_end = t[3]
+            i += 1
+        elif kind == "SNAME":
+            var = ast.Variable(t[1][1:], Span(line, t[2] + 1, line, t[3]))
+            out.append(ast.Negate(var, Span(line, t[2], line, t[3])) if t[1][0] == "-" else var)
+            prev_end = t[3]
+            i += 1
+        elif kind == "LPAR" or kind == "SLPAR":
+            inner, i = _sum(toks, i + 1, line, 1)
+            r = toks[i]
+            if r[0] != "RPAR":
+                raise _Decline
+            span = Span(line, t[2], line, r[3])
+            out.append(ast.Negate(inner, span) if t[1][0] == "-" else dataclasses.replace(inner, span=span))
+            prev_end = r[3]
+            i += 1
+        else:
+            return out, i
+
+
+def _int_literal(t: _Tok, line: int, *, signed: bool) -> tuple[int, Span]:
+    text = t[1]
+    if t[0] != "NUM" or not _INT_RE.match(text) or (not signed and text[0] in "+-"):
+        raise _Decline
+    if len(text.lstrip("+-").lstrip("0")) > _MAX_INT_DIGITS:
+        raise _Decline
+    return int(text), Span(line, t[2], line, t[3])
+
+
+def _location(t: _Tok, line: int) -> ast.LocationRef:
+    if t[0] == "NAME":
+        return ast.LocationRef(t[1], Span(line, t[2], line, t[3]))
+    if t[0] == "NUM" and t[1].isdigit():
+        digits = t[1].lstrip("0") or "0"
+        if len(digits) <= _MAX_INT_DIGITS:
+            return ast.LocationRef(digits, Span(line, t[2], line, t[3]))
+    raise _Decline
+
+
+def _expect(toks: list[_Tok], i: int, kind: str) -> int:
+    if toks[i][0] != kind:
+        raise _Decline
+    return i + 1
+
+
+def _count(values: list[ast.Expr], *counts: int) -> tuple[ast.Expr, ...]:
+    if len(values) not in counts:
+        raise _Decline
+    return tuple(values)
+
+
+def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr, ...]]:
+    """The statement starting at toks[s] and the expressions to depth-check."""
+    kw = toks[s]
+    kind = kw[0]
+    col = kw[2]
+    i = s + 1
+    if kind in ("MOVE", "MOVES"):
+        i = _expect(toks, i, "TO")
+        loc = _location(toks[i], line)
+        _expect(toks, i + 1, "$END")
+        return ast.Move(loc, kind == "MOVES", Span(line, col, line, loc.span.end_column)), ()
+    if kind == "APPRO":
+        i = _expect(toks, i, "TO")
+        loc = _location(toks[i], line)
+        i = _expect(toks, i + 1, "FOR")
+        values, i = _arg_values(toks, i, line)
+        _expect(toks, i, "$END")
+        offset = _count(values, 3, 6)
+        return ast.Appro(loc, offset, Span(line, col, line, offset[-1].span.end_column)), offset
+    if kind == "DEPART":
+        i = _expect(toks, i, "FOR")
+        values, i = _arg_values(toks, i, line)
+        _expect(toks, i, "$END")
+        offset = _count(values, 3, 6)
+        return ast.Depart(offset, Span(line, col, line, offset[-1].span.end_column)), offset
+    if kind == "FTRACK":
+        values, i = _arg_values(toks, i, line)
+        ftrack = _count(values, 6)
+        t = toks[i]
+        if t[0] == "$END":
+            return ast.Ftrack(ftrack, None, Span(line, col, line, ftrack[-1].span.end_column)), ftrack
+        i = _expect(toks, i, "UNTIL")
+        cond = toks[i]
+        if cond[0] == "SIG":
+            n = toks[i + 1]
+            _expect(toks, i + 2, "$END")
+            value, span = _int_literal(n, line, signed=True)
+            if n[1][0] == "-":
+                raise _Decline
+            until: Any = ast.UntilSignal(value, Span(line, cond[2], line, span.end_column))
+            exprs = ftrack
+        elif cond[0] == "TIME":
+            values, i = _arg_values(toks, i + 1, line)
+            _expect(toks, i, "$END")
+            (seconds,) = _count(values, 1)
+            until = ast.UntilTime(seconds, Span(line, cond[2], line, seconds.span.end_column))
+            exprs = ftrack + (seconds,)
+        else:
+            raise _Decline
+        return ast.Ftrack(ftrack, until, Span(line, col, line, until.span.end_column)), exprs
+    if kind == "FSEL":
+        selection: list[int] = []
+        spans: list[Span] = []
+        prev_end = -1
+        t = toks[i]
+        while t[0] != "$END":
+            if t[2] == prev_end:
+                raise _Decline
+            value, span = _int_literal(t, line, signed=True)
+            selection.append(value)
+            spans.append(span)
+            prev_end = t[3]
+            i += 1
+            t = toks[i]
+        if len(selection) != 6:
+            raise _Decline
+        return ast.Fsel(tuple(selection), tuple(spans), Span(line, col, line, prev_end)), ()
+    if kind == "POINT":
+        loc = _location(toks[i], line)
+        i = _expect(toks, i + 1, "=")
+        t = toks[i]
+        if toks[i + 1][0] == "$END" and (t[0] == "NAME" or (t[0] == "NUM" and t[1].isdigit())):
+            copy = _location(t, line)
+            return ast.Point(loc, None, copy, Span(line, col, line, copy.span.end_column)), ()
+        values, i = _arg_values(toks, i, line)
+        _expect(toks, i, "$END")
+        pose = _count(values, 6)
+        return ast.Point(loc, pose, None, Span(line, col, line, pose[-1].span.end_column)), pose
+    if kind == "NAME":
+        i = _expect(toks, i, "=")
+        value, i = _sum(toks, i, line, 1)
+        _expect(toks, i, "$END")
+        return ast.Assign(kw[1], value, Span(line, col, line, value.span.end_column)), (value,)
     if kind in ("HOME", "END"):
-        if n == 1:
-            stmt = _Build.home(build, first) if kind == "HOME" else _Build.end(build, first)
-    elif kind == "CALIBRATE":
-        if n == 2 and tokens[1].type == "FS":
-            stmt = _Build.calibrate(build, first, tokens[1])
-    elif kind in ("MAXSP", "SPEED"):
-        if n >= 2 and tokens[1].type == "EQ" and _values_only(tokens[2:]):
-            stmt = (_Build.maxsp if kind == "MAXSP" else _Build.speed)(build, first, tokens[2:])
-    elif kind in ("TCP", "POINT"):
-        eqs = [i for i, t in enumerate(tokens) if t.type == "EQ"]
-        if len(eqs) == 1 and _values_only(tokens[1 : eqs[0]]) and _values_only(tokens[eqs[0] + 1 :]):
-            stmt = (_Build.tcp if kind == "TCP" else _Build.point)(build, first, tokens[1 : eqs[0]], tokens[eqs[0] + 1 :])
-    elif kind in ("HERE", "FSEL", "DELAY", "SIGNAL", "GOTO"):
-        if _values_only(tokens[1:]):
-            stmt = getattr(_Build, kind.lower())(build, first, tokens[1:])
-    elif kind in ("MOVE", "MOVES"):
-        if n >= 2 and tokens[1].type == "TO" and _values_only(tokens[2:]):
-            stmt = _Build.move(build, first, tokens[1], tokens[2:])
-    elif kind == "DEPART":
-        if n >= 2 and tokens[1].type == "FOR" and _values_only(tokens[2:]):
-            stmt = _Build.depart(build, first, tokens[1], tokens[2:])
-    elif kind == "WAIT":
-        if n >= 2 and tokens[1].type == "SIG" and _values_only(tokens[2:]):
-            stmt = _Build.wait(build, first, tokens[1], tokens[2:])
-    elif kind == "APPRO":
-        fors = [i for i, t in enumerate(tokens) if t.type == "FOR"]
-        if n >= 2 and tokens[1].type == "TO" and len(fors) == 1:
-            k = fors[0]
-            if _values_only(tokens[2:k]) and _values_only(tokens[k + 1 :]):
-                stmt = _Build.appro(build, first, tokens[1], tokens[2:k], tokens[k], tokens[k + 1 :])
-    elif kind == "FTRACK":
-        untils = [i for i, t in enumerate(tokens) if t.type == "UNTIL"]
-        if not untils:
-            if _values_only(tokens[1:]):
-                stmt = _Build.ftrack(build, first, tokens[1:])
-        elif len(untils) == 1 and untils[0] + 1 < n:
-            k = untils[0]
-            cond = tokens[k + 1]
-            if cond.type in ("SIG", "TIME") and _values_only(tokens[1:k]) and _values_only(tokens[k + 2 :]):
-                until = (_Build.until_sig if cond.type == "SIG" else _Build.until_time)(build, cond, tokens[k + 2 :])
-                stmt = _Build.ftrack(build, first, tokens[1:k], tokens[k], until)
-    elif kind == "NAME":
-        if n == 3 and tokens[1].type == "EQ" and tokens[2].type in _VALUE_TYPES:
-            stmt = _Build.assign(build, first, _Build._expr(build, tokens[2]))
-    if stmt is _NOT_FAST:
+        _expect(toks, i, "$END")
+        span = Span(line, col, line, kw[3])
+        return (ast.Home(span) if kind == "HOME" else ast.End(span)), ()
+    if kind == "CALIBRATE":
+        fs = toks[i]
+        _expect(toks, _expect(toks, i, "FS"), "$END")
+        return ast.Calibrate(Span(line, col, line, fs[3])), ()
+    if kind in ("MAXSP", "SPEED", "DELAY"):
+        if kind != "DELAY":
+            i = _expect(toks, i, "=")
+        values, i = _arg_values(toks, i, line)
+        _expect(toks, i, "$END")
+        if kind == "MAXSP":
+            v = _count(values, 2)
+            return ast.Maxsp(v[0], v[1], Span(line, col, line, v[1].span.end_column)), v
+        (v1,) = _count(values, 1)
+        span = Span(line, col, line, v1.span.end_column)
+        return (ast.Speed(v1, span) if kind == "SPEED" else ast.Delay(v1, span)), (v1,)
+    if kind == "TCP":
+        tool, tool_span = _int_literal(toks[i], line, signed=False)
+        i = _expect(toks, i + 1, "=")
+        values, i = _arg_values(toks, i, line)
+        _expect(toks, i, "$END")
+        pose = _count(values, 6)
+        return ast.Tcp(tool, tool_span, pose, Span(line, col, line, pose[-1].span.end_column)), pose
+    if kind == "HERE":
+        loc = _location(toks[i], line)
+        _expect(toks, i + 1, "$END")
+        return ast.Here(loc, Span(line, col, line, loc.span.end_column)), ()
+    if kind in ("SIGNAL", "WAIT"):
+        if kind == "WAIT":
+            i = _expect(toks, i, "SIG")
+        t = toks[i]
+        _expect(toks, i + 1, "$END")
+        value, span = _int_literal(t, line, signed=True)
+        negative = t[1][0] == "-"
+        if kind == "SIGNAL":
+            if negative and value == 0:
+                raise _Decline
+            return ast.Signal(abs(value), not negative, Span(line, col, line, span.end_column)), ()
+        return ast.WaitSignal(abs(value), not negative, Span(line, col, line, span.end_column)), ()
+    if kind == "GOTO":
+        t = toks[i]
+        _expect(toks, i + 1, "$END")
+        label, span = _int_literal(t, line, signed=False)
+        return ast.Goto(label, span, Span(line, col, line, span.end_column)), ()
+    if kind == "IF":
+        left, i = _sum(toks, i, line, 1)
+        t = toks[i]
+        if t[0] == "=":
+            op = "="
+        elif t[0] == "CMP":
+            op = t[1]
+        else:
+            raise _Decline
+        right, i = _sum(toks, i + 1, line, 1)
+        i = _expect(toks, _expect(toks, i, "THEN"), "GOTO")
+        t = toks[i]
+        _expect(toks, i + 1, "$END")
+        label, span = _int_literal(t, line, signed=False)
+        return ast.IfGoto(left, op, right, label, span, Span(line, col, line, span.end_column)), (left, right)  # type: ignore[arg-type]
+    raise _Decline
+
+
+def _direct_line(build: _Build, upper: str, line: int) -> Any:
+    """The parse of one line (1-based number ``line``) without lark, or _NOT_FAST.
+
+    A hand-written recursive-descent parser for the grammar, building the AST nodes
+    directly from one regular-expression tokenisation of the line. It makes the nodes
+    and spans the lark callbacks make, and declines (returns _NOT_FAST) every line
+    with anything unusual — every line lark or the callbacks would reject among them —
+    so every message comes from the lark path. tests/test_parser.py checks the two agree.
+    """
+    toks = _tokens(upper)
+    if toks is None:
         return _NOT_FAST
+    label: tuple[str, int, int] | None = None
+    s = 0
+    n = len(toks)
+    if n and toks[0][0] == "NUM":
+        first = toks[0]
+        if not first[1].isdigit() or (n > 1 and toks[1][2] == first[3]):
+            return _NOT_FAST
+        label = (first[1], first[2], first[3])
+        s = 1
+    if s == n:  # a lone label, or a (labelled) comment ('*' stopped the tokeniser)
+        return (label, None)
+    end = toks[-1][3]
+    sentinel = ("$END", "", end, end)
+    toks += (sentinel, sentinel, sentinel)  # look-ahead past the end finds end of line
+    try:
+        stmt, exprs = _statement(toks, s, line)
+    except (_Decline, IndexError):
+        return _NOT_FAST
+    if exprs and stmt.span.end_column > _DEPTH_CHECKED_FROM:
+        stmt = build._depth_checked(stmt, exprs)
     return (label, stmt)
 
 
 def _parse_lines(original: Sequence[str], upper: Sequence[str], first: int, count: int,
-                 out: list[tuple[int, Token | None, Any]], errors: list[Diagnostic], *, fast: bool = True) -> None:
+                 out: list[tuple[int, _Label | None, Any]], errors: list[Diagnostic], *, fast: bool = True) -> None:
     """Parse lines first..first+count-1 (0-based), each on its own; append the results."""
     lark, build = _parser()
     build.original = original
@@ -688,19 +953,21 @@ def _parse_lines(original: Sequence[str], upper: Sequence[str], first: int, coun
         if not stripped or stripped[0] == "*":
             continue
         build.offset = i
-        result = _fast_line(build, text) if fast else _NOT_FAST
+        result = _direct_line(build, text, i + 1) if fast else _NOT_FAST
         if result is _NOT_FAST:
             try:
-                result = lark.parse(text, start="line")
+                tok, stmt = lark.parse(text, start="line")
             except UnexpectedInput as exc:
                 errors.append(_syntax_error(original[i], text, i + 1, exc))
                 continue
-        label, stmt = result
+            label = None if tok is None else (str(tok), tok.column, tok.end_column)
+        else:
+            label, stmt = result
         if label is not None or stmt is not None:
             out.append((i + 1, label, stmt))
 
 
-def _assemble(source: Source, results: list[tuple[int, Token | None, Any]],
+def _assemble(source: Source, results: list[tuple[int, _Label | None, Any]],
               errors: list[Diagnostic]) -> ast.Program:
     lines: list[ast.Line] = []
     labels: dict[int, int] = {}
@@ -708,10 +975,11 @@ def _assemble(source: Source, results: list[tuple[int, Token | None, Any]],
     for lineno, label_tok, stmt in results:
         label: int | None = None
         if label_tok is not None:
-            span = Span(lineno, label_tok.column, lineno, label_tok.end_column)  # type: ignore[arg-type]
-            digits = label_tok.lstrip("0") or "0"
+            label_text, label_column, label_end = label_tok
+            span = Span(lineno, label_column, lineno, label_end)
+            digits = label_text.lstrip("0") or "0"
             if len(digits) > _MAX_INT_DIGITS:
-                errors.append(Diagnostic("error", f"label too large, got '{label_tok}'", span))
+                errors.append(Diagnostic("error", f"label too large, got '{label_text}'", span))
             else:
                 label = int(digits)
                 if label in labels:
@@ -720,7 +988,7 @@ def _assemble(source: Source, results: list[tuple[int, Token | None, Any]],
                 else:
                     labels[label] = len(lines)
                     first_seen[label] = lineno
-            if stmt is not None and not isinstance(stmt, _Bad) and stmt.span.column <= label_tok.end_column:
+            if stmt is not None and not isinstance(stmt, _Bad) and stmt.span.column <= label_end:
                 errors.append(Diagnostic("error", "put a blank between the label and the statement", span))
         if isinstance(stmt, _Bad):
             errors.extend(stmt.diagnostics)
@@ -745,7 +1013,7 @@ def _parse(source: Source, *, fast: bool = True) -> ast.Program:
     """parse(); ``fast=False`` sends every line through lark (tests compare the two)."""
     original = source.lines
     upper = source.text.translate(_UPPER).splitlines()
-    results: list[tuple[int, Token | None, Any]] = []
+    results: list[tuple[int, _Label | None, Any]] = []
     errors: list[Diagnostic] = []
     with _lock:
         _parse_lines(original, upper, 0, len(upper), results, errors, fast=fast)
@@ -767,7 +1035,7 @@ def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | No
         return None
     original = source.lines
     upper = source.text.translate(_UPPER).splitlines()
-    out: list[tuple[int, Token | None, Any]] = []
+    out: list[tuple[int, _Label | None, Any]] = []
     errors: list[Diagnostic] = []
     with _lock:
         _parse_lines(original, upper, line - 1, 1, out, errors)
