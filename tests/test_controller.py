@@ -149,3 +149,19 @@ def test_calibration_zeroes_offsets_and_gravity() -> None:
     late = log["t"] > log["t"][-1] - 0.4
     assert abs(raw_before[0]) > 5.0  # offset and tool weight load channel 1 before
     assert abs(log["fy"][late].mean()) < 0.5  # N: calibrated reading at rest is zero-mean
+
+
+def test_jogging_away_from_a_force_limit_is_allowed() -> None:
+    """After E_FORCE_LIMIT and RESET the robot is still pressed beyond the limit: moving
+    away is allowed, pressing deeper is the fault again."""
+    from rrl.repl.session import TeachSession
+
+    session = TeachSession()
+    for text in ("APPRO TO 1 FOR 0 -10 0", "CALIBRATE FS", "FSEL 0 1 0 0 0 0"):
+        session.execute(text)
+    assert "E_FORCE_LIMIT" in session.execute("FTRACK 0 280 0 0 0 0 UNTIL TIME 5")
+    session.execute("RESET")
+    assert "fault" not in session.execute("JOG Y -20")  # tool y points into the work
+    assert session.controller.contact.normal_force_n < 250.0
+    session.execute("RESET")
+    assert "E_FORCE_LIMIT" in session.execute("JOG Y 40")

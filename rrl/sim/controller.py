@@ -164,6 +164,8 @@ class Controller:
         self.sensor.reset(self.contact.wrench, self._T_ref[:3, :3])
         self.channels = np.zeros(self.sensor.n_channels)  # calibrated readings, N / Nm
         self.raw = self.sensor.sample()
+        self._force_limit_n = max(cell.force.max_contact_force_n, self.contact.normal_force_n)
+        self._saturated_at_start = self.sensor.saturated(self.raw) is not None
 
     # ------------------------------------------------------------ set-up
 
@@ -290,7 +292,9 @@ class Controller:
         raw = self.sensor.sample()
         self.raw = raw
         channel = self.sensor.saturated(raw)
-        if channel is not None:
+        if channel is None:
+            self._saturated_at_start = False
+        elif not self._saturated_at_start:
             name = self.cell.sensor.channels[channel]
             raise self.fault(
                 "E_FORCE_LIMIT",
@@ -298,7 +302,14 @@ class Controller:
             )
         R = self._T_ref[:3, :3]
         self.channels = self.sensor.calibrated(raw, R) if self.calibrated else raw.copy()
-        if self.contact.normal_force_n > self.cell.force.max_contact_force_n:
+        force = self.contact.normal_force_n
+        # A robot that starts beyond the force limit (the teach session's restart after
+        # the fault) may move back: the limit follows the force down, never up, and
+        # allows 1 % of the maximum for the servo settling as it starts.
+        maximum = self.cell.force.max_contact_force_n
+        self._force_limit_n = max(maximum, min(self._force_limit_n, force))
+        recovering = self._force_limit_n > maximum
+        if force > self._force_limit_n + (0.01 * maximum if recovering else 0.0):
             raise self.fault(
                 "E_FORCE_LIMIT",
                 f"contact force {self.contact.normal_force_n:.1f} N exceeds the cell's maximum "
