@@ -17,6 +17,8 @@ Three ways to step the same hybrid system:
             (the 1.6 ms position-loop samples inside are linear, so a frame is one
             affine map per phase of the 4-tick/25-tick pattern and contact state); a
             frame whose contact state differs at its ends is redone event by event
+  simulator what rrl's controller does (rrl.sim.frame): one precomputed map per 10 ms
+            period, the contact torque evaluated at the force-loop sample and held
   radau     scipy.integrate.solve_ivp(Radau, rtol=1e-10, atol=1e-13), contact force
             evaluated continuously, restarted at every event and at every crossing of q_c
 
@@ -72,6 +74,30 @@ class ForceLoop:
         self.x_f += self.k * (e - PI_ZERO * self.e_prev)
         self.e_prev = e
         return self.x_f
+
+
+def run_simulator(plan, gain) -> np.ndarray:
+    """What rrl's controller does: one rrl.sim.frame.FrameStepper map per 10 ms period,
+    the contact force evaluated at the main-CPU sample and its torque held over the
+    period (the set point is held here, q_a = q_b, as the other methods hold it)."""
+    from rrl.sim.frame import FrameStepper
+
+    servos = JointServos(P, n_joints=1)
+    servos.reset(np.zeros(1))
+    frames = FrameStepper(servos)
+    loop = ForceLoop(gain)
+    qd = np.zeros(1)
+    tau = np.zeros(1)
+    out = []
+    n = P.gear
+    total = sum(ticks for ticks, _, _ in plan)
+    for start in range(0, total, 25):
+        f = contact_force(float(servos.state_rows[0, 0]) * n)
+        qd[0] = loop.sample(f)
+        out.append(f)
+        tau[0] = -LEVER_M * f
+        frames.advance(start, qd, qd, tau)
+    return np.array(out)
 
 
 def run_held(plan, gain) -> np.ndarray:
@@ -281,7 +307,7 @@ def main() -> int:
     print()
     print(f"{'method':<10}{'wall s':>10}{'x real time':>13}{'vs radau':>10}{'max |dF| % final':>18}")
     print(f"{'radau':<10}{t_ref:>10.3f}{args.seconds / t_ref:>13.1f}{1.0:>10.1f}{0.0:>18.2e}")
-    for name, fn in (("held", run_held), ("contact", run_contact), ("frame", run_frame)):
+    for name, fn in (("held", run_held), ("contact", run_contact), ("frame", run_frame), ("simulator", run_simulator)):
         res, t = timed(fn, plan, gain)
         diff = np.max(np.abs(res - ref)) / abs(final) * 100.0
         print(f"{name:<10}{t:>10.4f}{args.seconds / t:>13.1f}{t_ref / t:>10.1f}{diff:>18.2e}")
