@@ -139,16 +139,29 @@ def pose_error(T_target: np.ndarray, T_actual: np.ndarray) -> np.ndarray:
     return out
 
 
+class PoseInterpolation:
+    """:func:`interpolate` from T0 to T1 for many fractions s: the rotations are set up
+    once. A straight move evaluates it every 10 ms, and each scipy Rotation call costs
+    tens of microseconds; the arithmetic per s is the same as interpolate's."""
+
+    def __init__(self, T0: np.ndarray, T1: np.ndarray) -> None:
+        T0 = np.asarray(T0, dtype=float)
+        T1 = np.asarray(T1, dtype=float)
+        self._p0 = T0[:3, 3].copy()
+        self._p1 = T1[:3, 3].copy()
+        self._R0 = Rotation.from_matrix(T0[:3, :3])
+        self._relative = (self._R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec()
+
+    def __call__(self, s: float) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = (self._R0 * Rotation.from_rotvec(s * self._relative)).as_matrix()
+        T[:3, 3] = (1.0 - s) * self._p0 + s * self._p1
+        return T
+
+
 def interpolate(T0: np.ndarray, T1: np.ndarray, s: float) -> np.ndarray:
     """Pose a fraction s (0 -> T0, 1 -> T1) of the way from T0 to T1.
 
     Straight line in position, slerp (shortest arc) in orientation.
     """
-    T0 = np.asarray(T0, dtype=float)
-    T1 = np.asarray(T1, dtype=float)
-    R0 = Rotation.from_matrix(T0[:3, :3])
-    relative = (R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec()
-    T = np.eye(4)
-    T[:3, :3] = (R0 * Rotation.from_rotvec(s * relative)).as_matrix()
-    T[:3, 3] = (1.0 - s) * T0[:3, 3] + s * T1[:3, 3]
-    return T
+    return PoseInterpolation(T0, T1)(s)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrl.control.force import Selection, direction_to_twist, twist_to_direction
-from rrl.robot.pose import MM, interpolate
+from rrl.robot.pose import MM, PoseInterpolation
 from rrl.sim.clock import MAIN_PERIOD_S
 from rrl.sim.controller import Controller, move_in_tool
 from rrl.sim.trajectory import Profile
@@ -75,10 +75,12 @@ class LinearMove:
     start: np.ndarray | None = None
     profile: Profile | None = None
     t: float = 0.0
+    _path: PoseInterpolation | None = None
 
     def tick(self, c: Controller) -> bool:
         if self.profile is None:
             self.start = c.T_cmd.copy()
+            self._path = PoseInterpolation(self.start, self.target)
             distance = float(np.linalg.norm(self.target[:3, 3] - self.start[:3, 3]))
             R_rel = self.start[:3, :3].T @ self.target[:3, :3]
             angle = math.acos(max(-1.0, min(1.0, (np.trace(R_rel) - 1.0) / 2.0)))
@@ -86,9 +88,9 @@ class LinearMove:
             duration = max(distance / self.speed_m_s, angle / self.speed_rad_s)
             self.profile = Profile.for_move(duration, 1.0)
         self.t += MAIN_PERIOD_S
-        assert self.start is not None
+        assert self._path is not None
         s = self.profile.s(self.t)
-        c.T_cmd = interpolate(self.start, self.target, s)
+        c.T_cmd = self._path(s)
         c.q_cmd = c.solve(c.T_cmd, fast=True)
         return s >= 1.0
 
