@@ -321,58 +321,75 @@ def _value(draw: st.DrawFn) -> str:
     return draw(_SIGN) + "(" + draw(_BLANK) + draw(_expr()) + draw(_BLANK) + ")"
 
 
-def _values(n: int) -> st.SearchStrategy[list[str]]:
-    return st.lists(_value(), min_size=max(n - 1, 0), max_size=n + 1)
+_GOOD_ATOMS = st.sampled_from(["0", "1", "10", "007", "2.5", "1.", ".5", "300", "a", "N", "back", "p1", "x_2", "_q"])
+_SIMPLE_VALUE = st.builds(lambda s, v: s + v, _SIGN, st.one_of(_GOOD_ATOMS, _GOOD_ATOMS, _GOOD_ATOMS, _NUMBERS, _NAMES))
+
+
+def _values(n: int, value: st.SearchStrategy[str]) -> st.SearchStrategy[list[str]]:
+    return st.one_of(st.lists(value, min_size=n, max_size=n), st.lists(value, min_size=max(n - 1, 0), max_size=n + 1))
 
 
 def _ints() -> st.SearchStrategy[str]:
-    return st.builds(lambda s, n: s + n, _SIGN, st.sampled_from(["0", "1", "3", "20", "007", "1.5", "a", "1234567890"]))
+    return st.builds(lambda s, n: s + n, _SIGN, st.sampled_from(["0", "1", "3", "20", "007", "2", "1.5", "a", "1234567890"]))
 
 
-_LOCATION = st.one_of(_NAMES, st.sampled_from(["1", "01", "20", "1.5", "-1", "1234567890", "(1)"]))
-_STATEMENTS = st.one_of(
-    st.builds(lambda v: ["MAXSP", "=", *v], _values(2)),
-    st.builds(lambda v: ["SPEED", "=", *v], _values(1)),
-    st.builds(lambda t, v: ["TCP", t, "=", *v], _ints(), _values(6)),
-    st.builds(lambda p, v: ["POINT", p, "=", *v], _LOCATION, _values(6)),
-    st.builds(lambda p, q: ["POINT", p, "=", q], _LOCATION, _LOCATION),
-    st.builds(lambda p: ["HERE", p], _LOCATION),
-    st.builds(lambda k, p: [k, "TO", p], st.sampled_from(["MOVE", "MOVES"]), _LOCATION),
-    st.builds(lambda p, v: ["APPRO", "TO", p, "FOR", *v], _LOCATION, st.one_of(_values(3), _values(6))),
-    st.builds(lambda v: ["DEPART", "FOR", *v], st.one_of(_values(3), _values(6))),
-    st.sampled_from([["HOME"], ["END"], ["CALIBRATE", "FS"], ["CALIBRATE"], ["HOME", "1"]]),
-    st.builds(lambda v: ["FSEL", *v], st.lists(_ints(), min_size=5, max_size=7)),
-    st.builds(lambda v, u: ["FTRACK", *v, *u], _values(6),
-              st.one_of(st.just([]), st.builds(lambda n: ["UNTIL", "SIG", n], _ints()),
-                        st.builds(lambda v: ["UNTIL", "TIME", *v], _values(1)), st.just(["UNTIL"]))),
-    st.builds(lambda v: ["DELAY", *v], _values(1)),
-    st.builds(lambda n: ["SIGNAL", n], _ints()),
-    st.builds(lambda n: ["WAIT", "SIG", n], _ints()),
-    st.builds(lambda n: ["GOTO", n], _ints()),
-    st.builds(lambda a, op, b, n: ["IF", a, op, b, "THEN", "GOTO", n], _expr(),
-              st.sampled_from(["=", "<>", "<", ">", "<=", ">=", "=="]), _expr(), _ints()),
-    st.builds(lambda name, e: [name, "=", e], _NAMES, _expr()),
-)
+_LOCATION = st.one_of(_NAMES, st.sampled_from(["1", "01", "20", "p", "P12", "1.5", "-1", "1234567890", "(1)"]))
+
+
+def _statements(value: st.SearchStrategy[str], expr: st.SearchStrategy[str]) -> st.SearchStrategy[list[str]]:
+    return st.one_of(
+        st.builds(lambda v: ["MAXSP", "=", *v], _values(2, value)),
+        st.builds(lambda v: ["SPEED", "=", *v], _values(1, value)),
+        st.builds(lambda t, v: ["TCP", t, "=", *v], _ints(), _values(6, value)),
+        st.builds(lambda p, v: ["POINT", p, "=", *v], _LOCATION, _values(6, value)),
+        st.builds(lambda p, q: ["POINT", p, "=", q], _LOCATION, _LOCATION),
+        st.builds(lambda p: ["HERE", p], _LOCATION),
+        st.builds(lambda k, p: [k, "TO", p], st.sampled_from(["MOVE", "MOVES"]), _LOCATION),
+        st.builds(lambda p, v: ["APPRO", "TO", p, "FOR", *v], _LOCATION, st.one_of(_values(3, value), _values(6, value))),
+        st.builds(lambda v: ["DEPART", "FOR", *v], st.one_of(_values(3, value), _values(6, value))),
+        st.sampled_from([["HOME"], ["END"], ["CALIBRATE", "FS"], ["CALIBRATE"], ["HOME", "1"]]),
+        st.builds(lambda v: ["FSEL", *v], st.lists(_ints(), min_size=5, max_size=7)),
+        st.builds(lambda v, u: ["FTRACK", *v, *u], _values(6, value),
+                  st.one_of(st.just([]), st.builds(lambda n: ["UNTIL", "SIG", n], _ints()),
+                            st.builds(lambda v: ["UNTIL", "TIME", *v], _values(1, value)), st.just(["UNTIL"]))),
+        st.builds(lambda v: ["DELAY", *v], _values(1, value)),
+        st.builds(lambda n: ["SIGNAL", n], _ints()),
+        st.builds(lambda n: ["WAIT", "SIG", n], _ints()),
+        st.builds(lambda n: ["GOTO", n], _ints()),
+        st.builds(lambda a, op, b, n: ["IF", a, op, b, "THEN", "GOTO", n], expr,
+                  st.sampled_from(["=", "<>", "<", ">", "<=", ">=", "=="]), expr, _ints()),
+        st.builds(lambda name, e: [name, "=", e], _NAMES, expr),
+    )
 
 
 @st.composite
-def _line(draw: st.DrawFn) -> str:
-    words = draw(_STATEMENTS)
-    if draw(st.integers(0, 9)) == 0 and words:  # drop or repeat a word
+def _line(draw: st.DrawFn, simple: bool = False) -> str:
+    """A line; ``simple``: single blanks and no parentheses or operators (the common case,
+    which the parser builds straight from the words) unless a mutation adds some."""
+    words = draw(_statements(_SIMPLE_VALUE, _SIMPLE_VALUE) if simple else _statements(_value(), _expr()))
+    if draw(st.integers(0, 9)) == 7 and words:  # drop or repeat a word (7: not the value hypothesis starts from)
         k = draw(st.integers(0, len(words) - 1))
         words = words[:k] + words[k + 1 :] if draw(st.booleans()) else words[: k + 1] + words[k:]
-    text = draw(_BLANK)
+    blanks = st.just(" ") if simple and draw(st.integers(0, 4)) != 3 else st.sampled_from([" ", " ", " ", "  ", "\t", ""])
+    text = draw(st.sampled_from(["", "", " ", "  "])) if simple else draw(_BLANK)
     for w in words:
-        text += w + draw(st.sampled_from([" ", " ", " ", "  ", "\t", ""]))
+        text += w + draw(blanks)
+    text = text[:-1] if simple and text.endswith(" ") and draw(st.integers(0, 4)) != 3 else text
     text = _case(text, draw(st.lists(st.booleans(), max_size=len(text))))
-    label = draw(st.sampled_from(["", "", "", "10 ", "0020\t", "7", "1234567890 "]))
+    label = draw(st.sampled_from(["", "", "", "10 ", "0020\t", "7", "1234567890 ", "12 "]))
     comment = draw(st.sampled_from(["", "", "", "", " * note", "*"]))
-    return draw(_BLANK) + label + (comment.lstrip() if comment and not words else text + comment)
+    return label + (comment.lstrip() if comment and not words else text + comment)
 
 
 @settings(max_examples=1500, deadline=None)
 @given(st.lists(_line(), min_size=1, max_size=5).map("\n".join))
 def test_fast_path_agrees_with_lark_on_statements(text: str) -> None:
+    assert _outcome(text, True) == _outcome(text, False)
+
+
+@settings(max_examples=1500, deadline=None)
+@given(st.lists(_line(simple=True), min_size=1, max_size=5).map("\n".join))
+def test_fast_path_agrees_with_lark_on_simple_lines(text: str) -> None:
     assert _outcome(text, True) == _outcome(text, False)
 
 

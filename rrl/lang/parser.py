@@ -565,6 +565,91 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
     return Diagnostic("error", "syntax error", Span.point(lineno, max(getattr(exc, "column", 1), 1)), hint=hint)
 
 
+# ---------------------------------------------------------------- the direct builder
+
+# Building the nodes is a large part of parsing, so the direct builder skips the
+# per-field object.__setattr__ of the frozen dataclasses' __init__ (and the Python-level
+# __new__ of the Span named tuple): the objects are the same (tests/test_parser.py
+# compares them with the lark path's).
+_new = tuple.__new__  # _new(Span, (line, column, end_line, end_column)) is Span(...)
+
+
+def _constructor(cls: Any) -> Any:
+    """A faster ``cls(*fields)`` for a frozen slots dataclass without __post_init__
+    (``cls`` itself for any other class): a new object whose slots are set directly."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    if getattr(cls, "__slots__", None) != tuple(names) or hasattr(cls, "__post_init__") or len(names) > 4:
+        return cls
+    new = object.__new__
+    setters = [getattr(cls, name).__set__ for name in names]
+    if len(names) == 1:
+        (s0,) = setters
+
+        def make1(a: Any) -> Any:
+            obj = new(cls)
+            s0(obj, a)
+            return obj
+        return make1
+    if len(names) == 2:
+        s0, s1 = setters
+
+        def make2(a: Any, b: Any) -> Any:
+            obj = new(cls)
+            s0(obj, a)
+            s1(obj, b)
+            return obj
+        return make2
+    if len(names) == 3:
+        s0, s1, s2 = setters
+
+        def make3(a: Any, b: Any, c: Any) -> Any:
+            obj = new(cls)
+            s0(obj, a)
+            s1(obj, b)
+            s2(obj, c)
+            return obj
+        return make3
+    s0, s1, s2, s3 = setters
+
+    def make4(a: Any, b: Any, c: Any, d: Any) -> Any:
+        obj = new(cls)
+        s0(obj, a)
+        s1(obj, b)
+        s2(obj, c)
+        s3(obj, d)
+        return obj
+    return make4
+
+
+_Appro = _constructor(ast.Appro)
+_Assign = _constructor(ast.Assign)
+_Binary = _constructor(ast.Binary)
+_Calibrate = _constructor(ast.Calibrate)
+_Delay = _constructor(ast.Delay)
+_Depart = _constructor(ast.Depart)
+_End = _constructor(ast.End)
+_Fsel = _constructor(ast.Fsel)
+_Ftrack = _constructor(ast.Ftrack)
+_Goto = _constructor(ast.Goto)
+_Here = _constructor(ast.Here)
+_Home = _constructor(ast.Home)
+_IfGoto = _constructor(ast.IfGoto)
+_LocationRef = _constructor(ast.LocationRef)
+_Maxsp = _constructor(ast.Maxsp)
+_Move = _constructor(ast.Move)
+_Negate = _constructor(ast.Negate)
+_Number = _constructor(ast.Number)
+_Point = _constructor(ast.Point)
+_Signal = _constructor(ast.Signal)
+_Speed = _constructor(ast.Speed)
+_Tcp = _constructor(ast.Tcp)
+_UntilSignal = _constructor(ast.UntilSignal)
+_UntilTime = _constructor(ast.UntilTime)
+_Variable = _constructor(ast.Variable)
+_WaitSignal = _constructor(ast.WaitSignal)
+_Line = _constructor(ast.Line)
+
+
 # One token of a line: (kind, text, column, end_column). Kinds: "NUM" (a number, signed
 # or not), "NAME", "SNAME" (a signed name), "LPAR", "SLPAR" (a signed "("), "RPAR",
 # "+", "-", "*", "/", "=", "CMP", a keyword (its own text), "$END" (after the last one).
@@ -589,9 +674,18 @@ class _Decline(Exception):
     """The direct builder leaves this line to lark."""
 
 
+# A line of only plain numbers (digits and a point, perhaps signed), (signed) names and
+# "=", separated by single blanks, is simple (the common case): its words are its
+# tokens. _NOT_SIMPLE finds a character that rules a line out: the others are the ASCII
+# ones such words are made of.
+_NOT_SIMPLE = re.compile(r"[^0-9A-Z_.+=\- ]")
+_DIGIT_OR_POINT = frozenset(string.digits + ".")
+_KEYWORD_KIND: dict[str, str] = {k: k for k in KEYWORDS}
+
+
 def _tokens(upper: str) -> list[_Tok] | None:
-    """The tokens of a line as lark's contextual lexer makes them in an argument list or
-    where an operand may start; None for a character RRL has no token for."""
+    """The tokens of any line as lark's contextual lexer makes them in an argument list
+    or where an operand may start; None for a character RRL has no token for."""
     out: list[_Tok] = []
     pos = 0
     classes = _CLASS
@@ -625,7 +719,7 @@ def _tokens(upper: str) -> list[_Tok] | None:
 
 
 def _span(line: int, tok: _Tok) -> Span:
-    return Span(line, tok[2], line, tok[3])
+    return _new(Span, (line, tok[2], line, tok[3]))
 
 
 def _operand(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
@@ -633,12 +727,12 @@ def _operand(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr,
     t = toks[i]
     kind = t[0]
     if kind == "NUM":
-        return ast.Number(float(t[1]), Span(line, t[2], line, t[3])), i + 1
+        return _Number(float(t[1]), _new(Span, (line, t[2], line, t[3]))), i + 1
     if kind == "NAME":
-        return ast.Variable(t[1], Span(line, t[2], line, t[3])), i + 1
+        return _Variable(t[1], _new(Span, (line, t[2], line, t[3]))), i + 1
     if kind == "SNAME":
-        var = ast.Variable(t[1][1:], Span(line, t[2] + 1, line, t[3]))
-        return (ast.Negate(var, Span(line, t[2], line, t[3])) if t[1][0] == "-" else var), i + 1
+        var = _Variable(t[1][1:], _new(Span, (line, t[2] + 1, line, t[3])))
+        return (_Negate(var, _new(Span, (line, t[2], line, t[3]))) if t[1][0] == "-" else var), i + 1
     if depth > _PAREN_LIMIT:
         raise _Decline
     if kind == "LPAR" or kind == "SLPAR":
@@ -647,11 +741,11 @@ def _operand(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr,
         if r[0] != "RPAR":
             raise _Decline
         if t[1][0] == "-":
-            return ast.Negate(inner, Span(line, t[2], line, r[3])), i + 1
+            return _Negate(inner, _new(Span, (line, t[2], line, r[3]))), i + 1
         return inner, i + 1
     if kind == "-":
         operand, i = _operand(toks, i + 1, line, depth + 1)
-        return ast.Negate(operand, Span(line, t[2], line, operand.span.end_column)), i
+        return _Negate(operand, _new(Span, (line, t[2], line, operand.span.end_column))), i
     if kind == "+":
         return _operand(toks, i + 1, line, depth + 1)
     raise _Decline
@@ -664,7 +758,7 @@ def _product(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr,
         if op != "*" and op != "/":
             return left, i
         right, i = _operand(toks, i + 1, line, depth)
-        left = ast.Binary(op, left, right, Span(line, left.span.column, line, right.span.end_column))
+        left = _Binary(op, left, right, _new(Span, (line, left.span.column, line, right.span.end_column)))
 
 
 def _sum(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
@@ -689,7 +783,7 @@ def _sum(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int
         else:
             return left, i
         right, i = _product(toks, i, line, depth)
-        left = ast.Binary(kind, left, right, Span(line, left.span.column, line, right.span.end_column))  # type: ignore[arg-type]
+        left = _Binary(kind, left, right, _new(Span, (line, left.span.column, line, right.span.end_column)))  # type: ignore[arg-type]
 
 
 def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], int]:
@@ -703,16 +797,16 @@ def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], in
             if kind in ("NUM", "NAME", "SNAME", "LPAR", "SLPAR"):
                 raise _Decline
         if kind == "NUM":
-            out.append(ast.Number(float(t[1]), Span(line, t[2], line, t[3])))
+            out.append(_Number(float(t[1]), _new(Span, (line, t[2], line, t[3]))))
             prev_end = t[3]
             i += 1
         elif kind == "NAME":
-            out.append(ast.Variable(t[1], Span(line, t[2], line, t[3])))
+            out.append(_Variable(t[1], _new(Span, (line, t[2], line, t[3]))))
             prev_end = t[3]
             i += 1
         elif kind == "SNAME":
-            var = ast.Variable(t[1][1:], Span(line, t[2] + 1, line, t[3]))
-            out.append(ast.Negate(var, Span(line, t[2], line, t[3])) if t[1][0] == "-" else var)
+            var = _Variable(t[1][1:], _new(Span, (line, t[2] + 1, line, t[3])))
+            out.append(_Negate(var, _new(Span, (line, t[2], line, t[3]))) if t[1][0] == "-" else var)
             prev_end = t[3]
             i += 1
         elif kind == "LPAR" or kind == "SLPAR":
@@ -720,8 +814,8 @@ def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], in
             r = toks[i]
             if r[0] != "RPAR":
                 raise _Decline
-            span = Span(line, t[2], line, r[3])
-            out.append(ast.Negate(inner, span) if t[1][0] == "-" else dataclasses.replace(inner, span=span))
+            span = _new(Span, (line, t[2], line, r[3]))
+            out.append(_Negate(inner, span) if t[1][0] == "-" else dataclasses.replace(inner, span=span))
             prev_end = r[3]
             i += 1
         else:
@@ -730,20 +824,21 @@ def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], in
 
 def _int_literal(t: _Tok, line: int, *, signed: bool) -> tuple[int, Span]:
     text = t[1]
-    if t[0] != "NUM" or not _INT_RE.match(text) or (not signed and text[0] in "+-"):
+    digits = text[1:] if text[0] in "+-" else text  # a NUM token holds only ASCII characters
+    if t[0] != "NUM" or not digits.isdigit() or (not signed and digits is not text):
         raise _Decline
-    if len(text.lstrip("+-").lstrip("0")) > _MAX_INT_DIGITS:
+    if len(digits) > _MAX_INT_DIGITS and len(digits.lstrip("0")) > _MAX_INT_DIGITS:
         raise _Decline
-    return int(text), Span(line, t[2], line, t[3])
+    return int(text), _new(Span, (line, t[2], line, t[3]))
 
 
 def _location(t: _Tok, line: int) -> ast.LocationRef:
     if t[0] == "NAME":
-        return ast.LocationRef(t[1], Span(line, t[2], line, t[3]))
+        return _LocationRef(t[1], _new(Span, (line, t[2], line, t[3])))
     if t[0] == "NUM" and t[1].isdigit():
         digits = t[1].lstrip("0") or "0"
         if len(digits) <= _MAX_INT_DIGITS:
-            return ast.LocationRef(digits, Span(line, t[2], line, t[3]))
+            return _LocationRef(digits, _new(Span, (line, t[2], line, t[3])))
     raise _Decline
 
 
@@ -769,7 +864,7 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
         i = _expect(toks, i, "TO")
         loc = _location(toks[i], line)
         _expect(toks, i + 1, "$END")
-        return ast.Move(loc, kind == "MOVES", Span(line, col, line, loc.span.end_column)), ()
+        return _Move(loc, kind == "MOVES", _new(Span, (line, col, line, loc.span.end_column))), ()
     if kind == "APPRO":
         i = _expect(toks, i, "TO")
         loc = _location(toks[i], line)
@@ -777,19 +872,19 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
         values, i = _arg_values(toks, i, line)
         _expect(toks, i, "$END")
         offset = _count(values, 3, 6)
-        return ast.Appro(loc, offset, Span(line, col, line, offset[-1].span.end_column)), offset
+        return _Appro(loc, offset, _new(Span, (line, col, line, offset[-1].span.end_column))), offset
     if kind == "DEPART":
         i = _expect(toks, i, "FOR")
         values, i = _arg_values(toks, i, line)
         _expect(toks, i, "$END")
         offset = _count(values, 3, 6)
-        return ast.Depart(offset, Span(line, col, line, offset[-1].span.end_column)), offset
+        return _Depart(offset, _new(Span, (line, col, line, offset[-1].span.end_column))), offset
     if kind == "FTRACK":
         values, i = _arg_values(toks, i, line)
         ftrack = _count(values, 6)
         t = toks[i]
         if t[0] == "$END":
-            return ast.Ftrack(ftrack, None, Span(line, col, line, ftrack[-1].span.end_column)), ftrack
+            return _Ftrack(ftrack, None, _new(Span, (line, col, line, ftrack[-1].span.end_column))), ftrack
         i = _expect(toks, i, "UNTIL")
         cond = toks[i]
         if cond[0] == "SIG":
@@ -798,17 +893,17 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
             value, span = _int_literal(n, line, signed=True)
             if n[1][0] == "-":
                 raise _Decline
-            until: Any = ast.UntilSignal(value, Span(line, cond[2], line, span.end_column))
+            until: Any = _UntilSignal(value, _new(Span, (line, cond[2], line, span.end_column)))
             exprs = ftrack
         elif cond[0] == "TIME":
             values, i = _arg_values(toks, i + 1, line)
             _expect(toks, i, "$END")
             (seconds,) = _count(values, 1)
-            until = ast.UntilTime(seconds, Span(line, cond[2], line, seconds.span.end_column))
+            until = _UntilTime(seconds, _new(Span, (line, cond[2], line, seconds.span.end_column)))
             exprs = ftrack + (seconds,)
         else:
             raise _Decline
-        return ast.Ftrack(ftrack, until, Span(line, col, line, until.span.end_column)), exprs
+        return _Ftrack(ftrack, until, _new(Span, (line, col, line, until.span.end_column))), exprs
     if kind == "FSEL":
         selection: list[int] = []
         spans: list[Span] = []
@@ -825,31 +920,31 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
             t = toks[i]
         if len(selection) != 6:
             raise _Decline
-        return ast.Fsel(tuple(selection), tuple(spans), Span(line, col, line, prev_end)), ()
+        return _Fsel(tuple(selection), tuple(spans), _new(Span, (line, col, line, prev_end))), ()
     if kind == "POINT":
         loc = _location(toks[i], line)
         i = _expect(toks, i + 1, "=")
         t = toks[i]
         if toks[i + 1][0] == "$END" and (t[0] == "NAME" or (t[0] == "NUM" and t[1].isdigit())):
             copy = _location(t, line)
-            return ast.Point(loc, None, copy, Span(line, col, line, copy.span.end_column)), ()
+            return _Point(loc, None, copy, _new(Span, (line, col, line, copy.span.end_column))), ()
         values, i = _arg_values(toks, i, line)
         _expect(toks, i, "$END")
         pose = _count(values, 6)
-        return ast.Point(loc, pose, None, Span(line, col, line, pose[-1].span.end_column)), pose
+        return _Point(loc, pose, None, _new(Span, (line, col, line, pose[-1].span.end_column))), pose
     if kind == "NAME":
         i = _expect(toks, i, "=")
         value, i = _sum(toks, i, line, 1)
         _expect(toks, i, "$END")
-        return ast.Assign(kw[1], value, Span(line, col, line, value.span.end_column)), (value,)
+        return _Assign(kw[1], value, _new(Span, (line, col, line, value.span.end_column))), (value,)
     if kind in ("HOME", "END"):
         _expect(toks, i, "$END")
-        span = Span(line, col, line, kw[3])
-        return (ast.Home(span) if kind == "HOME" else ast.End(span)), ()
+        span = _new(Span, (line, col, line, kw[3]))
+        return (_Home(span) if kind == "HOME" else _End(span)), ()
     if kind == "CALIBRATE":
         fs = toks[i]
         _expect(toks, _expect(toks, i, "FS"), "$END")
-        return ast.Calibrate(Span(line, col, line, fs[3])), ()
+        return _Calibrate(_new(Span, (line, col, line, fs[3]))), ()
     if kind in ("MAXSP", "SPEED", "DELAY"):
         if kind != "DELAY":
             i = _expect(toks, i, "=")
@@ -857,21 +952,21 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
         _expect(toks, i, "$END")
         if kind == "MAXSP":
             v = _count(values, 2)
-            return ast.Maxsp(v[0], v[1], Span(line, col, line, v[1].span.end_column)), v
+            return _Maxsp(v[0], v[1], _new(Span, (line, col, line, v[1].span.end_column))), v
         (v1,) = _count(values, 1)
-        span = Span(line, col, line, v1.span.end_column)
-        return (ast.Speed(v1, span) if kind == "SPEED" else ast.Delay(v1, span)), (v1,)
+        span = _new(Span, (line, col, line, v1.span.end_column))
+        return (_Speed(v1, span) if kind == "SPEED" else _Delay(v1, span)), (v1,)
     if kind == "TCP":
         tool, tool_span = _int_literal(toks[i], line, signed=False)
         i = _expect(toks, i + 1, "=")
         values, i = _arg_values(toks, i, line)
         _expect(toks, i, "$END")
         pose = _count(values, 6)
-        return ast.Tcp(tool, tool_span, pose, Span(line, col, line, pose[-1].span.end_column)), pose
+        return _Tcp(tool, tool_span, pose, _new(Span, (line, col, line, pose[-1].span.end_column))), pose
     if kind == "HERE":
         loc = _location(toks[i], line)
         _expect(toks, i + 1, "$END")
-        return ast.Here(loc, Span(line, col, line, loc.span.end_column)), ()
+        return _Here(loc, _new(Span, (line, col, line, loc.span.end_column))), ()
     if kind in ("SIGNAL", "WAIT"):
         if kind == "WAIT":
             i = _expect(toks, i, "SIG")
@@ -882,13 +977,13 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
         if kind == "SIGNAL":
             if negative and value == 0:
                 raise _Decline
-            return ast.Signal(abs(value), not negative, Span(line, col, line, span.end_column)), ()
-        return ast.WaitSignal(abs(value), not negative, Span(line, col, line, span.end_column)), ()
+            return _Signal(abs(value), not negative, _new(Span, (line, col, line, span.end_column))), ()
+        return _WaitSignal(abs(value), not negative, _new(Span, (line, col, line, span.end_column))), ()
     if kind == "GOTO":
         t = toks[i]
         _expect(toks, i + 1, "$END")
         label, span = _int_literal(t, line, signed=False)
-        return ast.Goto(label, span, Span(line, col, line, span.end_column)), ()
+        return _Goto(label, span, _new(Span, (line, col, line, span.end_column))), ()
     if kind == "IF":
         left, i = _sum(toks, i, line, 1)
         t = toks[i]
@@ -903,18 +998,272 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
         t = toks[i]
         _expect(toks, i + 1, "$END")
         label, span = _int_literal(t, line, signed=False)
-        return ast.IfGoto(left, op, right, label, span, Span(line, col, line, span.end_column)), (left, right)  # type: ignore[arg-type]
+        return _IfGoto(left, op, right, label, span, _new(Span, (line, col, line, span.end_column))), (left, right)  # type: ignore[arg-type]
     raise _Decline
 
 
-def _direct_line(build: _Build, upper: str, line: int) -> Any:
-    """The parse of one line (1-based number ``line``) without lark, or _NOT_FAST.
+# ---------------------------------------------------------------- simple lines
+
+# Most lines are simple (see _NOT_SIMPLE): their words are their tokens, so the nodes are
+# built straight from the words, each word's column following from the lengths of the
+# words before it. Anything the functions below do not expect sends the line to the
+# general tokeniser and _statement (which decline what lark would reject).
+
+
+def _simple_values(words: list[str], k: int, col: int, line: int) -> tuple[list[ast.Expr], int, int] | None:
+    """The values words[k], words[k+1], ... up to a keyword, "=" or the end (column of
+    words[k] is col): (values, index of the word after them, its column); None for a
+    word that is not a value's token."""
+    out: list[ast.Expr] = []
+    append = out.append
+    n = len(words)
+    keyword = _KEYWORD_KIND
+    while k < n:
+        w = words[k]
+        end = col + len(w)
+        c = w[0]
+        if c in _DIGIT_OR_POINT:
+            if not (w.isdigit() or w.replace(".", "", 1).isdigit()):
+                return None
+            append(_Number(float(w), _new(Span, (line, col, line, end))))
+        elif c in _WORD_START:
+            if w in keyword:
+                break
+            if not w.isidentifier():
+                return None
+            append(_Variable(w, _new(Span, (line, col, line, end))))
+        elif c == "=":
+            break
+        else:  # a sign
+            rest = w[1:]
+            if rest.isdigit() or rest.replace(".", "", 1).isdigit():
+                append(_Number(float(w), _new(Span, (line, col, line, end))))
+            elif rest.isidentifier():
+                var = _Variable(rest, _new(Span, (line, col + 1, line, end)))
+                append(_Negate(var, _new(Span, (line, col, line, end))) if c == "-" else var)
+            else:
+                return None
+        col = end + 1
+        k += 1
+    return out, k, col
+
+
+def _simple_location(w: str, col: int, line: int) -> ast.LocationRef | None:
+    if w[0] in _WORD_START:
+        if w.isidentifier() and w not in _KEYWORD_KIND:
+            return _LocationRef(w, _new(Span, (line, col, line, col + len(w))))
+    elif w.isdigit():
+        digits = w.lstrip("0") or "0"
+        if len(digits) <= _MAX_INT_DIGITS:
+            return _LocationRef(digits, _new(Span, (line, col, line, col + len(w))))
+    return None
+
+
+def _simple_int(w: str, *, signed: bool) -> int | None:
+    digits = w[1:] if w[0] in "+-" else w
+    if not digits.isdigit() or (not signed and digits is not w):
+        return None
+    if len(digits) > _MAX_INT_DIGITS and len(digits.lstrip("0")) > _MAX_INT_DIGITS:
+        return None
+    return int(w)
+
+
+def _simple_line(upper: str, line: int) -> tuple[_Label | None, Any] | None:
+    """(label, statement) of a simple line, or None (any other line, or one to leave to
+    the general path)."""
+    if _NOT_SIMPLE.search(upper) is not None or "  " in upper or upper[-1] == " ":
+        return None
+    stripped = upper.lstrip(" ")
+    col = len(upper) - len(stripped) + 1
+    words = stripped.split(" ")
+    n = len(words)
+    label: _Label | None = None
+    k = 0
+    first = words[0]
+    if first[0] in _DIGIT_OR_POINT:
+        if not first.isdigit():
+            return None
+        label = (first, col, col + len(first))
+        col += len(first) + 1
+        k = 1
+        if n == 1:
+            return (label, None)
+        first = words[1]
+    kw = first
+    at = col + len(kw) + 1  # column of the next word
+    rest = n - k - 1  # words after the keyword
+    if kw == "MOVE" or kw == "MOVES" or kw == "HERE":
+        if kw == "HERE":
+            if rest != 1:
+                return None
+            loc = _simple_location(words[k + 1], at, line)
+            if loc is None:
+                return None
+            return (label, _Here(loc, _new(Span, (line, col, line, loc.span.end_column))))
+        if rest != 2 or words[k + 1] != "TO":
+            return None
+        loc = _simple_location(words[k + 2], at + 3, line)
+        if loc is None:
+            return None
+        return (label, _Move(loc, kw == "MOVES", _new(Span, (line, col, line, loc.span.end_column))))
+    if kw == "FTRACK":
+        got = _simple_values(words, k + 1, at, line)
+        if got is None or len(got[0]) != 6:
+            return None
+        values, j, at = got
+        ftrack = tuple(values)
+        if j == n:
+            return (label, _Ftrack(ftrack, None, _new(Span, (line, col, line, ftrack[5].span.end_column))))
+        if words[j] != "UNTIL" or j + 2 >= n:
+            return None
+        cond = words[j + 1]
+        at += 6  # "UNTIL "
+        if cond == "SIG":
+            if j + 3 != n:
+                return None
+            w = words[j + 2]
+            signal = _simple_int(w, signed=True)
+            if signal is None or w[0] == "-":
+                return None
+            until: Any = _UntilSignal(signal, _new(Span, (line, at, line, at + 4 + len(w))))
+        elif cond == "TIME":
+            got = _simple_values(words, j + 2, at + 5, line)
+            if got is None or got[1] != n or len(got[0]) != 1:
+                return None
+            seconds = got[0][0]
+            until = _UntilTime(seconds, _new(Span, (line, at, line, seconds.span.end_column)))
+        else:
+            return None
+        return (label, _Ftrack(ftrack, until, _new(Span, (line, col, line, until.span.end_column))))
+    if kw == "APPRO" or kw == "DEPART":
+        loc = None
+        if kw == "APPRO":
+            if rest < 3 or words[k + 1] != "TO" or words[k + 3] != "FOR":
+                return None
+            loc = _simple_location(words[k + 2], at + 3, line)
+            if loc is None:
+                return None
+            got = _simple_values(words, k + 4, loc.span.end_column + 5, line)
+        else:
+            if rest < 1 or words[k + 1] != "FOR":
+                return None
+            got = _simple_values(words, k + 2, at + 4, line)
+        if got is None or got[1] != n or (len(got[0]) != 3 and len(got[0]) != 6):
+            return None
+        offset = tuple(got[0])
+        span = _new(Span, (line, col, line, offset[-1].span.end_column))
+        return (label, _Appro(loc, offset, span) if kw == "APPRO" else _Depart(offset, span))
+    if kw == "FSEL":
+        if rest != 6:
+            return None
+        selection: list[int] = []
+        spans: list[Span] = []
+        for j in range(k + 1, n):
+            w = words[j]
+            s = _simple_int(w, signed=True)
+            if s is None:
+                return None
+            selection.append(s)
+            end = at + len(w)
+            spans.append(_new(Span, (line, at, line, end)))
+            at = end + 1
+        return (label, _Fsel(tuple(selection), tuple(spans), _new(Span, (line, col, line, end))))
+    if kw == "POINT" or kw == "TCP":
+        if rest < 3 or words[k + 2] != "=":
+            return None
+        w = words[k + 1]
+        at2 = at + len(w) + 3  # column of the first word after "="
+        if kw == "POINT":
+            loc = _simple_location(w, at, line)
+            if loc is None:
+                return None
+            if rest == 3:
+                w2 = words[k + 3]
+                if w2[0] in _WORD_START or w2.isdigit():  # a location: a copy
+                    copy = _simple_location(w2, at2, line)
+                    if copy is None:
+                        return None
+                    return (label, _Point(loc, None, copy, _new(Span, (line, col, line, copy.span.end_column))))
+        else:
+            tool = _simple_int(w, signed=False)
+            if tool is None:
+                return None
+        got = _simple_values(words, k + 3, at2, line)
+        if got is None or got[1] != n or len(got[0]) != 6:
+            return None
+        pose = tuple(got[0])
+        span = _new(Span, (line, col, line, pose[5].span.end_column))
+        if kw == "POINT":
+            return (label, _Point(loc, pose, None, span))
+        return (label, _Tcp(tool, _new(Span, (line, at, line, at + len(w))), pose, span))
+    if kw == "SPEED" or kw == "MAXSP" or kw == "DELAY":
+        if kw == "DELAY":
+            got = _simple_values(words, k + 1, at, line)
+        else:
+            if rest < 1 or words[k + 1] != "=":
+                return None
+            got = _simple_values(words, k + 2, at + 2, line)
+        if got is None or got[1] != n:
+            return None
+        values = got[0]
+        if kw == "MAXSP":
+            if len(values) != 2:
+                return None
+            return (label, _Maxsp(values[0], values[1], _new(Span, (line, col, line, values[1].span.end_column))))
+        if len(values) != 1:
+            return None
+        span = _new(Span, (line, col, line, values[0].span.end_column))
+        return (label, _Speed(values[0], span) if kw == "SPEED" else _Delay(values[0], span))
+    if kw == "SIGNAL" or kw == "GOTO" or kw == "WAIT":
+        if kw == "WAIT":
+            if rest != 2 or words[k + 1] != "SIG":
+                return None
+            w = words[k + 2]
+            at += 4
+        else:
+            if rest != 1:
+                return None
+            w = words[k + 1]
+        value = _simple_int(w, signed=kw != "GOTO")
+        if value is None:
+            return None
+        end = at + len(w)
+        span = _new(Span, (line, col, line, end))
+        if kw == "GOTO":
+            return (label, _Goto(value, _new(Span, (line, at, line, end)), span))
+        negative = w[0] == "-"
+        if kw == "WAIT":
+            return (label, _WaitSignal(abs(value), not negative, span))
+        if negative and value == 0:
+            return None
+        return (label, _Signal(abs(value), not negative, span))
+    if kw == "HOME" or kw == "END":
+        if rest != 0:
+            return None
+        span = _new(Span, (line, col, line, col + len(kw)))
+        return (label, _Home(span) if kw == "HOME" else _End(span))
+    if kw == "CALIBRATE":
+        if rest != 1 or words[k + 1] != "FS":
+            return None
+        return (label, _Calibrate(_new(Span, (line, col, line, at + 2))))
+    if rest == 2 and words[k + 1] == "=" and kw[0] in _WORD_START and kw not in _KEYWORD_KIND and kw.isidentifier():
+        got = _simple_values(words, k + 2, at + 2, line)  # one operand: the same nodes as an expr
+        if got is None or got[1] != n or len(got[0]) != 1:
+            return None
+        value = got[0][0]
+        return (label, _Assign(kw, value, _new(Span, (line, col, line, value.span.end_column))))
+    return None
+
+
+def _general_line(build: _Build, upper: str, line: int) -> Any:
+    """The parse of any line (1-based number ``line``) without lark, or _NOT_FAST.
 
     A hand-written recursive-descent parser for the grammar, building the AST nodes
-    directly from one regular-expression tokenisation of the line. It makes the nodes
-    and spans the lark callbacks make, and declines (returns _NOT_FAST) every line
-    with anything unusual — every line lark or the callbacks would reject among them —
-    so every message comes from the lark path. tests/test_parser.py checks the two agree.
+    directly from one regular-expression tokenisation of the line. Like _simple_line,
+    it makes the nodes and spans the lark callbacks make, and declines (returns
+    _NOT_FAST) every line with anything unusual — every line lark or the callbacks
+    would reject among them — so every message comes from the lark path.
+    tests/test_parser.py checks that both agree with lark.
     """
     toks = _tokens(upper)
     if toks is None:
@@ -947,14 +1296,20 @@ def _parse_lines(original: Sequence[str], upper: Sequence[str], first: int, coun
     """Parse lines first..first+count-1 (0-based), each on its own; append the results."""
     lark, build = _parser()
     build.original = original
+    simple_line = _simple_line
     for i in range(first, first + count):
         text = upper[i]
         stripped = text.lstrip(" \t")
         if not stripped or stripped[0] == "*":
             continue
-        build.offset = i
-        result = _direct_line(build, text, i + 1) if fast else _NOT_FAST
+        if fast:
+            result = simple_line(text, i + 1)
+            if result is None:
+                result = _general_line(build, text, i + 1)
+        else:
+            result = _NOT_FAST
         if result is _NOT_FAST:
+            build.offset = i
             try:
                 tok, stmt = lark.parse(text, start="line")
             except UnexpectedInput as exc:
@@ -993,7 +1348,7 @@ def _assemble(source: Source, results: list[tuple[int, _Label | None, Any]],
         if isinstance(stmt, _Bad):
             errors.extend(stmt.diagnostics)
         elif stmt is not None:
-            lines.append(ast.Line(label, stmt))
+            lines.append(_Line(label, stmt))
     if errors:
         errors.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
         raise SourceError(source, errors)
