@@ -65,7 +65,13 @@ _IK_MAX_ITER = 40  # per start of the full IK (converging starts need about 25 a
 _IK_MAX_STEP_RAD = 0.4  # largest joint change of one full-IK iteration
 _IK_STEP_ITER = 3  # Newton iterations of ik_step
 _IK_STEP_TOL_SQ = 1e-14  # ik_step: |[dp m, dtheta rad]|^2 at convergence (1e-7 each)
-_IK_STEP_QUADRATIC_SQ = 1e-12  # ik_step: |e|^2 from which one more Newton step suffices
+# ik_step: |dq|^2 (rad^2) of a Newton step small enough that the error it leaves needs no
+# check. The step removes the linear part of the error; what is left is bounded by the
+# second derivative of the TCP pose in q: |e_next| <= c |dq|^2 with c below 6 over the
+# workspace with the paper's tool (random configurations with sigma_min >= 0.02 and
+# targets a few mm / mrad away), so |dq| < 3.2e-5 rad leaves |e_next| < 6e-9, well
+# inside the tolerance of 1e-7. At 10 mm/s this skips the third pose evaluation.
+_IK_STEP_SMALL_STEP_SQ = 1e-9
 _IK_DAMPING = 1e-6  # Levenberg-Marquardt damping floor (scaled, dimensionless^2)
 
 
@@ -298,11 +304,12 @@ class Arm:
             _, _, x, info = lapack.dgesv(J, rhs)
             if info != 0:
                 return IKResult(q, False, "singular", self._singular_detail(q, 0.0))
-            q += x[:, 0]
+            dq = x[:, 0]
+            q += dq
             J_inv = x[:, 1:]
-            if e_sq < _IK_STEP_QUADRATIC_SQ:
-                # Newton converges quadratically: from |e| < 1e-6 the step leaves an error
-                # of order 1e-12, far inside the tolerance; no need to evaluate it.
+            if dq.dot(dq) < _IK_STEP_SMALL_STEP_SQ:
+                # Newton converges quadratically: the error this step leaves is far
+                # inside the tolerance (see _IK_STEP_SMALL_STEP_SQ); no need to evaluate it.
                 return self._step_result(q, J, J_inv)
         sigma = self._sigma_min_of(J)
         if sigma < SINGULAR_SIGMA_MIN:
