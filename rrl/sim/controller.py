@@ -117,6 +117,7 @@ class Controller:
         self.q_cmd = q_home.copy()
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
+        self._previous_setpoint = q_home.tolist()  # q_m as floats, for the speed check
         self._axis_q = q_home.copy()
         self._axis_qdot = np.zeros(6)
         self.servos.command(q_home, np.zeros(6))
@@ -274,19 +275,21 @@ class Controller:
         for a wrench that ran linearly from the previous tick's value to this one."""
         contact = self.workpiece.contact(T)
         if not self.fine_contact:
-            self.sensor.advance_ramp(MAIN_PERIOD_S, self.contact.wrench, contact.wrench, self._T_ref[:3, :3], T[:3, :3])
+            # from the input of the last tick (self.contact at self._T_ref), kept by the sensor
+            self.sensor.advance_ramp_to(MAIN_PERIOD_S, contact.wrench, T[:3, :3])
             self._tau = self._joint_torque(contact, T[:3, :3], J)
         self.contact = contact
 
     # ------------------------------------------------------------ main CPU
 
     def _main_cpu_begin(self) -> None:
-        q = self.servos.q
-        if not np.all(np.isfinite(q)):
+        q = self.servos.q  # a new array
+        # math.isfinite on six floats: np.all(np.isfinite()) costs several numpy calls
+        if not all(map(math.isfinite, q.tolist())):
             raise self.fault("E_DIVERGED", "the simulation diverged (joint state not finite)")
         T, J = self.arm.tcp_and_jacobian(q, self.tool)
         self._sense_contact(T, J)
-        self._q_ref = q.copy()
+        self._q_ref = q
         self._T_ref, self._J_ref = T, J
         self.T_act = T
         raw = self.sensor.sample()
@@ -319,7 +322,8 @@ class Controller:
 
     def _main_cpu_end(self) -> None:
         q_new = self.q_cmd
-        if not np.all(np.isfinite(q_new)):
+        q_list = q_new.tolist()
+        if not all(map(math.isfinite, q_list)):
             raise self.fault("E_DIVERGED", "the commanded joint set point is not finite")
         if not self.arm.within_limits(q_new):
             j, value, limit = self.arm.limit_violation(q_new)  # type: ignore[misc]
@@ -328,8 +332,7 @@ class Controller:
                 f"joint {j + 1} would reach {math.degrees(value):.1f} deg, its limit is {math.degrees(limit):.1f} deg",
             )
         # A joint move at 100 % runs its slowest joint exactly at the limit: allow rounding.
-        previous = self._setpoints[2]
-        for j, (a, b, vmax) in enumerate(zip(q_new.tolist(), previous.tolist(), self._joint_speed_limits)):
+        for j, (a, b, vmax) in enumerate(zip(q_list, self._previous_setpoint, self._joint_speed_limits)):
             if abs(a - b) > vmax:
                 speed, limit = abs(a - b) / MAIN_PERIOD_S, self.arm.limits.velocity_rad_s[j]
                 raise self.fault(
@@ -339,7 +342,8 @@ class Controller:
                 )
         # Servo lag: the TCP's distance from the set point the axis computer follows now
         # (the 20 ms pipeline to that set point is not lag).
-        lag_mm = float(np.linalg.norm(self._J_ref[:3] @ (self._axis_q - self._q_ref))) / MM
+        lag = self._J_ref[:3] @ (self._axis_q - self._q_ref)
+        lag_mm = math.sqrt(lag.dot(lag)) / MM  # np.linalg.norm's own sum, without its overhead
         if lag_mm > self.cell.controller.max_tracking_error_mm:
             raise self.fault(
                 "E_SPEED_LIMIT",
@@ -347,6 +351,7 @@ class Controller:
                 f"(cell limit controller.max_tracking_error = {self.cell.controller.max_tracking_error_mm:g} mm)",
             )
         self._setpoints = [self._setpoints[1], self._setpoints[2], q_new.copy()]
+        self._previous_setpoint = q_list
         self._log()
 
     def _update_inputs(self) -> None:

@@ -141,6 +141,7 @@ class ForceSensor:
         ]
         self._saturation_limits = (self._range * (1.0 - _SATURATION_MARGIN)).tolist()
         self._state = [0.0] * n  # analog filter output, N / Nm
+        self._input = [0.0] * n  # filter input of the last reset / advance, N / Nm
         self._zero = np.zeros(n)
         self._is_calibrated = False
         self._last_dt = -1.0
@@ -157,7 +158,7 @@ class ForceSensor:
 
     def reset(self, wrench_tool: np.ndarray, R_tool: np.ndarray) -> None:
         """Put the filter at steady state for this wrench (tool frame) and orientation."""
-        self._state = self._analog_input(wrench_tool, R_tool)
+        self._state = self._input = self._analog_input(wrench_tool, R_tool)
 
     def advance(self, dt_s: float, wrench_tool: np.ndarray, R_tool: np.ndarray) -> None:
         """Filter the true wrench (tool frame) plus gravity over ``dt_s`` seconds.
@@ -169,7 +170,8 @@ class ForceSensor:
             self._last_dt = dt_s
             self._alpha = -math.expm1(-self.params.filter_pole_rad_s * dt_s)
         alpha = self._alpha
-        self._state = [y + alpha * (u - y) for y, u in zip(self._state, self._analog_input(wrench_tool, R_tool))]
+        self._input = self._analog_input(wrench_tool, R_tool)
+        self._state = [y + alpha * (u - y) for y, u in zip(self._state, self._input)]
 
     def advance_ramp(
         self, dt_s: float, wrench_start: np.ndarray, wrench_end: np.ndarray, R_start: np.ndarray, R_end: np.ndarray
@@ -178,12 +180,19 @@ class ForceSensor:
         (``wrench_start``, ``R_start``) to its value at (``wrench_end``, ``R_end``) over
         ``dt_s`` (first-order hold); the filter is integrated exactly for that ramp:
         y1 = e y0 + (1 - e) u0 + (u1 - u0) (1 - (1 - e) / (a dt)), e = exp(-a dt)."""
+        self._input = self._analog_input(wrench_start, R_start)
+        self.advance_ramp_to(dt_s, wrench_end, R_end)
+
+    def advance_ramp_to(self, dt_s: float, wrench_end: np.ndarray, R_end: np.ndarray) -> None:
+        """:meth:`advance_ramp` from the input of the last :meth:`reset`, :meth:`advance`
+        or ramp to the one of (``wrench_end``, ``R_end``): the caller that ramps from
+        tick to tick saves working out the start input again."""
         a_dt = self.params.filter_pole_rad_s * dt_s
         one_minus_e = -math.expm1(-a_dt)
         e = 1.0 - one_minus_e
         ramp = 1.0 - one_minus_e / a_dt
-        u0s = self._analog_input(wrench_start, R_start)
-        u1s = self._analog_input(wrench_end, R_end)
+        u0s = self._input
+        u1s = self._input = self._analog_input(wrench_end, R_end)
         self._state = [e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._state, u0s, u1s)]
 
     @property
