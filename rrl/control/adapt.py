@@ -180,29 +180,41 @@ class StiffnessAdaptation:
             self._position_state = list(x)
             self._filters_started = True
         a, c, T = self._sv_a, self._lag_c, self.settings.filter_time_s
+        one_minus_a, one_minus_c = 1.0 - a, 1.0 - c
         settings = self.settings
+        quiet, window = settings.quiet, settings.window
+        learning = self.active
+        # the per-direction lists bound to locals: attribute look-ups in the loop cost
+        # as much as its arithmetic
+        force_state, lag_state, position_state = self._force_state, self._lag_state, self._position_state
+        window_left, quiet_count = self._window_left, self._quiet_count
+        epsilon, psi_min, force_min = self._epsilon, self._psi_min, self._force_min
         translational = any(m[:3])
         identifying = [False] * n
         for i in range(n):
+            fi = f[i]
             # state variable filter s / (1 + T s) of the force ...
-            dF = (f[i] - self._force_state[i]) / T
-            self._force_state[i] = a * self._force_state[i] + (1.0 - a) * f[i]
+            dF = (fi - force_state[i]) / T
+            force_state[i] = a * force_state[i] + one_minus_a * fi
             # ... and of the position, after a twin of the sensor's anti-alias filter
-            lagged = c * self._lag_state[i] + (1.0 - c) * x[i]
-            self._lag_state[i] = lagged
-            dx = (lagged - self._position_state[i]) / T
-            self._position_state[i] = a * self._position_state[i] + (1.0 - a) * lagged
-            excited = abs(dF) > self._epsilon[i]
+            lagged = c * lag_state[i] + one_minus_c * x[i]
+            lag_state[i] = lagged
+            dx = (lagged - position_state[i]) / T
+            position_state[i] = a * position_state[i] + one_minus_a * lagged
+            excited = abs(dF) > epsilon[i]
             # An onset: excitation after a quiet spell opens a window of identification.
-            if excited and self._quiet_count[i] >= settings.quiet:
-                self._window_left[i] = settings.window
-            self._quiet_count[i] = 0 if excited else self._quiet_count[i] + 1
+            if excited:
+                if quiet_count[i] >= quiet:
+                    window_left[i] = window
+                quiet_count[i] = 0
+            else:
+                quiet_count[i] += 1
             use = (
-                m[i] and excited and self._window_left[i] > 0 and abs(dx) > self._psi_min[i]
-                and abs(f[i]) > self._force_min[i] and not (translational and i >= 3)
+                m[i] and excited and window_left[i] > 0 and abs(dx) > psi_min[i]
+                and abs(fi) > force_min[i] and not (translational and i >= 3)
             )  # fmt: skip  (torque directions follow the force direction: docstring)
             identifying[i] = use
-            if use and self.active:
+            if use and learning:
                 lam = settings.forgetting
                 P = float(self.P[i])
                 gain = P * dx / (lam + dx * P * dx)
@@ -210,7 +222,8 @@ class StiffnessAdaptation:
                 k += gain * (dF - dx * k)
                 self.k_hat[i] = min(max(k, self.k_min[i]), self.k_max[i])
                 self.P[i] = min((P - gain * dx * P) / lam, self.p_max[i])
-            self._window_left[i] = max(self._window_left[i] - 1, 0)
+            if window_left[i] > 0:
+                window_left[i] -= 1
         self.identifying = np.array(identifying)
         if self.active and translational:
             ratios = [self.k_hat[i] / self.k_design[i] for i in range(3) if m[i]]
