@@ -115,6 +115,7 @@ class HybridForceLaw:
         """Begin an FTRACK: the selection and the desired forces/torques (N, Nm)."""
         self.selection = selection
         self._mask = selection.force_mask
+        self._gains_in_use: np.ndarray | None = None
         self.desired = np.where(self._mask, desired, 0.0)
         # Per-direction state as Python floats: at most six short loops per 10 ms are
         # cheaper than a dozen numpy calls on 6-vectors.
@@ -131,9 +132,13 @@ class HybridForceLaw:
     def set_gains(self, gains: np.ndarray) -> None:
         """New gains without a jump of x_f (bumpless transfer)."""
         new = np.asarray(gains, dtype=float)
-        for i, (old_k, new_k) in enumerate(zip(self.gains.tolist(), new.tolist())):
+        old_list, new_list = self.gains.tolist(), new.tolist()
+        if new_list == old_list:
+            return  # the adaptation passes its gains every 10 ms; mostly they are unchanged
+        for i, (old_k, new_k) in enumerate(zip(old_list, new_list)):
             self._integral[i] += (old_k - new_k) * self._previous_error[i]
         self.gains = new.copy()
+        self._gains_in_use = None
 
     def error(self, channels: np.ndarray) -> np.ndarray:
         """F_d - F in the force-controlled directions, 0 elsewhere."""
@@ -168,5 +173,9 @@ class HybridForceLaw:
         return np.array(out)
 
     def gains_in_use(self) -> np.ndarray:
-        """Gains of the force-controlled directions (0 elsewhere), SI."""
-        return np.where(self._mask, self.gains, 0.0)
+        """Gains of the force-controlled directions (0 elsewhere), SI (do not modify:
+        the array is kept until the gains or the selection change, the log keeps a
+        reference every 10 ms)."""
+        if self._gains_in_use is None:
+            self._gains_in_use = np.where(self._mask, self.gains, 0.0)
+        return self._gains_in_use

@@ -72,28 +72,38 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+def _rotation_rows(x: float, y: float, z: float) -> tuple[tuple[float, float, float], ...]:
+    """Rodrigues on plain floats: the rows of the rotation by angle |w| about w (rad)."""
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-12:
+        return ((1.0, -z, y), (z, 1.0, -x), (-y, x, 1.0))
+    s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
+    return (
+        (1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
+        (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
+        (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)),
+    )
+
+
 def rotation_from_vector(w: np.ndarray) -> np.ndarray:
     """Rodrigues: the rotation by angle |w| about w (rad)."""
     x, y, z = (float(v) for v in w)
-    angle = math.sqrt(x * x + y * y + z * z)
-    if angle < 1e-12:
-        return np.array(((1.0, -z, y), (z, 1.0, -x), (-y, x, 1.0)))
-    s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
-    return np.array(
-        (
-            (1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
-            (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
-            (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)),
-        )
-    )
+    return np.array(_rotation_rows(x, y, z))
 
 
 def move_in_tool(T: np.ndarray, twist: np.ndarray) -> np.ndarray:
     """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
-    D = np.eye(4)
-    D[:3, :3] = rotation_from_vector(twist[3:])
-    D[:3, 3] = twist[:3]
-    return T @ D
+    # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
+    # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
+    dx, dy, dz, wx, wy, wz = (float(v) for v in twist)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(wx, wy, wz)
+    return np.array(
+        [
+            (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22,
+             a * dx + b * dy + c * dz + d)
+            for a, b, c, d in T.tolist()
+        ]
+    )  # fmt: skip
 
 
 class Controller:
@@ -249,8 +259,19 @@ class Controller:
         exerts, turned from the tool frame into base axes."""
         if not contact.in_contact:
             return np.zeros(6)
-        w = contact.wrench
-        return J.T @ np.concatenate((-(R @ w[:3]), -(R @ w[3:])))
+        # plain floats: R w for force and torque, then J^T, are 54 multiply-adds but six
+        # numpy calls
+        fx, fy, fz, mx, my, mz = contact.wrench.tolist()
+        v = []
+        for a, b, c in R.tolist():
+            v.append(-(a * fx + b * fy + c * fz))
+        for a, b, c in R.tolist():
+            v.append(-(a * mx + b * my + c * mz))
+        v0, v1, v2, v3, v4, v5 = v
+        J0, J1, J2, J3, J4, J5 = J.tolist()
+        return np.array(
+            [J0[j] * v0 + J1[j] * v1 + J2[j] * v2 + J3[j] * v3 + J4[j] * v4 + J5[j] * v5 for j in range(6)]
+        )
 
     def _fine_plant(self, ticks: int) -> None:
         """``controller.fine_contact``: contact and sensor filter on every plant step.

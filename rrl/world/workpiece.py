@@ -223,6 +223,7 @@ class Workpiece:
         self._T_wb = np.linalg.inv(pose)  # base in W
         self._T_wb[3] = (0.0, 0.0, 0.0, 1.0)
         self._R_wb = self._T_wb[:3, :3].copy()
+        self._wb_rows = [tuple(row) for row in self._T_wb[:3].tolist()]
         pts = face.points_mm() * MM
         self._n_points = len(pts)
         # the two in-plane coordinates (m) of each face point; the third is 0
@@ -279,7 +280,18 @@ class Workpiece:
 
     def along_x_mm(self, tcp: np.ndarray) -> float:
         """Position of the TCP (4x4 pose in base, m) along the workpiece X axis (mm)."""
-        return float(self._T_wb[0, :3] @ tcp[:3, 3] + self._T_wb[0, 3]) / MM
+        a0, a1, a2, a3 = self._wb_rows[0]
+        return float(a0 * tcp[0, 3] + a1 * tcp[1, 3] + a2 * tcp[2, 3] + a3) / MM
+
+    def _in_workpiece(self, tcp: np.ndarray) -> list[list[float]]:
+        """Rows 0..2 of T_wb @ tcp (the tool frame in W) as floats: 36 multiply-adds on
+        floats cost less than the numpy product and its conversion to lists."""
+        (t00, t01, t02, t03), (t10, t11, t12, t13), (t20, t21, t22, t23) = tcp.tolist()[:3]
+        return [
+            [a0 * t00 + a1 * t10 + a2 * t20, a0 * t01 + a1 * t11 + a2 * t21, a0 * t02 + a1 * t12 + a2 * t22,
+             a0 * t03 + a1 * t13 + a2 * t23 + a3]
+            for a0, a1, a2, a3 in self._wb_rows
+        ]  # fmt: skip
 
     def contact(self, tcp: np.ndarray, velocity: np.ndarray | None = None) -> Contact:
         """Contact wrench for the tool frame at ``tcp`` (4x4 in base, m).
@@ -287,7 +299,7 @@ class Workpiece:
         ``velocity``: linear TCP velocity in the base frame (m/s, first 3 entries used);
         only needed for friction, which is zero without it.
         """
-        T_wt = (self._T_wb @ tcp).tolist()  # tool frame in W
+        T_wt = self._in_workpiece(tcp)  # tool frame in W
         u, v = self._u_axis, self._v_axis
         ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]  # W x of a face point
         ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
@@ -315,7 +327,6 @@ class Workpiece:
             i = int(s)
             r = s - i
             h0, dh, c0, dc, s0, ds = table[i]
-            cos_a = c0 + r * dc
             # Overlap along W's z, the axis the contact's compliance acts along (see the
             # module docstring: the deflection is tens of mm at 1 N/mm, so measuring it
             # from the local tangent plane would make a slope look like a softer surface).
@@ -325,6 +336,7 @@ class Workpiece:
             if depth <= 0.0:
                 continue
             f = depth * k0 if g == 0.0 else depth * max(k0 + g * x, 0.0)
+            cos_a = c0 + r * dc
             sin_a = s0 + r * ds
             # The surface pushes the tool along its normal n = (-sin, 0, cos) with the
             # magnitude whose z component is the spring force f; the tool pushes the work
