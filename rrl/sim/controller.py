@@ -95,7 +95,7 @@ def move_in_tool(T: np.ndarray, twist: np.ndarray) -> np.ndarray:
     """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
     # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
     # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
-    dx, dy, dz, wx, wy, wz = (float(v) for v in twist)
+    dx, dy, dz, wx, wy, wz = np.asarray(twist, dtype=float).tolist()
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(wx, wy, wz)
     return np.array(
         [

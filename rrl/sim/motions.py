@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rrl.control.force import Selection, direction_to_twist, twist_to_direction
+from rrl.control.force import DIRECTION_COMPONENT, Selection
 from rrl.robot.pose import MM, PoseInterpolation
 from rrl.sim.clock import MAIN_PERIOD_S
 from rrl.sim.controller import Controller, move_in_tool
@@ -144,9 +144,9 @@ class ForceTrack:
     started: bool = False
     samples: list[tuple[float, np.ndarray]] = field(default_factory=list)  # (t, measured) for the summary
     _previous_pose: np.ndarray | None = None
-    _travel: np.ndarray = field(default_factory=lambda: np.zeros(6))  # actual motion, tool frame, integrated
+    _travel: list[float] = field(default_factory=lambda: [0.0] * 6)  # actual motion, tool frame, integrated
     _mask: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=bool))
-    _position_step: np.ndarray = field(default_factory=lambda: np.zeros(6))  # per 10 ms, m / rad
+    _position_step: list[float] = field(default_factory=lambda: [0.0] * 6)  # per 10 ms, m / rad
 
     def tick(self, c: Controller) -> bool:
         if not self.started:
@@ -154,12 +154,16 @@ class ForceTrack:
             c.force_law.start(self.selection, np.where(mask, self.values, 0.0))
             c.adaptation.reset()
             velocity = np.where(mask, 0.0, self.values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
-            self._position_step = velocity * MAIN_PERIOD_S
+            self._position_step = (velocity * MAIN_PERIOD_S).tolist()
             self._previous_pose = c.T_act
             self.started = True
         mask = self._mask
         measured = self.selection.measured(c.channels)
-        self._travel += twist_to_direction(tool_frame_motion(self._previous_pose, c.T_act))
+        # direction order on floats (one 6-vector per 10 ms: numpy calls cost more than the adds)
+        moved = tool_frame_motion(self._previous_pose, c.T_act).tolist()
+        travel = self._travel
+        for i, k in enumerate(DIRECTION_COMPONENT):
+            travel[i] += moved[k]
         self._previous_pose = c.T_act
         gains = c.adaptation.update(measured, self._travel, mask)
         if c.adaptation.active:
@@ -171,8 +175,11 @@ class ForceTrack:
         if self.elapsed_s >= self.timeout_s:
             what = f"input {self.until_signal} never came on" if self.until_signal is not None else "no end condition"
             raise c.fault("E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout")
-        step = self._position_step + c.force_law.step(c.channels)
-        c.T_cmd = move_in_tool(c.T_cmd, direction_to_twist(step))
+        increment = c.force_law.step(c.channels).tolist()
+        twist = [0.0] * 6
+        for i, (k, p) in enumerate(zip(DIRECTION_COMPONENT, self._position_step)):
+            twist[k] = p + increment[i]
+        c.T_cmd = move_in_tool(c.T_cmd, twist)
         c.q_cmd = c.solve(c.T_cmd, fast=True)
         self.samples.append((c.time_s, measured))
         self.elapsed_s += MAIN_PERIOD_S
