@@ -61,6 +61,9 @@ class FrameStepper:
                 m = m @ _step(steps[nxt - t])
                 t = nxt
             self._maps.append(m)
+        # only the servo row's 7 columns of the result are kept: multiply by those alone,
+        # straight into the servo state
+        self._maps7 = [np.ascontiguousarray(m[:, :7]) for m in self._maps]
         self._row = np.zeros((servos.n_joints, _ROW))
 
     def advance(self, start_tick: int, q_a: np.ndarray, q_b: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
@@ -72,5 +75,5 @@ class FrameStepper:
         row[:, 4] = tau_ext
         row[:, _QA] = q_a
         row[:, _QB] = q_b
-        rows[:] = (row @ self._maps[start_tick % AXIS_TICKS])[:, :7]
+        np.matmul(row, self._maps7[start_tick % AXIS_TICKS], out=rows)
         return rows[:, 5].copy()
