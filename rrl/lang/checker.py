@@ -57,7 +57,32 @@ def _constant(expr: ast.Expr) -> float | None:
     return None if right == 0 else left / right
 
 
+_NO_EXPRESSIONS: tuple[ast.Expr, ...] = ()
+# The expressions of each statement type, by exact type (the common case, and cheaper
+# than the isinstance chain of _expressions_of, which handles any other class).
+_EXPRESSIONS_BY_TYPE: dict[type, Callable[[ast.Statement], tuple[ast.Expr, ...]]] = {
+    ast.Maxsp: lambda s: (s.linear, s.rotational),  # type: ignore[attr-defined]
+    ast.Speed: lambda s: (s.percent,),  # type: ignore[attr-defined]
+    ast.Tcp: lambda s: s.pose,  # type: ignore[attr-defined]
+    ast.Point: lambda s: s.pose or (),  # type: ignore[attr-defined]
+    ast.Appro: lambda s: s.offset,  # type: ignore[attr-defined]
+    ast.Depart: lambda s: s.offset,  # type: ignore[attr-defined]
+    ast.Ftrack: lambda s: s.values + ((s.until.seconds,) if isinstance(s.until, ast.UntilTime) else ()),  # type: ignore
+    ast.Delay: lambda s: (s.seconds,),  # type: ignore[attr-defined]
+    ast.IfGoto: lambda s: (s.left, s.right),  # type: ignore[attr-defined]
+    ast.Assign: lambda s: (s.value,),  # type: ignore[attr-defined]
+}
+for _cls in (ast.Here, ast.Move, ast.Home, ast.Calibrate, ast.Fsel, ast.Signal, ast.WaitSignal, ast.Goto, ast.End):
+    _EXPRESSIONS_BY_TYPE[_cls] = lambda s: _NO_EXPRESSIONS
+del _cls
+
+
 def _expressions(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
+    get = _EXPRESSIONS_BY_TYPE.get(type(stmt))
+    return get(stmt) if get is not None else _expressions_of(stmt)
+
+
+def _expressions_of(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
     if isinstance(stmt, ast.Maxsp):
         return (stmt.linear, stmt.rotational)
     if isinstance(stmt, ast.Speed):
@@ -187,17 +212,23 @@ class _Checker:
         facts = _Facts(program)
         for i, line in enumerate(program.lines):
             stmt = line.statement
-            self.local(stmt)
+            exprs = _expressions(stmt)
+            self.local(stmt, exprs)
             if facts.reachable(i):
-                self.flow(stmt, lambda fact, i=i: facts.holds(i, fact), defined_anywhere)
+                self.flow(stmt, exprs, lambda fact, i=i: facts.holds(i, fact), defined_anywhere)
         self.out.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
         return self.out
 
     # ------------------------------------------------------------ one statement
 
-    def local(self, stmt: ast.Statement) -> None:
-        for expr in _expressions(stmt):
-            self.expression(expr)
+    def local(self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...]) -> None:
+        for expr in exprs:
+            kind = type(expr)
+            if kind is ast.Number:  # the common case, as expression() would check it
+                if not math.isfinite(expr.value):  # type: ignore[union-attr]
+                    self.error("number too large", expr.span)
+            elif kind is not ast.Variable:
+                self.expression(expr)
         if isinstance(stmt, ast.Maxsp):
             self.positive(stmt.linear, "MAXSP translational speed", "mm/s")
             self.positive(stmt.rotational, "MAXSP rotational speed", "deg/s")
@@ -253,9 +284,12 @@ class _Checker:
 
     # ------------------------------------------------------------ control flow
 
-    def flow(self, stmt: ast.Statement, holds: Callable[[str], bool], anywhere: dict[str, Span]) -> None:
+    def flow(self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...], holds: Callable[[str], bool],
+             anywhere: dict[str, Span]) -> None:
         reported: set[str] = set()
-        for expr in _expressions(stmt):
+        for expr in exprs:
+            if type(expr) is ast.Number:  # no variables in it
+                continue
             for e in _walk(expr):
                 if isinstance(e, ast.Variable) and not holds("V" + e.name) and e.name not in reported:
                     reported.add(e.name)

@@ -13,16 +13,20 @@ Lexical rules applied here, before lark sees the text:
   the renderer.
 
 Each line is parsed on its own (lines are independent, so every error of every line
-is reported). Speed: most lines of real programs are flat (keywords, numbers, names);
-those are tokenised with the grammar's own regular expressions and handed to the same
-callbacks without going through lark's LALR machinery (:func:`_fast_line`); every other
-line, and every line with an error, goes through lark.
+is reported). Speed: lark is the reference, but a valid line is normally built without
+it. A simple line (single blanks between keywords, plain numbers, names and "=") is
+built straight from its words (:func:`_simple_line`); any other line is tokenised with
+one regular expression and parsed by a small recursive-descent parser of the same
+grammar (:func:`_general_line`). Both build the nodes and spans the lark callbacks
+build, and leave every unusual line, every line with an error among them, to lark, so
+messages come from one place. tests/test_parser.py checks all three agree.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import gc
 import re
 import string
 import threading
@@ -718,10 +722,6 @@ def _tokens(upper: str) -> list[_Tok] | None:
     return out
 
 
-def _span(line: int, tok: _Tok) -> Span:
-    return _new(Span, (line, tok[2], line, tok[3]))
-
-
 def _operand(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
     """``unary`` of the grammar, at an operand position."""
     t = toks[i]
@@ -783,7 +783,8 @@ def _sum(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int
         else:
             return left, i
         right, i = _product(toks, i, line, depth)
-        left = _Binary(kind, left, right, _new(Span, (line, left.span.column, line, right.span.end_column)))  # type: ignore[arg-type]
+        span = _new(Span, (line, left.span.column, line, right.span.end_column))
+        left = _Binary(kind, left, right, span)
 
 
 def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], int]:
@@ -998,7 +999,8 @@ def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr
         t = toks[i]
         _expect(toks, i + 1, "$END")
         label, span = _int_literal(t, line, signed=False)
-        return _IfGoto(left, op, right, label, span, _new(Span, (line, col, line, span.end_column))), (left, right)  # type: ignore[arg-type]
+        stmt = _IfGoto(left, op, right, label, span, _new(Span, (line, col, line, span.end_column)))
+        return stmt, (left, right)
     raise _Decline
 
 
@@ -1370,9 +1372,18 @@ def _parse(source: Source, *, fast: bool = True) -> ast.Program:
     upper = source.text.translate(_UPPER).splitlines()
     results: list[tuple[int, _Label | None, Any]] = []
     errors: list[Diagnostic] = []
-    with _lock:
-        _parse_lines(original, upper, 0, len(upper), results, errors, fast=fast)
-    return _assemble(source, results, errors)
+    # Parsing allocates several objects per line, none in a reference cycle: the cyclic
+    # garbage collector, left on, would traverse them again and again (a third of the
+    # parse time of a long program). It is paused while the nodes are built.
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        with _lock:
+            _parse_lines(original, upper, 0, len(upper), results, errors, fast=fast)
+        return _assemble(source, results, errors)
+    finally:
+        if collecting:
+            gc.enable()
 
 
 def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | None:
