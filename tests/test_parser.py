@@ -381,7 +381,7 @@ def _line(draw: st.DrawFn, simple: bool = False) -> str:
     return label + (comment.lstrip() if comment and not words else text + comment)
 
 
-# 150 examples keep the suite fast; a deeper run: pytest --hypothesis-profile or raise
+# 150 examples keep the suite fast; for a deeper run raise
 # max_examples locally (4 000 examples were run when the fast paths were written).
 @settings(max_examples=150, deadline=None)
 @given(st.lists(_line(), min_size=1, max_size=5).map("\n".join))
