@@ -8,6 +8,9 @@ of comparing with it. Regenerating is a deliberate act: review the diff
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Callable
+
 import pytest
 
 
@@ -24,3 +27,18 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def regen_golden(request: pytest.FixtureRequest) -> bool:
     """True when the run was asked to rewrite golden files (``--regen-golden``)."""
     return bool(request.config.getoption("--regen-golden"))
+
+
+@pytest.fixture
+def golden(regen_golden: bool) -> Callable[[Path, str], None]:
+    """``golden(expected_path, actual)``: compare ``actual`` with the golden file, or
+    rewrite the file under ``--regen-golden``. The one place golden files are handled."""
+
+    def compare(expected: Path, actual: str) -> None:
+        if regen_golden:
+            expected.write_text(actual, encoding="utf-8")
+            return
+        assert expected.is_file(), f"{expected} is missing: run pytest --regen-golden and review it"
+        assert actual == expected.read_text(encoding="utf-8")
+
+    return compare

@@ -8,6 +8,7 @@ output does not depend on the machine. ``pytest --regen-golden`` rewrites the fi
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -23,18 +24,14 @@ def _expected_path(program: Path) -> Path:
 
 @pytest.mark.parametrize("program", CASES, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_check_output(program: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-                      regen_golden: bool) -> None:
+                      golden: Callable[[Path, str], None]) -> None:
     monkeypatch.chdir(ROOT)
     code = main(["check", program.relative_to(ROOT).as_posix()])
     captured = capsys.readouterr()
     assert captured.out == ""
     actual = captured.err + f"exit status: {code}\n"
     expected = _expected_path(program)
-    if regen_golden:
-        expected.write_text(actual, encoding="utf-8")
-        return
-    assert expected.is_file(), f"{expected} is missing: run pytest --regen-golden and review it"
-    assert actual == expected.read_text(encoding="utf-8")
+    golden(expected, actual)
 
 
 def test_every_program_checks() -> None:

@@ -9,6 +9,7 @@ before committing them.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -24,17 +25,13 @@ def _expected_path(program: Path) -> Path:
 
 @pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_run_output(program: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-                    regen_golden: bool) -> None:
+                    golden: Callable[[Path, str], None]) -> None:
     monkeypatch.chdir(ROOT)
     code = main(["run", program.relative_to(ROOT).as_posix()])
     captured = capsys.readouterr()
     actual = captured.out + "--- stderr\n" + captured.err + f"exit status: {code}\n"
     expected = _expected_path(program)
-    if regen_golden:
-        expected.write_text(actual, encoding="utf-8")
-        return
-    assert expected.is_file(), f"{expected} is missing: run pytest --regen-golden and review it"
-    assert actual == expected.read_text(encoding="utf-8")
+    golden(expected, actual)
 
 
 def test_fault_programs_fault_and_others_do_not() -> None:

@@ -15,6 +15,7 @@ import shutil
 import signal
 import sys
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -49,7 +50,7 @@ def _session(*args: object, **kwargs: object) -> TeachSession:
 
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.stem)
 def test_session_transcript(case: Path, workdir: Path, monkeypatch: pytest.MonkeyPatch,
-                            capsys: pytest.CaptureFixture[str], regen_golden: bool) -> None:
+                            capsys: pytest.CaptureFixture[str], golden: Callable[[Path, str], None]) -> None:
     args_file = case.with_suffix(".args")
     args = args_file.read_text().split() if args_file.is_file() else []
     journal = case.with_suffix(".journal")
@@ -60,11 +61,7 @@ def test_session_transcript(case: Path, workdir: Path, monkeypatch: pytest.Monke
     captured = capsys.readouterr()
     actual = captured.out + "--- stderr\n" + captured.err + f"exit status: {code}\n"
     expected = case.with_suffix(".out")
-    if regen_golden:
-        expected.write_text(actual, encoding="utf-8")
-        return
-    assert expected.is_file(), f"{expected} is missing: run pytest --regen-golden and review it"
-    assert actual == expected.read_text(encoding="utf-8")
+    golden(expected, actual)
 
 
 def test_transcripts_cover_every_monitor_command() -> None:
