@@ -129,7 +129,6 @@ class Controller:
         self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
         self._previous_setpoint = q_home.tolist()  # q_m as floats, for the speed check
         self._axis_q = q_home.copy()
-        self._axis_qdot = np.zeros(6)
         self.servos.command(q_home, np.zeros(6))
 
         self.tool_number = 1

@@ -16,7 +16,7 @@ import numpy as np
 from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
 from rrl.errors import RobotFault, Span
 from rrl.lang import ast
-from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
+from rrl.robot.pose import MM, pose_to_matrix
 from rrl.sim import motions
 from rrl.sim.controller import Controller, move_in_tool
 
@@ -298,10 +298,6 @@ class Interpreter:
 
 def _compare(a: float, op: str, b: float) -> bool:
     return {"=": a == b, "<>": a != b, "<": a < b, ">": a > b, "<=": a <= b, ">=": a >= b}[op]
-
-
-def pose_text(T: np.ndarray) -> str:
-    return " ".join(f"{v:.2f}" for v in matrix_to_pose(T))
 
 
 __all__ = ["Interpreter", "FtrackSummary", "summarise_ftrack", "MAX_STATEMENTS", "Span"]

@@ -61,13 +61,3 @@ class Profile:
         if t <= total - ta:
             return v
         return self.sdot(total - t)
-
-
-def joint_move_speed(q0: np.ndarray, q1: np.ndarray, joint_speed_rad_s: np.ndarray) -> tuple[float, float]:
-    """(length, speed) of a synchronous joint move: the slowest joint sets the pace.
-
-    The path parameter runs over the largest joint travel normalised by its speed limit,
-    so every joint stays within its own limit.
-    """
-    travel = np.abs(np.asarray(q1) - np.asarray(q0)) / joint_speed_rad_s
-    return float(travel.max(initial=0.0)), 1.0
