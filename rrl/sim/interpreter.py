@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
-from rrl.errors import RobotFault, Span
+from rrl.errors import RobotFault
 from rrl.lang import ast
 from rrl.robot.pose import MM, pose_to_matrix
 from rrl.sim import motions
@@ -300,4 +300,4 @@ def _compare(a: float, op: str, b: float) -> bool:
     return {"=": a == b, "<>": a != b, "<": a < b, ">": a > b, "<=": a <= b, ">=": a >= b}[op]
 
 
-__all__ = ["Interpreter", "FtrackSummary", "summarise_ftrack", "MAX_STATEMENTS", "Span"]
+__all__ = ["Interpreter", "FtrackSummary", "summarise_ftrack", "MAX_STATEMENTS"]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 
 RAMP_S = 0.25  # duration of each sin^2 speed ramp, s
 
