@@ -54,26 +54,13 @@ def report(error: RRLError) -> None:
 
 
 def cell_facts(program: str | Path, cell: str | Path | None) -> tuple[Collection[str], int]:
-    """(location names, A/D channel count) of the cell a program is checked against.
-
-    The cell is ``--cell FILE`` if given, else ``P.cell.toml`` beside ``P.rrl``, else the
-    built-in default cell. While ``rrl.cell`` is not available: no locations, 3 channels.
-    """
+    """(location names, A/D channel count) of the cell a program is checked against:
+    the cell ``rrl run`` would use (rrl.cell.cell_for_program)."""
     if cell is not None and not Path(cell).is_file():
         raise UsageError(f"{cell}: no such cell file")
-    try:
-        from rrl import cell as cell_module
+    from rrl.cell import cell_for_program
 
-        load_cell = cell_module.load_cell
-        default_cell = cell_module.default_cell
-    except (ImportError, AttributeError):
-        return (), 3
-    path = Path(cell) if cell is not None else None
-    if path is None:
-        p = Path(program)
-        beside = p.with_name((p.name[: -len(p.suffix)] if p.suffix else p.name) + ".cell.toml")
-        path = beside if beside.is_file() else None
-    the_cell = load_cell(path) if path is not None else default_cell()
+    the_cell = cell_for_program(program, cell)
     return tuple(the_cell.locations), len(the_cell.sensor.channels)
 
 
