@@ -184,13 +184,8 @@ def _run(session: TeachSession, _: None, out: Output) -> None:
 
 
 def _rearm_inputs(session: TeachSession) -> None:
-    """RUN sees the cell's input signals as ``rrl run`` does: all off, none fired yet.
-    (The Controller has no public call for this; its set of fired events is reset.)"""
-    c = session.controller
-    c.inputs.clear()
-    fired = getattr(c, "_fired", None)
-    if isinstance(fired, set):
-        fired.clear()
+    """RUN sees the cell's input signals as ``rrl run`` does: all off, none fired yet."""
+    session.controller.rearm_inputs()
 
 
 LABEL = re.compile(r"[ \t]*(\d+)(?=[ \t]|$)")

@@ -374,6 +374,12 @@ class Controller:
         self._previous_setpoint = q_list
         self._log()
 
+    def rearm_inputs(self) -> None:
+        """All inputs off and every cell input event pending again, as at the start of
+        a run (the teach session's RUN on a controller that has run before)."""
+        self.inputs.clear()
+        self._fired.clear()
+
     def _update_inputs(self) -> None:
         for i, event in enumerate(self.cell.inputs):
             if i in self._fired:
