@@ -133,23 +133,36 @@ COMMANDS: list[Command] = [
 # ---------------------------------------------------------------- main
 
 
-def build_parser(commands: Sequence[Command] | None = None) -> argparse.ArgumentParser:
+def build_parser(commands: Sequence[Command] | None = None, only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser. ``only``: the subcommand being run; the others get their
+    name and help but not their arguments (adding those imports their modules:
+    ``rrl run`` would pay for the teach session's prompt-toolkit and more)."""
     parser = _ArgumentParser(prog="rrl", description="RRL interpreter and virtual RIKO 106 controller")
     parser.add_argument("--version", action="version", version=f"rrl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_ArgumentParser)
     for command in COMMANDS if commands is None else commands:
         p = sub.add_parser(command.name, help=command.help, description=command.help)
-        command.add_arguments(p)
+        if only is None or command.name == only:
+            command.add_arguments(p)
         p.set_defaults(run=command.run)
     return parser
+
+
+def _subcommand(argv: Sequence[str]) -> str:
+    """The subcommand named in argv: its first word that is not an option ("" if none)."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``rrl`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
     try:
-        parser = build_parser()
+        words = sys.argv[1:] if argv is None else argv
+        parser = build_parser(only=_subcommand(words))
         try:
-            args = parser.parse_args(argv)
+            args = parser.parse_args(words)
         except SystemExit as exit_:  # --help, --version
             return exit_.code if isinstance(exit_.code, int) else EXIT_OK
         if getattr(args, "run", None) is None:

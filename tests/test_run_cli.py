@@ -102,3 +102,22 @@ def test_runs_are_deterministic() -> None:
     c = rrl.run(PRESS, overrides={"sensor.noise": 1.0, "seed": 2})
     assert np.array_equal(a.log["fy"], b.log["fy"])
     assert not np.array_equal(a.log["fy"], c.log["fy"])
+
+
+def test_run_does_not_import_the_other_subcommands(tmp_path: Path) -> None:
+    """`rrl run` builds only its own sub-parser: the teach session's prompt-toolkit and
+    the designer's command line stay unimported (start-up time)."""
+    import subprocess
+    import sys
+
+    program = tmp_path / "p.rrl"
+    program.write_text("DELAY 0.01\n")
+    code = (
+        "import sys\n"
+        "from rrl.cli import main\n"
+        f"assert main(['run', {str(program)!r}, '--quiet']) == 0\n"
+        "loaded = [m for m in ('prompt_toolkit', 'rrl.repl', 'rrl.control.design_cli') if m in sys.modules]\n"
+        "print(loaded)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
