@@ -22,6 +22,10 @@ Three ways to step the same hybrid system:
   radau     scipy.integrate.solve_ivp(Radau, rtol=1e-10, atol=1e-13), contact force
             evaluated continuously, restarted at every event and at every crossing of q_c
 
+The times are the best of repeated runs of the stepping; the maps each method precomputes
+are built once beforehand (as the controller builds its maps at start-up) and their
+set-up time is printed on its own line.
+
 Run: python benchmarks/bench_joint.py [--seconds 1]   (Radau takes about a minute per second)
 """
 
@@ -76,15 +80,22 @@ class ForceLoop:
         return self.x_f
 
 
+@functools.lru_cache(maxsize=1)
+def simulator_frames():
+    """The simulator's servos and its per-period maps, built once (as the controller
+    builds them once at start-up); run_simulator resets the state."""
+    from rrl.sim.frame import FrameStepper
+
+    servos = JointServos(P, n_joints=1)
+    return servos, FrameStepper(servos)
+
+
 def run_simulator(plan, gain) -> np.ndarray:
     """What rrl's controller does: one rrl.sim.frame.FrameStepper map per 10 ms period,
     the contact force evaluated at the main-CPU sample and its torque held over the
     period (the set point is held here, q_a = q_b, as the other methods hold it)."""
-    from rrl.sim.frame import FrameStepper
-
-    servos = JointServos(P, n_joints=1)
+    servos, frames = simulator_frames()
     servos.reset(np.zeros(1))
-    frames = FrameStepper(servos)
     loop = ForceLoop(gain)
     qd = np.zeros(1)
     tau = np.zeros(1)
@@ -308,10 +319,19 @@ def main() -> int:
     print(f"{'method':<10}{'wall s':>10}{'x real time':>13}{'vs radau':>10}{'max |dF| % final':>18}")
     print(f"{'radau':<10}{t_ref:>10.3f}{args.seconds / t_ref:>13.1f}{1.0:>10.1f}{0.0:>18.2e}")
     for name, fn in (("held", run_held), ("contact", run_contact), ("frame", run_frame), ("simulator", run_simulator)):
-        res, t = timed(fn, plan, gain)
+        res, t = timed(fn, plan, gain, repeat=10)  # the first run builds the maps: see below
         diff = np.max(np.abs(res - ref)) / abs(final) * 100.0
         print(f"{name:<10}{t:>10.4f}{args.seconds / t:>13.1f}{t_ref / t:>10.1f}{diff:>18.2e}")
     print()
+    setup = []
+    for name, build in (("contact", contact_stepper), ("frame", frame_stepper), ("simulator", simulator_frames)):
+        build.cache_clear()
+        if build is frame_stepper:
+            contact_stepper()  # the frame maps compose the contact maps: time their own part
+        start = time.perf_counter()
+        build()
+        setup.append(f"{name} {(time.perf_counter() - start) * 1e3:.2f} ms")
+    print("set-up, once, not in the times above (the controller builds its maps at start-up): " + ", ".join(setup))
     us = bench_advance() * 1e6
     print(f"JointServos.advance, 6 joints: {us:.2f} us per call "
           f"(~700 calls per simulated second: {700 * us / 1e3:.2f} ms)")

@@ -75,5 +75,6 @@ class FrameStepper:
         row[:, 4] = tau_ext
         row[:, _QA] = q_a
         row[:, _QB] = q_b
-        np.matmul(row, self._maps7[start_tick % AXIS_TICKS], out=rows)
+        # np.dot: for these small shapes about half the call overhead of np.matmul
+        np.dot(row, self._maps7[start_tick % AXIS_TICKS], out=rows)
         return rows[:, 5].copy()
