@@ -234,3 +234,30 @@ def test_pressing_on_the_workpiece_reads_the_contact_force():
         [p.resolution_n, p.resolution_nm, p.resolution_nm]
     )
     assert np.all(np.abs(readings.mean(axis=0) - [70.0, crosstalk, crosstalk]) < calib_error)
+
+
+def test_noise_is_the_generators_stream_one_sample_after_another():
+    """Noise is drawn in blocks for speed: still sample k gets the generator's draws
+    3k .. 3k+2, across block boundaries, as one draw per sample would give them."""
+    noise_n, noise_nm = 0.3, 0.01
+    s = sensor(seed=11, **{**IDEAL, "noise_n": noise_n, "noise_nm": noise_nm})
+    s.reset(wrench(), R_DOWN)
+    readings = np.array([s.sample() for _ in range(600)])  # more than two blocks
+    reference = np.random.default_rng(11)
+    expected = np.array([reference.standard_normal(3) for _ in range(600)]) * [noise_n, noise_nm, noise_nm]
+    np.testing.assert_array_equal(readings, expected)
+
+
+def test_calibrated_reading_subtracts_zero_and_known_gravity_change():
+    s = sensor(seed=5)
+    R0, R1 = R_DOWN, R_DOWN @ rot_z(math.radians(30.0)) @ rot_x(math.radians(-20.0))
+    s.reset(wrench(), R0)
+    zero = np.mean([s.sample() for _ in range(50)], axis=0)
+    s.calibrate(zero, R0)
+    reading = np.array([71.5, 0.125, -0.04])
+    # the tool's weight on fy, my, mz per base-Z direction seen from the tool: m g [z; c x z]
+    c = np.array(s.params.tool_cog_mm) * 1e-3
+    cross = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    known = s.params.tool_mass_kg * s.params.gravity_m_s2 * np.vstack((np.eye(3), cross))[[1, 4, 5]]
+    expected = reading - (zero - known @ R0[2]) - known @ R1[2]
+    np.testing.assert_allclose(s.calibrated(reading, R1), expected, rtol=0, atol=1e-12)

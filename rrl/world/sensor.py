@@ -35,6 +35,11 @@ COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")  # wrench layout, N then Nm
 MM = 1e-3  # metres per millimetre
 # Below this fraction of the range a reading counts as saturated (it is clipped there).
 _SATURATION_MARGIN = 1e-9
+# A/D samples whose noise is drawn from the generator at once: one call per sample costs
+# more than the sample's arithmetic. The values are the same as drawn one sample at a
+# time (numpy's Generator fills a block in order), as long as nothing else draws from
+# the same generator meanwhile.
+_NOISE_BLOCK = 256
 
 
 @dataclass(frozen=True)
@@ -144,6 +149,8 @@ class ForceSensor:
         self._input = [0.0] * n  # filter input of the last reset / advance, N / Nm
         self._zero = np.zeros(n)
         self._is_calibrated = False
+        self._noise_rows: list[list[float]] = []
+        self._noise_next = 0
         self._last_dt = -1.0
         self._alpha = 1.0
 
@@ -204,7 +211,11 @@ class ForceSensor:
 
     def sample(self) -> np.ndarray:
         """A/D reading of every channel (N, Nm): raw, with offset, noise, steps, range."""
-        noise = self._rng.standard_normal(self.n_channels).tolist()
+        if self._noise_next == len(self._noise_rows):
+            self._noise_rows = self._rng.standard_normal((_NOISE_BLOCK, self.n_channels)).tolist()
+            self._noise_next = 0
+        noise = self._noise_rows[self._noise_next]
+        self._noise_next += 1
         out = []
         for y, e, (offset, sigma, step, full_scale) in zip(self._state, noise, self._ad):
             v = y + offset + sigma * e
@@ -235,6 +246,10 @@ class ForceSensor:
             raise ValueError(f"calibration needs {self.n_channels} channel readings")
         self._zero = readings - self._gravity_known @ np.asarray(R_tool, dtype=float)[2]
         self._is_calibrated = True
+        # per channel: the zero and the known gravity's coefficients of base Z in the tool
+        self._calibration_rows = [
+            (z, *g) for z, g in zip(self._zero.tolist(), self._gravity_known.tolist())
+        ]
 
     @property
     def is_calibrated(self) -> bool:
@@ -245,7 +260,12 @@ class ForceSensor:
         calibration; before any calibration the raw reading, unchanged."""
         if not self._is_calibrated:
             return np.array(reading, dtype=float)
-        return reading - self._zero - self._gravity_known @ R_tool[2]
+        # on floats: three channels of a few multiply-adds, every 10 ms
+        z0, z1, z2 = R_tool[2].tolist()
+        return np.array(
+            [(v - z) - (g0 * z0 + g1 * z1 + g2 * z2)
+             for v, (z, g0, g1, g2) in zip(reading.tolist(), self._calibration_rows)]
+        )  # fmt: skip
 
     # -- helpers ------------------------------------------------------------------------
 
