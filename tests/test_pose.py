@@ -6,14 +6,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from rrl.robot.pose import (
+    PoseInterpolation,
     interpolate,
     matrix_to_pose,
     matrix_to_rpy,
     offset_in_tool,
     pose_error,
     pose_to_matrix,
+    rotation_rows,
     rotation_vector,
     rpy_to_matrix,
 )
@@ -167,3 +170,23 @@ def test_interpolate_is_constant_speed_slerp(r0, p0, y0, r1, p1, y1, s):
 def test_matrix_to_rpy_inverse_of_rpy_to_matrix():
     angles = np.radians([12.0, -34.0, 56.0])
     assert np.allclose(matrix_to_rpy(rpy_to_matrix(*angles)), angles, atol=1e-14)
+
+
+@given(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.sampled_from([1.0, 1e-6, 1e-13]))
+def test_rotation_rows_is_rodrigues(x, y, z, scale):
+    w = np.array([x, y, z]) * scale
+    R = np.array(rotation_rows(*w))
+    # the small-angle branch (|w| < 1e-12) is first order: its error is of order |w|^2
+    np.testing.assert_allclose(R, Rotation.from_rotvec(w).as_matrix(), rtol=0, atol=1e-14)
+
+
+@given(angle, pitch, angle, angle, pitch, angle, st.floats(0.0, 1.0))
+def test_pose_interpolation_agrees_with_scipy_slerp(r0, p0, y0, r1, p1, y1, s):
+    T0 = pose_to_matrix([10, -20, 30, r0, p0, y0])
+    T1 = pose_to_matrix([-40, 50, 60, r1, p1, y1])
+    R0, R1 = Rotation.from_matrix(T0[:3, :3]), Rotation.from_matrix(T1[:3, :3])
+    expected = (R0 * Rotation.from_rotvec(s * (R0.inv() * R1).as_rotvec())).as_matrix()
+    Ts = PoseInterpolation(T0, T1)(s)
+    np.testing.assert_allclose(Ts[:3, :3], expected, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Ts[:3, 3], (1 - s) * T0[:3, 3] + s * T1[:3, 3], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(Ts[3], [0.0, 0.0, 0.0, 1.0])

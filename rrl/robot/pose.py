@@ -9,6 +9,7 @@ happens.
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -19,6 +20,21 @@ MM = 1e-3  # metres per millimetre
 # Below this angle (rad) the rotation vector is taken from the skew part alone; the
 # first neglected term is of order angle**3 / 6, far below any tolerance used here.
 _SMALL_ANGLE_RAD = 1e-8
+
+
+def rotation_rows(x: float, y: float, z: float) -> tuple[tuple[float, float, float], ...]:
+    """Rodrigues on plain floats: the rows of the rotation by angle |w| about w = (x, y, z)
+    (rad). For the 10 ms loop, where a scipy Rotation or a dozen numpy calls would cost
+    more than these few dozen multiply-adds."""
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-12:
+        return ((1.0, -z, y), (z, 1.0, -x), (-y, x, 1.0))
+    s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
+    return (
+        (1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
+        (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
+        (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)),
+    )
 
 
 def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -141,22 +157,29 @@ def pose_error(T_target: np.ndarray, T_actual: np.ndarray) -> np.ndarray:
 
 class PoseInterpolation:
     """:func:`interpolate` from T0 to T1 for many fractions s: the rotations are set up
-    once. A straight move evaluates it every 10 ms, and each scipy Rotation call costs
-    tens of microseconds; the arithmetic per s is the same as interpolate's."""
+    once. A straight move evaluates it every 10 ms: R0 Rot(s w) on plain floats
+    (:func:`rotation_rows`), where a scipy Rotation product costs tens of microseconds."""
 
     def __init__(self, T0: np.ndarray, T1: np.ndarray) -> None:
         T0 = np.asarray(T0, dtype=float)
         T1 = np.asarray(T1, dtype=float)
-        self._p0 = T0[:3, 3].copy()
-        self._p1 = T1[:3, 3].copy()
-        self._R0 = Rotation.from_matrix(T0[:3, :3])
-        self._relative = (self._R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec()
+        self._p0 = T0[:3, 3].tolist()
+        self._p1 = T1[:3, 3].tolist()
+        self._R0 = T0[:3, :3].tolist()
+        R0 = Rotation.from_matrix(T0[:3, :3])
+        self._relative = (R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec().tolist()
 
     def __call__(self, s: float) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, :3] = (self._R0 * Rotation.from_rotvec(s * self._relative)).as_matrix()
-        T[:3, 3] = (1.0 - s) * self._p0 + s * self._p1
-        return T
+        wx, wy, wz = (s * w for w in self._relative)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation_rows(wx, wy, wz)
+        return np.array(
+            [
+                (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22,
+                 (1.0 - s) * p0 + s * p1)
+                for (a, b, c), p0, p1 in zip(self._R0, self._p0, self._p1)
+            ]
+            + [(0.0, 0.0, 0.0, 1.0)]
+        )  # fmt: skip
 
 
 def interpolate(T0: np.ndarray, T1: np.ndarray, s: float) -> np.ndarray:

@@ -34,7 +34,7 @@ from rrl.control.force import HybridForceLaw, Selection
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
-from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix
+from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix, rotation_rows
 from rrl.sim.frame import FrameStepper
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.world.workpiece import Contact
@@ -72,31 +72,12 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def _rotation_rows(x: float, y: float, z: float) -> tuple[tuple[float, float, float], ...]:
-    """Rodrigues on plain floats: the rows of the rotation by angle |w| about w (rad)."""
-    angle = math.sqrt(x * x + y * y + z * z)
-    if angle < 1e-12:
-        return ((1.0, -z, y), (z, 1.0, -x), (-y, x, 1.0))
-    s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
-    return (
-        (1.0 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y),
-        (c * x * y + s * z, 1.0 - c * (x * x + z * z), c * y * z - s * x),
-        (c * x * z - s * y, c * y * z + s * x, 1.0 - c * (x * x + y * y)),
-    )
-
-
-def rotation_from_vector(w: np.ndarray) -> np.ndarray:
-    """Rodrigues: the rotation by angle |w| about w (rad)."""
-    x, y, z = (float(v) for v in w)
-    return np.array(_rotation_rows(x, y, z))
-
-
 def move_in_tool(T: np.ndarray, twist: np.ndarray) -> np.ndarray:
     """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
     # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
     # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
     dx, dy, dz, wx, wy, wz = np.asarray(twist, dtype=float).tolist()
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(wx, wy, wz)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation_rows(wx, wy, wz)
     return np.array(
         [
             (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22,
