@@ -161,6 +161,9 @@ class StiffnessAdaptation:
         self._epsilon = self.epsilon.tolist()
         self._psi_min = self.psi_min.tolist()
         self._force_min = self.force_min.tolist()
+        self._mask: list[bool] | None = None  # the force-controlled directions, set by the first update
+        self._learning = self.active
+        self._gains = self.gains()
 
     def gains(self) -> np.ndarray:
         """K_f = K_0 / k_hat per direction (m/N, rad/Nm)."""
@@ -168,17 +171,25 @@ class StiffnessAdaptation:
 
     def update(self, force: np.ndarray, position: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """One 10 ms sample: measured force and tool position per direction (SI); ``mask``
-        marks the force-controlled directions. Returns the gains to use."""
+        marks the force-controlled directions (the same on every call between two
+        :meth:`reset`). Returns the gains to use."""
         f = np.asarray(force, dtype=float).tolist()
         x = np.asarray(position, dtype=float).tolist()
         m = np.asarray(mask, dtype=bool).tolist()
         n = len(f)
-        if not self._filters_started:
+        first = not self._filters_started
+        if first:
             # At rest on the first sample: the derivative filters start at zero output.
             self._force_state = list(f)
             self._lag_state = list(x)
             self._position_state = list(x)
             self._filters_started = True
+            self._mask = m
+            # Only force-controlled directions are identified: the filters of the others
+            # are not run (reset() restarts them all for the next FTRACK).
+            self._directions = [i for i in range(n) if m[i]]
+        elif m != self._mask:
+            raise ValueError("the force-controlled directions changed without a reset()")
         a, c, T = self._sv_a, self._lag_c, self.settings.filter_time_s
         one_minus_a, one_minus_c = 1.0 - a, 1.0 - c
         settings = self.settings
@@ -191,7 +202,10 @@ class StiffnessAdaptation:
         epsilon, psi_min, force_min = self._epsilon, self._psi_min, self._force_min
         translational = any(m[:3])
         identifying = [False] * n
-        for i in range(n):
+        # whether k_hat may change this sample (and the gains with it)
+        changed = first or learning != self._learning
+        self._learning = learning
+        for i in self._directions:
             fi = f[i]
             # state variable filter s / (1 + T s) of the force ...
             dF = (fi - force_state[i]) / T
@@ -210,7 +224,7 @@ class StiffnessAdaptation:
             else:
                 quiet_count[i] += 1
             use = (
-                m[i] and excited and window_left[i] > 0 and abs(dx) > psi_min[i]
+                excited and window_left[i] > 0 and abs(dx) > psi_min[i]
                 and abs(fi) > force_min[i] and not (translational and i >= 3)
             )  # fmt: skip  (torque directions follow the force direction: docstring)
             identifying[i] = use
@@ -222,10 +236,13 @@ class StiffnessAdaptation:
                 k += gain * (dF - dx * k)
                 self.k_hat[i] = min(max(k, self.k_min[i]), self.k_max[i])
                 self.P[i] = min((P - gain * dx * P) / lam, self.p_max[i])
+                changed = True
             if window_left[i] > 0:
                 window_left[i] -= 1
         self.identifying = np.array(identifying)
-        if self.active and translational:
-            ratios = [self.k_hat[i] / self.k_design[i] for i in range(3) if m[i]]
-            self.k_hat[3:] = self.k_design[3:] * (sum(ratios) / len(ratios))
-        return self.gains()
+        if changed:
+            if learning and translational:
+                ratios = [self.k_hat[i] / self.k_design[i] for i in range(3) if m[i]]
+                self.k_hat[3:] = self.k_design[3:] * (sum(ratios) / len(ratios))
+            self._gains = self.gains()
+        return self._gains

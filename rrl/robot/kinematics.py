@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -85,13 +86,13 @@ class JointLimits:
     effort_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-@dataclass(frozen=True)
-class IKResult:
+class IKResult(NamedTuple):
     """Outcome of an IK request.
 
     ``q`` (rad) is the solution when ``ok``; on failure it is the best configuration
     found (or None). ``reason`` is None, "unreachable", "joint_limit" or "singular";
-    ``detail`` is text for the user.
+    ``detail`` is text for the user. (A NamedTuple: the 10 ms loop makes one per period,
+    and a frozen dataclass costs several times as much to create.)
     """
 
     q: np.ndarray | None
