@@ -165,3 +165,32 @@ def test_jogging_away_from_a_force_limit_is_allowed() -> None:
     assert session.controller.contact.normal_force_n < 250.0
     session.execute("RESET")
     assert "E_FORCE_LIMIT" in session.execute("JOG Y 40")
+
+
+def test_fast_solve_seeds_from_the_last_step_and_survives_a_bad_prediction() -> None:
+    from rrl.robot.pose import offset_in_tool, pose_error
+
+    c = Controller(default_cell())
+    tool = c.tool
+    path = [offset_in_tool(c.T_cmd, [0.1 * k, 0.0, 0.05 * k, 0.0, 0.01 * k, 0.0]) for k in range(1, 6)]
+    for target in path:
+        c.q_cmd = c.solve(target, fast=True)
+        assert np.linalg.norm(pose_error(target, c.arm.tcp(c.q_cmd, tool))) < 1e-7
+    last = c._last_step
+    assert last is not None and last[0] is c.q_cmd and last[1] is path[-1]
+    # a prediction far off (a corrupted J^-1) must not change the answer, only the speed
+    c._last_step = (last[0], last[1], last[2], 1e3 * np.ones((6, 6)))
+    target = offset_in_tool(path[-1], [0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    q = c.solve(target, fast=True)
+    assert np.linalg.norm(pose_error(target, c.arm.tcp(q, tool))) < 1e-7
+    assert np.max(np.abs(q - c.q_cmd)) < 1e-2
+    # a set point from elsewhere (here a copy, as a joint move makes) is not predicted from
+    seeds = []
+    ik_step = c.arm.ik_step
+    c.arm.ik_step = lambda target, tool, seed: seeds.append(seed.copy()) or ik_step(target, tool, seed)
+    c.q_cmd = q
+    c.solve(offset_in_tool(target, [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]), fast=True)
+    assert not np.array_equal(seeds[-1], q)  # predicted
+    c.q_cmd = c.q_cmd.copy()
+    c.solve(offset_in_tool(target, [0.2, 0.0, 0.0, 0.0, 0.0, 0.0]), fast=True)
+    np.testing.assert_array_equal(seeds[-1], c.q_cmd)  # the plain seed

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
 
+from rrl.robot import kinematics
 from rrl.robot.kinematics import (
     DEBURR_PATH_LENGTH_MM,
     DEBURR_START_POSE,
@@ -141,6 +143,40 @@ def test_ik_step_tracks_small_moves(arm, tool):
         e = pose_error(target, arm.tcp(r.q, tool))
         assert np.linalg.norm(e[:3]) < TOL_M and np.linalg.norm(e[3:]) < TOL_RAD
         assert np.max(np.abs(r.q - q)) < 0.2
+
+
+def test_ik_step_accepts_a_small_newton_step_unchecked_only_within_tolerance(arm, tool):
+    """ik_step takes a Newton step of |dq| below 9e-5 rad without evaluating the pose it
+    leads to, on the bound |e_next| <= 6 |dq|^2 (kinematics._IK_STEP_CURVATURE). Seeds
+    just inside that step size, in random directions from random configurations: the
+    accepted answers must still be within the tolerance."""
+    rng = np.random.default_rng(12)
+    step = 0.99 * math.sqrt(kinematics._IK_STEP_SMALL_STEP_SQ)
+    worst = 0.0
+    for _ in range(200):
+        q = _random_good_q(arm, tool, rng)
+        target = arm.tcp(q, tool)
+        direction = rng.standard_normal(6)
+        r = arm.ik_step(target, tool, q + step * direction / np.linalg.norm(direction))
+        if not r.ok:
+            assert r.reason == "joint_limit", r.detail
+            continue
+        worst = max(worst, float(np.linalg.norm(pose_error(target, arm.tcp(r.q, tool)))))
+    assert worst < TOL_M
+
+
+def test_ik_step_returns_the_jacobian_inverse_for_the_next_seed(arm, tool):
+    rng = np.random.default_rng(13)
+    q = _random_good_q(arm, tool, rng)
+    T = arm.tcp(q, tool)
+    first = arm.ik_step(offset_in_tool(T, [0.1, 0, 0, 0, 0, 0]), tool, q)
+    assert first.ok and first.jacobian_inverse is not None
+    # a step of 0.1 mm along tool x: J^-1 of the TCP-frame Jacobian predicts it to first order
+    twist = np.array([1e-4, 0, 0, 0, 0, 0])
+    target = offset_in_tool(arm.tcp(first.q, tool), [0.1, 0, 0, 0, 0, 0])
+    predicted = first.q + first.jacobian_inverse @ twist
+    exact = arm.ik_step(target, tool, first.q).q
+    assert np.linalg.norm(predicted - exact) < 1e-2 * np.linalg.norm(exact - first.q)
 
 
 def test_deburring_task_is_reachable_with_margin(arm, tool):

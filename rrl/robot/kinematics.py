@@ -16,6 +16,7 @@ One :class:`Arm` owns one pinocchio ``Data`` scratch buffer: an Arm is not threa
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -68,11 +69,14 @@ _IK_STEP_ITER = 3  # Newton iterations of ik_step
 _IK_STEP_TOL_SQ = 1e-14  # ik_step: |[dp m, dtheta rad]|^2 at convergence (1e-7 each)
 # ik_step: |dq|^2 (rad^2) of a Newton step small enough that the error it leaves needs no
 # check. The step removes the linear part of the error; what is left is bounded by the
-# second derivative of the TCP pose in q: |e_next| <= c |dq|^2 with c below 6 over the
-# workspace with the paper's tool (random configurations with sigma_min >= 0.02 and
-# targets a few mm / mrad away), so |dq| < 3.2e-5 rad leaves |e_next| < 6e-9, well
-# inside the tolerance of 1e-7. At 10 mm/s this skips the third pose evaluation.
-_IK_STEP_SMALL_STEP_SQ = 1e-9
+# second derivative of the TCP pose in q: |e_next| <= c |dq|^2 with c below
+# _IK_STEP_CURVATURE over the workspace with the paper's tool (random configurations with
+# sigma_min >= 0.02 and targets a few mm / mrad away; tests/test_kinematics.py checks
+# it). Steps with c |dq|^2 below half the tolerance (|dq| < 9e-5 rad) are accepted
+# unchecked: in the force loop that is most second steps, and the first from a seed
+# predicted with the last J^-1 (rrl.sim.controller.Controller.solve).
+_IK_STEP_CURVATURE = 6.0
+_IK_STEP_SMALL_STEP_SQ = 0.5 * math.sqrt(_IK_STEP_TOL_SQ) / _IK_STEP_CURVATURE
 _IK_DAMPING = 1e-6  # Levenberg-Marquardt damping floor (scaled, dimensionless^2)
 
 
@@ -91,14 +95,18 @@ class IKResult(NamedTuple):
 
     ``q`` (rad) is the solution when ``ok``; on failure it is the best configuration
     found (or None). ``reason`` is None, "unreachable", "joint_limit" or "singular";
-    ``detail`` is text for the user. (A NamedTuple: the 10 ms loop makes one per period,
-    and a frozen dataclass costs several times as much to create.)
+    ``detail`` is text for the user. ``jacobian_inverse``: from :meth:`Arm.ik_step`, the
+    inverse of the TCP-frame Jacobian at its last linearisation (next to ``q``): a
+    caller tracking a path seeds the next step with ``q + jacobian_inverse @ twist``.
+    (A NamedTuple: the 10 ms loop makes one per period, and a frozen dataclass costs
+    several times as much to create.)
     """
 
     q: np.ndarray | None
     ok: bool
     reason: str | None
     detail: str = ""
+    jacobian_inverse: np.ndarray | None = None
 
 
 def _fmt_deg(rad: float) -> str:
@@ -330,15 +338,14 @@ class Arm:
         if J_inv is not None:
             # sigma_min >= 1 / ||J^-1||_F (Frobenius norm >= spectral norm): a cheap proof
             # of being far from a singularity; the SVD is needed only close to one.
-            if JACOBIAN_LENGTH_SCALE_M != 1.0:
-                J_inv = J_inv / self._row_scale
-            flat = J_inv.ravel()
+            scaled = J_inv / self._row_scale if JACOBIAN_LENGTH_SCALE_M != 1.0 else J_inv
+            flat = scaled.ravel()
             if flat.dot(flat) * SINGULAR_SIGMA_MIN**2 <= 1.0:
-                return IKResult(q, True, None)
+                return IKResult(q, True, None, "", J_inv)
         sigma = self._sigma_min_of(J)
         if sigma < SINGULAR_SIGMA_MIN:
             return IKResult(q, False, "singular", self._singular_detail(q, sigma))
-        return IKResult(q, True, None)
+        return IKResult(q, True, None, "", J_inv)
 
     def _solve_from(
         self, M_target: pin.SE3, start: np.ndarray, tol_m: float, tol_rad: float

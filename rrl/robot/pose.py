@@ -141,6 +141,26 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return axis * angle
 
 
+def tool_frame_motion(T0: np.ndarray, T1: np.ndarray) -> np.ndarray:
+    """Small motion from T0 to T1 in T0's tool frame: [dp (m), dtheta (rad)]."""
+    # plain floats: R0^T (p1 - p0) and six entries of R0^T R1 are a few dozen
+    # multiply-adds, cheaper than the numpy calls (the force loop calls this every 10 ms)
+    (a0, a1, a2, p0), (b0, b1, b2, q0), (c0, c1, c2, s0) = T0.tolist()[:3]
+    (A0, A1, A2, P0), (B0, B1, B2, Q0), (C0, C1, C2, S0) = T1.tolist()[:3]
+    d0, d1, d2 = P0 - p0, Q0 - q0, S0 - s0
+    # dR[i][j] = column i of R0 . column j of R1
+    dR21 = a2 * A1 + b2 * B1 + c2 * C1
+    dR12 = a1 * A2 + b1 * B2 + c1 * C2
+    dR02 = a0 * A2 + b0 * B2 + c0 * C2
+    dR20 = a2 * A0 + b2 * B0 + c2 * C0
+    dR10 = a1 * A0 + b1 * B0 + c1 * C0
+    dR01 = a0 * A1 + b0 * B1 + c0 * C1
+    return np.array(
+        (d0 * a0 + d1 * b0 + d2 * c0, d0 * a1 + d1 * b1 + d2 * c1, d0 * a2 + d1 * b2 + d2 * c2,
+         0.5 * (dR21 - dR12), 0.5 * (dR02 - dR20), 0.5 * (dR10 - dR01))
+    )  # fmt: skip
+
+
 def pose_error(T_target: np.ndarray, T_actual: np.ndarray) -> np.ndarray:
     """Small-motion twist ``[dp, dtheta]`` (shape (6,)) taking T_actual to T_target.
 

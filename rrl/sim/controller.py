@@ -34,7 +34,7 @@ from rrl.control.force import HybridForceLaw, Selection
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
-from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix, rotation_rows
+from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix, rotation_rows, tool_frame_motion
 from rrl.sim.frame import FrameStepper
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.world.workpiece import Contact
@@ -109,6 +109,8 @@ class Controller:
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
         self._previous_setpoint = q_home.tolist()  # q_m as floats, for the speed check
+        # the last fast IK solve: (q, target, tool, J^-1), to seed the next (see solve)
+        self._last_step: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._axis_q = q_home.copy()
         self.servos.command(q_home, np.zeros(6))
 
@@ -384,9 +386,27 @@ class Controller:
     # ------------------------------------------------------------ helpers for motions
 
     def solve(self, target: np.ndarray, *, near: np.ndarray | None = None, fast: bool = False) -> np.ndarray:
-        """Joint angles for the TCP pose ``target``, or the matching fault."""
-        seed = self.q_cmd if near is None else near
-        result: IKResult = (self.arm.ik_step if fast else self.arm.ik)(target, self.tool, seed)
+        """Joint angles for the TCP pose ``target``, or the matching fault.
+
+        ``fast``: the next 10 ms set point of a motion (``Arm.ik_step``). When the last
+        set point came from such a solve (same tool), the seed is that solution moved by
+        its J^-1 times the motion from its target to this one: Newton then starts next
+        to the answer and mostly needs one pose evaluation instead of two. Should the
+        predicted seed fail, the step is solved again from the plain one, so the
+        prediction changes speed, never whether a pose is reached."""
+        if not fast:
+            result: IKResult = self.arm.ik(target, self.tool, self.q_cmd if near is None else near)
+        else:
+            seed = self.q_cmd if near is None else near
+            last = self._last_step
+            predicted = near is None and last is not None and last[0] is self.q_cmd and last[2] is self.tool
+            if predicted:
+                twist = tool_frame_motion(last[1], target)
+                result = self.arm.ik_step(target, self.tool, seed + np.dot(last[3], twist))
+            if not predicted or not result.ok:
+                result = self.arm.ik_step(target, self.tool, seed)
+            self._last_step = (result.q, target, self.tool, result.jacobian_inverse) if result.ok and \
+                result.jacobian_inverse is not None else None
         if not result.ok or result.q is None:
             code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
             where = "[" + " ".join(f"{round(v, 1) + 0.0:.1f}" for v in matrix_to_pose(target)) + "]"
