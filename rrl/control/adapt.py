@@ -173,8 +173,9 @@ class StiffnessAdaptation:
         """One 10 ms sample: measured force and tool position per direction (SI); ``mask``
         marks the force-controlled directions (the same on every call between two
         :meth:`reset`). Returns the gains to use."""
-        f = np.asarray(force, dtype=float).tolist()
-        x = np.asarray(position, dtype=float).tolist()
+        # as lists (the force loop passes its travel as one already)
+        f = force.tolist() if isinstance(force, np.ndarray) else [float(v) for v in force]
+        x = position.tolist() if isinstance(position, np.ndarray) else [float(v) for v in position]
         m = np.asarray(mask, dtype=bool).tolist()
         n = len(f)
         first = not self._filters_started

@@ -68,11 +68,9 @@ class Selection:
         Channel numbers are validated before (checker, and the controller's E_NO_FSEL /
         channel check); a wrong but existing channel is used exactly as wired.
         """
-        out = np.zeros(6)
-        for i, s in enumerate(self.values):
-            if s:
-                out[i] = channels[abs(s) - 1] if s > 0 else -channels[abs(s) - 1]
-        return out
+        values = channels.tolist() if isinstance(channels, np.ndarray) else list(channels)
+        # on floats: indexing an array element by element costs more than the list
+        return np.array([0.0 if s == 0 else values[s - 1] if s > 0 else -values[-s - 1] for s in self.values])
 
 
 class HybridForceLaw:

@@ -385,7 +385,9 @@ class Controller:
 
     # ------------------------------------------------------------ helpers for motions
 
-    def solve(self, target: np.ndarray, *, near: np.ndarray | None = None, fast: bool = False) -> np.ndarray:
+    def solve(
+        self, target: np.ndarray, *, near: np.ndarray | None = None, fast: bool = False, step: list[float] | None = None
+    ) -> np.ndarray:
         """Joint angles for the TCP pose ``target``, or the matching fault.
 
         ``fast``: the next 10 ms set point of a motion (``Arm.ik_step``). When the last
@@ -393,7 +395,9 @@ class Controller:
         its J^-1 times the motion from its target to this one: Newton then starts next
         to the answer and mostly needs one pose evaluation instead of two. Should the
         predicted seed fail, the step is solved again from the plain one, so the
-        prediction changes speed, never whether a pose is reached."""
+        prediction changes speed, never whether a pose is reached. ``step``: that motion
+        ([dp m, dtheta rad] in the last target's tool frame) when the caller made the
+        target from it (the force loop), else it is worked out."""
         if not fast:
             result: IKResult = self.arm.ik(target, self.tool, self.q_cmd if near is None else near)
         else:
@@ -401,7 +405,7 @@ class Controller:
             last = self._last_step
             predicted = near is None and last is not None and last[0] is self.q_cmd and last[2] is self.tool
             if predicted:
-                twist = tool_frame_motion(last[1], target)
+                twist = tool_frame_motion(last[1], target) if step is None else step
                 result = self.arm.ik_step(target, self.tool, seed + np.dot(last[3], twist))
             if not predicted or not result.ok:
                 result = self.arm.ik_step(target, self.tool, seed)

@@ -160,7 +160,7 @@ class ForceTrack:
         for i, (k, p) in enumerate(zip(DIRECTION_COMPONENT, self._position_step)):
             twist[k] = p + increment[i]
         c.T_cmd = move_in_tool(c.T_cmd, twist)
-        c.q_cmd = c.solve(c.T_cmd, fast=True)
+        c.q_cmd = c.solve(c.T_cmd, fast=True, step=twist)
         self.samples.append((c.time_s, measured))
         self.elapsed_s += MAIN_PERIOD_S
         return False
