@@ -38,6 +38,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from machine import reference_s  # benchmarks/machine.py
 from rrl.control.design import design_force_loop
 from rrl.control.servo import JointServos, paper_joint3, plant_matrices, zoh
 
@@ -318,10 +319,14 @@ def main() -> int:
     print()
     print(f"{'method':<10}{'wall s':>10}{'x real time':>13}{'vs radau':>10}{'max |dF| % final':>18}")
     print(f"{'radau':<10}{t_ref:>10.3f}{args.seconds / t_ref:>13.1f}{1.0:>10.1f}{0.0:>18.2e}")
+    before = reference_s()
     for name, fn in (("held", run_held), ("contact", run_contact), ("frame", run_frame), ("simulator", run_simulator)):
         res, t = timed(fn, plan, gain, repeat=10)  # the first run builds the maps: see below
         diff = np.max(np.abs(res - ref)) / abs(final) * 100.0
         print(f"{name:<10}{t:>10.4f}{args.seconds / t:>13.1f}{t_ref / t:>10.1f}{diff:>18.2e}")
+    reference = 0.5 * (before + reference_s())
+    print(f"machine reference (benchmarks/machine.py) around these runs: {reference:.3f} s; the simulator's "
+          f"path gives 1000x real time up to a reference of {reference * args.seconds / (1000.0 * t):.2f} s")
     print()
     setup = []
     for name, build in (("contact", contact_stepper), ("frame", frame_stepper), ("simulator", simulator_frames)):

@@ -2,6 +2,7 @@
 
 Run: python benchmarks/bench_kinematics.py
 Targets (docs/robot.md): tcp_and_jacobian < 20 us, ik_step < 60 us.
+The figures are reported in docs/robot.md.
 """
 
 from __future__ import annotations
@@ -32,6 +33,11 @@ def main() -> None:
     q = arm.ik(start, tool, arm.home_q).q
     # One controller step: 0.1 mm along the path (10 mm/s for 10 ms) and a small tilt.
     step_target = offset_in_tool(arm.tcp(q, tool), [0.1, 0.05, 0.0, 0.02, 0.0, 0.0])
+    # The controller's seed for it (rrl.sim.controller.Controller.solve): the last
+    # solution moved by its J^-1 times the step, here the step into q from q_before.
+    q_before = arm.ik_step(offset_in_tool(arm.tcp(q, tool), [-0.1, -0.05, 0.0, -0.02, 0.0, 0.0]), tool, q)
+    step = np.array([1e-4, 5e-5, 0.0, np.radians(0.02), 0.0, 0.0])
+    predicted = q + q_before.jacobian_inverse @ step
     far_target = offset_in_tool(start, [100.0, 0.0, 0.0, 10.0, 0.0, 0.0])
     # Behind the robot: home's branch does not reach it, so every restart runs.
     behind = arm.tcp(np.radians([150.0, 40.0, 20.0, 30.0, 60.0, 0.0]), tool)
@@ -42,6 +48,7 @@ def main() -> None:
         ("tcp_and_jacobian", lambda: arm.tcp_and_jacobian(q, tool), 20000),
         ("sigma_min", lambda: arm.sigma_min(q, tool), 10000),
         ("ik_step (0.1 mm step)", lambda: arm.ik_step(step_target, tool, q), 10000),
+        ("ik_step (predicted seed)", lambda: arm.ik_step(step_target, tool, predicted), 10000),
         ("ik (near seed)", lambda: arm.ik(far_target, tool, q), 500),
         ("ik (from home)", lambda: arm.ik(far_target, tool, arm.home_q), 500),
         ("ik (all restarts)", lambda: arm.ik(behind, tool, arm.home_q), 50),

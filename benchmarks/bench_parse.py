@@ -16,6 +16,7 @@ import argparse
 import random
 import time
 
+from machine import reference_s  # benchmarks/machine.py
 from rrl.errors import Source
 from rrl.lang import check, parse
 
@@ -67,15 +68,6 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
-def reference_loop() -> float:
-    """Seconds for 10**7 iterations of ``total += i`` in a Python for loop."""
-    start = time.perf_counter()
-    total = 0
-    for i in range(10**7):
-        total += i
-    return time.perf_counter() - start
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lines", type=int, default=100_000, help="program length (default 100000)")
@@ -90,7 +82,7 @@ def main() -> None:
     assert not problems, problems[:3]
     t_parse = best(lambda: parse(source), args.repeat)
     t_both = best(lambda: check(parse(source), locations=locations), args.repeat)
-    t_ref = min(reference_loop() for _ in range(args.repeat))
+    t_ref = reference_s(args.repeat)
     print(f"{'stage':<14} {'lines':>8} {'seconds':>8} {'lines/s':>10}")
     for name, t in (("parse", t_parse), ("parse+check", t_both)):
         print(f"{name:<14} {args.lines:>8} {t:>8.3f} {args.lines / t:>10.0f}")

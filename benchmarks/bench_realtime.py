@@ -9,8 +9,11 @@ Three figures for the deburring program (programs/deburr.rrl, the built-in cell)
   process   the whole `rrl run programs/deburr.rrl --quiet` process: Python start-up,
             imports, controller set-up, the run and the output.
 
-A machine-speed reference is printed too (a fixed pure-Python loop), so figures from
-different machines can be compared: the simulator is Python-bound.
+The simulator is Python-bound and a shared machine's speed drifts from minute to
+minute, so each figure is measured between two runs of the machine reference
+(benchmarks/machine.py) and also given in references: wall time / reference time, a
+figure that carries from run to run. "50x holds up to" is the reference time (s) at
+which that figure would still give 50x real time.
 
 Run: python benchmarks/bench_realtime.py [--repeat 3]
 """
@@ -23,17 +26,10 @@ import sys
 import time
 from pathlib import Path
 
+from machine import reference_s  # benchmarks/machine.py
+
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAM = ROOT / "programs" / "deburr.rrl"
-
-
-def python_reference_s() -> float:
-    """Seconds for 10**7 iterations of a trivial Python loop (machine speed)."""
-    start = time.perf_counter()
-    total = 0
-    for i in range(10_000_000):
-        total += i
-    return time.perf_counter() - start
 
 
 def loop_rtf(overrides: list[str], repeat: int) -> tuple[float, float]:
@@ -71,16 +67,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    ref = python_reference_s()
-    robot_s, loop_s = loop_rtf([], args.repeat)
-    _, fine_s = loop_rtf(["controller.fine_contact=true"], args.repeat)
-    process_s = process_rtf(args.repeat, robot_s)
-    print(f"machine reference: 10^7 Python loop iterations in {ref:.2f} s")
+    rows = []
+    robot_s = 0.0
+    for name, measure in (
+        ("loop", lambda: loop_rtf([], args.repeat)),
+        ("loop-fine", lambda: loop_rtf(["controller.fine_contact=true"], args.repeat)),
+        ("process", lambda: (robot_s, process_rtf(args.repeat, robot_s))),
+    ):
+        before = reference_s()
+        robot_s, wall = measure()
+        reference = 0.5 * (before + reference_s())
+        rows.append((name, wall, reference))
     print(f"deburring run: {robot_s:.2f} s of robot time")
-    print(f"{'what':<10} {'wall s':>8} {'x real time':>12}")
-    for name, wall in (("loop", loop_s), ("loop-fine", fine_s), ("process", process_s)):
-        print(f"{name:<10} {wall:8.3f} {robot_s / wall:12.1f}")
-
+    print(f"{'what':<10} {'wall s':>8} {'x real time':>12} {'reference s':>12} {'references':>11} {'50x holds up to':>16}")
+    for name, wall, reference in rows:
+        ratio = wall / reference
+        holds = f"{robot_s / (50.0 * ratio):14.2f} s" if name == "loop" else f"{'-':>16}"  # the target's figure
+        print(f"{name:<10} {wall:8.3f} {robot_s / wall:12.1f} {reference:12.3f} {ratio:11.3f} {holds}")
 
 if __name__ == "__main__":
     main()
