@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from machine import reference_s  # benchmarks/machine.py
 from rrl.robot.kinematics import DEBURR_START_POSE, DEBURR_TOOL, Arm
 from rrl.robot.pose import offset_in_tool, pose_to_matrix
 
@@ -53,8 +54,10 @@ def main() -> None:
         ("ik (from home)", lambda: arm.ik(far_target, tool, arm.home_q), 500),
         ("ik (all restarts)", lambda: arm.ik(behind, tool, arm.home_q), 50),
     ]
+    before = reference_s()
     for name, fn, n in rows:
         print(f"{name:<24s} {per_call_us(fn, n):9.1f} us/call")
+    print(f"machine reference (benchmarks/machine.py) around these: {0.5 * (before + reference_s()):.3f} s")
 
 
 if __name__ == "__main__":
