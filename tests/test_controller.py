@@ -194,3 +194,23 @@ def test_fast_solve_seeds_from_the_last_step_and_survives_a_bad_prediction() -> 
     c.q_cmd = c.q_cmd.copy()
     c.solve(offset_in_tool(target, [0.2, 0.0, 0.0, 0.0, 0.0, 0.0]), fast=True)
     np.testing.assert_array_equal(seeds[-1], c.q_cmd)  # the plain seed
+
+
+def test_restarted_keeps_the_robots_settings_and_starts_clock_and_calibration_afresh() -> None:
+    class Watched(Controller):
+        pass
+
+    c = Watched(default_cell())
+    interpreter = Interpreter(c)
+    for text in ("SPEED = 40", "TCP 2 = 0 300 0 0 0 0", "APPRO TO 1 FOR 0 -30 0", "CALIBRATE FS", "SIGNAL 2", "HERE 7"):
+        interpreter.execute(parse_line(text).statement)
+    assert c.calibrated and c.time_s > 0.0
+    new = c.restarted()
+    assert type(new) is Watched and new.arm is c.arm
+    np.testing.assert_allclose(new.servos.q, c.servos.q, atol=1e-12)  # holds where it stopped
+    np.testing.assert_allclose(new.T_act, c.T_act, atol=1e-12)
+    assert new.tool_number == 2 and np.array_equal(new.tool, c.tool)
+    assert new.speed_percent == 40.0 and new.outputs == {2: True}
+    assert set(new.locations) == set(c.locations) and new.locations["7"] is not c.locations["7"]
+    assert new.time_s == 0.0 and not new.calibrated and new.log_rows == []
+    np.testing.assert_array_equal(new.home_q, c.home_q)  # HOME stays the cell's home

@@ -256,7 +256,7 @@ def load_program(session: TeachSession, path: Path, out: Output, *, missing_ok: 
 def switch_cell(session: TeachSession, cell: Cell) -> None:
     """Another cell: a controller in it holding the current joint angles; its locations
     are the cell's and those taught in the session."""
-    session.restart(cell, session.controller.servos.q.copy())
+    session.restart(cell)
     c = session.controller
     c.locations = {name: pose_to_matrix(pose) for name, pose in cell.locations.items()}
     c.locations.update({name: pose.copy() for name, pose in session.taught.items()})

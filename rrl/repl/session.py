@@ -457,7 +457,7 @@ class TeachSession:
         if fault.code in PROGRAM_ERRORS:
             return
         old = self.controller
-        self.restart(self.cell, old.servos.q.copy())
+        self.restart(self.cell)
         self.fault = fault
         note = "; the force sensor needs CALIBRATE FS again" if old.calibrated else ""
         out.add(f"robot stopped at {pose_numbers(matrix_to_pose(self.controller.T_act))}: "
@@ -476,27 +476,13 @@ class TeachSession:
             return
         out.add(f"stopped (Ctrl-C) after {stopped_at:.3f} s at {pose_numbers(matrix_to_pose(c.T_act))}: the robot holds")
 
-    def restart(self, cell: Cell, q: np.ndarray) -> None:
-        """A fresh controller in ``cell`` holding joint angles ``q`` (rad): the state of
-        the robot after a controlled stop. Locations, tool, speeds, force selection,
-        outputs and variables are kept; the robot clock and the sensor calibration start
-        afresh; HOME stays the cell's home."""
-        old = self.controller
-        holding = dataclasses.replace(cell, home_deg=tuple(float(v) for v in np.degrees(q)))
-        new = _TeachController(holding)
-        new.cell = cell
-        new.home_q = np.radians(np.asarray(cell.home_deg, dtype=float))
-        new.locations = {name: pose.copy() for name, pose in old.locations.items()}
-        new.set_tool(old.tool_number, old.tool.copy())
-        new.max_speed_mm_s = old.max_speed_mm_s
-        new.max_speed_deg_s = old.max_speed_deg_s
-        new.speed_percent = old.speed_percent
-        new.selection = old.selection
-        new.outputs = dict(old.outputs)
-        new.inputs = dict(old.inputs)
+    def restart(self, cell: Cell) -> None:
+        """A fresh controller in ``cell`` holding the present joint angles: the state of
+        the robot after a controlled stop (:meth:`Controller.restarted`); the session's
+        variables stay with the interpreter."""
         self.cell = cell
-        self.controller = new
-        self.interpreter.c = new
+        self.controller = self.controller.restarted(cell)
+        self.interpreter.c = self.controller
 
     # ------------------------------------------------------------ teaching
 

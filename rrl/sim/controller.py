@@ -22,8 +22,9 @@ runs one at a time with :meth:`Controller.run`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Protocol
+from typing import Protocol, Self
 
 import numpy as np
 
@@ -357,6 +358,27 @@ class Controller:
         self._previous_setpoint = q_list
         self._log()
 
+    def restarted(self, cell: Cell | None = None) -> Self:
+        """The same robot after a controlled stop: a new controller of this class, in
+        ``cell`` (default: this one's), holding the present joint angles at rest.
+        Locations, tool, speeds, force selection and signal states carry over; the robot
+        clock, the sensor calibration, the force loop and the log start afresh; HOME
+        stays the cell's home."""
+        cell = self.cell if cell is None else cell
+        here = tuple(float(v) for v in np.degrees(self.servos.q))
+        new = type(self)(dataclasses.replace(cell, home_deg=here), self.arm)
+        new.cell = cell
+        new.home_q = np.radians(np.asarray(cell.home_deg, dtype=float))
+        new.locations = {name: pose.copy() for name, pose in self.locations.items()}
+        new.set_tool(self.tool_number, self.tool.copy())
+        new.max_speed_mm_s = self.max_speed_mm_s
+        new.max_speed_deg_s = self.max_speed_deg_s
+        new.speed_percent = self.speed_percent
+        new.selection = self.selection
+        new.outputs = dict(self.outputs)
+        new.inputs = dict(self.inputs)
+        return new
+
     def rearm_inputs(self) -> None:
         """All inputs off and every cell input event pending again, as at the start of
         a run (the teach session's RUN on a controller that has run before)."""
@@ -424,9 +446,13 @@ class Controller:
         return result.q
 
     def set_tool(self, number: int, pose: np.ndarray) -> None:
+        """TCP n: the commanded and the actual pose are now those of this tool frame (the
+        actual one at the last main tick's joint angles, as the next tick would see it)."""
         self.tool_number = number
         self.tool = pose
         self.T_cmd = self.arm.tcp(self.q_cmd, self.tool)
+        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, self.tool)
+        self.T_act = self._T_ref
 
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The log: one array per LOG_COLUMNS name, one row per 10 ms main-CPU sample."""
