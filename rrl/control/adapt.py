@@ -38,6 +38,7 @@ direction, torque directions are identified on their own.
 from __future__ import annotations
 
 import math
+from typing import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,7 +170,9 @@ class StiffnessAdaptation:
         """K_f = K_0 / k_hat per direction (m/N, rad/Nm)."""
         return self.K0 / self.k_hat
 
-    def update(self, force: np.ndarray, position: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    def update(
+        self, force: np.ndarray | Sequence[float], position: np.ndarray | Sequence[float], mask: np.ndarray
+    ) -> np.ndarray:
         """One 10 ms sample: measured force and tool position per direction (SI); ``mask``
         marks the force-controlled directions (the same on every call between two
         :meth:`reset`). Returns the gains to use."""

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Protocol, Self
+from typing import Protocol, Self, Sequence
 
 import numpy as np
 
@@ -73,7 +73,7 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def move_in_tool(T: np.ndarray, twist: np.ndarray) -> np.ndarray:
+def move_in_tool(T: np.ndarray, twist: np.ndarray | Sequence[float]) -> np.ndarray:
     """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
     # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
     # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
@@ -424,15 +424,14 @@ class Controller:
             result: IKResult = self.arm.ik(target, self.tool, self.q_cmd if near is None else near)
         else:
             seed = self.q_cmd if near is None else near
+            predicted: IKResult | None = None
             last = self._last_step
-            predicted = near is None and last is not None and last[0] is self.q_cmd and last[2] is self.tool
-            if predicted:
+            if near is None and last is not None and last[0] is self.q_cmd and last[2] is self.tool:
                 twist = tool_frame_motion(last[1], target) if step is None else step
-                result = self.arm.ik_step(target, self.tool, seed + np.dot(last[3], twist))
-            if not predicted or not result.ok:
-                result = self.arm.ik_step(target, self.tool, seed)
-            self._last_step = (result.q, target, self.tool, result.jacobian_inverse) if result.ok and \
-                result.jacobian_inverse is not None else None
+                predicted = self.arm.ik_step(target, self.tool, seed + np.dot(last[3], twist))
+            result = predicted if predicted is not None and predicted.ok else self.arm.ik_step(target, self.tool, seed)
+            q, J_inv = result.q, result.jacobian_inverse
+            self._last_step = (q, target, self.tool, J_inv) if result.ok and q is not None and J_inv is not None else None
         if not result.ok or result.q is None:
             code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
             where = "[" + " ".join(f"{round(v, 1) + 0.0:.1f}" for v in matrix_to_pose(target)) + "]"
