@@ -135,3 +135,23 @@ def test_fine_contact_sampling_agrees_with_the_default(deburr: rrl.RunResult) ->
     a, b = deburr.ftracks[0].directions[0], fine.ftracks[0].directions[0]
     assert a.mean == pytest.approx(b.mean, rel=0.01)
     assert a.rms_error == pytest.approx(b.rms_error, abs=0.5)
+
+
+def test_zero_torque_loops_are_stable_without_their_rate_limit() -> None:
+    """The torque directions' PI loops are designed like the force loop and must be
+    stable by themselves: the deburring run with their speed limit lifted (1000 deg/s),
+    on an ideal sensor (no noise, no A/D steps: nothing but the loops moves the wrist)
+    and a fixed gain. The tool's weight is the torque the sensor sees while the tool
+    turns in free space: its compensation must see it through the sensor's anti-alias
+    filter, as the sensor does; compensating the instantaneous weight leaves a residual
+    that lags the turn and drove these loops unstable (E_SPEED_LIMIT 0.3 s into the
+    approach)."""
+    ideal = ["sensor.noise=0", "sensor.noise_torque=0", "sensor.resolution=0", "sensor.resolution_torque=0"]
+    result = rrl.run("programs/deburr.rrl", overrides=ideal + ["force.speed_limit_rot=1000", "force.adaptive=false"])
+    assert result.ok, result.faults
+    rows = _ftrack_rows(result, 13)
+    for name in ("roll", "pitch", "yaw"):
+        step = np.diff(rows[name])
+        # what is left is the tool following the surface's slope through the shape change
+        assert np.sqrt(np.mean(step**2)) < 0.05, name
+    assert np.abs(rows["mx"]).max() < 0.01 and np.abs(rows["mz"]).max() < 0.02

@@ -261,3 +261,26 @@ def test_calibrated_reading_subtracts_zero_and_known_gravity_change():
     known = s.params.tool_mass_kg * s.params.gravity_m_s2 * np.vstack((np.eye(3), cross))[[1, 4, 5]]
     expected = reading - (zero - known @ R0[2]) - known @ R1[2]
     np.testing.assert_allclose(s.calibrated(reading, R1), expected, rtol=0, atol=1e-12)
+
+
+def test_compensation_sees_the_weight_through_the_filter_while_the_tool_turns():
+    """A tool turning at 20 deg/s out of contact: the reading lags its weight by the
+    filter's time constant. compensated() runs the known load through a twin of the
+    filter (the same ramp between samples as the sensor integrates) and reads zero;
+    calibrated(), the static compensation, leaves the lag as a torque."""
+    s = sensor(**{**IDEAL, "tool_mass_kg": 2.0, "tool_cog_mm": (0.0, -175.0, 0.0)})
+    s.reset(wrench(), R_DOWN)
+    s.calibrate(s.sample(), R_DOWN)
+    period = 0.01
+    static, filtered = [], []
+    for k in range(1, 60):
+        R = R_DOWN @ rot_z(math.radians(0.2 * k))  # 0.2 deg per 10 ms about tool z
+        s.advance_ramp_to(period, wrench(), R)
+        raw = s.sample()
+        static.append(s.calibrated(raw, R))
+        filtered.append(s.compensated(raw, R, period))
+    np.testing.assert_allclose(filtered, 0.0, atol=1e-12)
+    # the static compensation's residual: weight gradient x turn rate x filter time constant
+    gradient = 2.0 * 9.81 * 0.175  # mz per rad of turn about tool z, at the start
+    lag = gradient * math.radians(20.0) / s.params.filter_pole_rad_s
+    assert np.abs(np.array(static)[-1, 2]) == pytest.approx(lag, rel=0.1)

@@ -308,7 +308,7 @@ class Controller:
                 f"force sensor channel {channel + 1} ({name}) at the end of its range ({raw[channel]:.1f})",
             )
         R = self._T_ref[:3, :3]
-        self.channels = self.sensor.calibrated(raw, R) if self.calibrated else raw.copy()
+        self.channels = self.sensor.compensated(raw, R, MAIN_PERIOD_S) if self.calibrated else raw.copy()
         force = self.contact.normal_force_n
         # A robot that starts beyond the force limit (the teach session's restart after
         # the fault) may move back: the limit follows the force down, never up, and

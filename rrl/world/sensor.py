@@ -244,12 +244,17 @@ class ForceSensor:
         readings = np.asarray(readings, dtype=float)
         if readings.shape != (self.n_channels,):
             raise ValueError(f"calibration needs {self.n_channels} channel readings")
-        self._zero = readings - self._gravity_known @ np.asarray(R_tool, dtype=float)[2]
+        R_tool = np.asarray(R_tool, dtype=float)
+        self._zero = readings - self._gravity_known @ R_tool[2]
         self._is_calibrated = True
         # per channel: the zero and the known gravity's coefficients of base Z in the tool
         self._calibration_rows = [
             (z, *g) for z, g in zip(self._zero.tolist(), self._gravity_known.tolist())
         ]
+        # the compensation's twin of the anti-alias filter, at rest: base Z seen from the
+        # tool, filtered, and the last sampled one (see compensated)
+        self._load_direction = R_tool[2].tolist()
+        self._load_input = list(self._load_direction)
 
     @property
     def is_calibrated(self) -> bool:
@@ -257,14 +262,44 @@ class ForceSensor:
 
     def calibrated(self, reading: np.ndarray, R_tool: np.ndarray) -> np.ndarray:
         """Reading (N, Nm) minus the zero and minus the change of tool gravity since the
-        calibration; before any calibration the raw reading, unchanged."""
+        calibration, for a tool that has been at rest at ``R_tool`` (the static case of
+        :meth:`compensated`); before any calibration the raw reading, unchanged."""
         if not self._is_calibrated:
             return np.array(reading, dtype=float)
+        return self._minus_load(reading, R_tool[2].tolist())
+
+    def compensated(self, reading: np.ndarray, R_tool: np.ndarray, dt_s: float) -> np.ndarray:
+        """What the controller reads every sample: :meth:`calibrated` for a moving tool.
+
+        The tool's weight reaches the channels through the analog filter, so while the
+        tool turns the reading lags its instantaneous weight; compensating that would
+        leave a residual of the weight's change over the filter's time constant (the
+        tool's 3.4 Nm per rad of tilt at 20 ms is some ten times the face's rotational
+        stiffness: the zero-torque loops would act on it and go unstable). So the known
+        load goes through a twin of the filter: base Z seen from the tool, sampled every
+        ``dt_s`` at ``R_tool`` and run linearly between samples — as the sensor's own
+        filter integrates it (advance_ramp_to). The crosstalk of the weight stays
+        uncompensated: the controller does not know it."""
+        if not self._is_calibrated:
+            return np.array(reading, dtype=float)
+        a_dt = self.params.filter_pole_rad_s * dt_s
+        one_minus_e = -math.expm1(-a_dt)
+        e = 1.0 - one_minus_e
+        ramp = 1.0 - one_minus_e / a_dt
+        u1s = R_tool[2].tolist()
+        self._load_direction = [
+            e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._load_direction, self._load_input, u1s)
+        ]
+        self._load_input = u1s
+        return self._minus_load(reading, self._load_direction)
+
+    def _minus_load(self, reading: np.ndarray, z: list[float]) -> np.ndarray:
+        """Reading minus the zero and the known gravity for base Z seen from the tool = z."""
         # on floats: three channels of a few multiply-adds, every 10 ms
-        z0, z1, z2 = R_tool[2].tolist()
+        z0, z1, z2 = z
         return np.array(
-            [(v - z) - (g0 * z0 + g1 * z1 + g2 * z2)
-             for v, (z, g0, g1, g2) in zip(reading.tolist(), self._calibration_rows)]
+            [(v - c) - (g0 * z0 + g1 * z1 + g2 * z2)
+             for v, (c, g0, g1, g2) in zip(reading.tolist(), self._calibration_rows)]
         )  # fmt: skip
 
     # -- helpers ------------------------------------------------------------------------
