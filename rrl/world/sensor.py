@@ -42,6 +42,14 @@ _SATURATION_MARGIN = 1e-9
 _NOISE_BLOCK = 256
 
 
+def _ramp_coefficients(a_dt: float) -> tuple[float, float, float]:
+    """(e, 1 - e, ramp) of the first-order filter's exact step for an input running
+    linearly over the step, a_dt = pole x step: y1 = e y0 + (1 - e) u0 + ramp (u1 - u0),
+    e = exp(-a dt), ramp = 1 - (1 - e) / (a dt)."""
+    one_minus_e = -math.expm1(-a_dt)
+    return 1.0 - one_minus_e, one_minus_e, 1.0 - one_minus_e / a_dt
+
+
 @dataclass(frozen=True)
 class SensorParams:
     """A wrist force sensor with A/D channels.
@@ -194,10 +202,7 @@ class ForceSensor:
         """:meth:`advance_ramp` from the input of the last :meth:`reset`, :meth:`advance`
         or ramp to the one of (``wrench_end``, ``R_end``): the caller that ramps from
         tick to tick saves working out the start input again."""
-        a_dt = self.params.filter_pole_rad_s * dt_s
-        one_minus_e = -math.expm1(-a_dt)
-        e = 1.0 - one_minus_e
-        ramp = 1.0 - one_minus_e / a_dt
+        e, one_minus_e, ramp = _ramp_coefficients(self.params.filter_pole_rad_s * dt_s)
         u0s = self._input
         u1s = self._input = self._analog_input(wrench_end, R_end)
         self._state = [e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._state, u0s, u1s)]
@@ -282,10 +287,7 @@ class ForceSensor:
         uncompensated: the controller does not know it."""
         if not self._is_calibrated:
             return np.array(reading, dtype=float)
-        a_dt = self.params.filter_pole_rad_s * dt_s
-        one_minus_e = -math.expm1(-a_dt)
-        e = 1.0 - one_minus_e
-        ramp = 1.0 - one_minus_e / a_dt
+        e, one_minus_e, ramp = _ramp_coefficients(self.params.filter_pole_rad_s * dt_s)
         u1s = R_tool[2].tolist()
         self._load_direction = [
             e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._load_direction, self._load_input, u1s)
