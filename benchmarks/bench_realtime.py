@@ -25,9 +25,11 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable, TypeVar
 
 from machine import reference_s  # benchmarks/machine.py
 
+T = TypeVar("T")
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAM = ROOT / "programs" / "deburr.rrl"
 
@@ -53,7 +55,7 @@ def loop_rtf(overrides: list[str], repeat: int) -> tuple[float, float]:
     return robot_s, best
 
 
-def process_rtf(repeat: int, robot_s: float) -> float:
+def process_rtf(repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
@@ -63,27 +65,29 @@ def process_rtf(repeat: int, robot_s: float) -> float:
     return best
 
 
+def around_reference(measure: Callable[[], T]) -> tuple[T, float]:
+    """measure()'s result and the machine reference (s), the mean of one run before and
+    one after it."""
+    before = reference_s()
+    result = measure()
+    return result, 0.5 * (before + reference_s())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    rows = []
-    robot_s = 0.0
-    for name, measure in (
-        ("loop", lambda: loop_rtf([], args.repeat)),
-        ("loop-fine", lambda: loop_rtf(["controller.fine_contact=true"], args.repeat)),
-        ("process", lambda: (robot_s, process_rtf(args.repeat, robot_s))),
-    ):
-        before = reference_s()
-        robot_s, wall = measure()
-        reference = 0.5 * (before + reference_s())
-        rows.append((name, wall, reference))
+    (robot_s, loop_s), loop_ref = around_reference(lambda: loop_rtf([], args.repeat))
+    (_, fine_s), fine_ref = around_reference(lambda: loop_rtf(["controller.fine_contact=true"], args.repeat))
+    process_s, process_ref = around_reference(lambda: process_rtf(args.repeat))
     print(f"deburring run: {robot_s:.2f} s of robot time")
     print(f"{'what':<10} {'wall s':>8} {'x real time':>12} {'reference s':>12} {'references':>11} {'50x holds up to':>16}")
-    for name, wall, reference in rows:
+    for name, wall, reference in (("loop", loop_s, loop_ref), ("loop-fine", fine_s, fine_ref),
+                                  ("process", process_s, process_ref)):
         ratio = wall / reference
         holds = f"{robot_s / (50.0 * ratio):14.2f} s" if name == "loop" else f"{'-':>16}"  # the target's figure
         print(f"{name:<10} {wall:8.3f} {robot_s / wall:12.1f} {reference:12.3f} {ratio:11.3f} {holds}")
+
 
 if __name__ == "__main__":
     main()

@@ -158,13 +158,18 @@ class StiffnessAdaptation:
         self.P = self.settings.covariance_initial / self._psi_ref**2
         self._window_left = [0] * n
         self._quiet_count = [self.settings.quiet] * n
-        self.identifying = np.zeros(n, dtype=bool)
+        self._identifying = [False] * n
         self._epsilon = self.epsilon.tolist()
         self._psi_min = self.psi_min.tolist()
         self._force_min = self.force_min.tolist()
         self._mask: list[bool] | None = None  # the force-controlled directions, set by the first update
         self._learning = self.active
         self._gains = self.gains()
+
+    @property
+    def identifying(self) -> np.ndarray:
+        """Per direction: whether the last sample was used to identify the stiffness."""
+        return np.array(self._identifying)
 
     def gains(self) -> np.ndarray:
         """K_f = K_0 / k_hat per direction (m/N, rad/Nm)."""
@@ -243,7 +248,7 @@ class StiffnessAdaptation:
                 changed = True
             if window_left[i] > 0:
                 window_left[i] -= 1
-        self.identifying = np.array(identifying)
+        self._identifying = identifying
         if changed:
             if learning and translational:
                 ratios = [self.k_hat[i] / self.k_design[i] for i in range(3) if m[i]]

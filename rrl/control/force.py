@@ -127,16 +127,26 @@ class HybridForceLaw:
         self.clamped = [False] * 6
         self.free_space = [True] * 6
 
+    @property
+    def gains(self) -> np.ndarray:
+        """K_f per direction (m/N, rad/Nm); set it with :meth:`set_gains` in a run."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: np.ndarray) -> None:
+        self._gains = np.asarray(gains, dtype=float).copy()
+        self._gains_list = self._gains.tolist()  # for step() and set_gains(), every 10 ms
+        self._gains_in_use = None
+
     def set_gains(self, gains: np.ndarray) -> None:
         """New gains without a jump of x_f (bumpless transfer)."""
         new = np.asarray(gains, dtype=float)
-        old_list, new_list = self.gains.tolist(), new.tolist()
-        if new_list == old_list:
+        new_list = new.tolist()
+        if new_list == self._gains_list:
             return  # the adaptation passes its gains every 10 ms; mostly they are unchanged
-        for i, (old_k, new_k) in enumerate(zip(old_list, new_list)):
+        for i, (old_k, new_k) in enumerate(zip(self._gains_list, new_list)):
             self._integral[i] += (old_k - new_k) * self._previous_error[i]
-        self.gains = new.copy()
-        self._gains_in_use = None
+        self.gains = new
 
     def error(self, channels: np.ndarray) -> np.ndarray:
         """F_d - F in the force-controlled directions, 0 elsewhere."""
@@ -145,7 +155,7 @@ class HybridForceLaw:
     def step(self, channels: np.ndarray) -> np.ndarray:
         """Position-offset increment (tool frame, m / rad) for this sample."""
         values = channels.tolist()
-        gains = self.gains.tolist()
+        gains = self._gains_list
         one_minus_zero = 1.0 - self.pi_zero
         out = [0.0] * 6
         for i in self._active:

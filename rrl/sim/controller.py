@@ -77,7 +77,7 @@ def move_in_tool(T: np.ndarray, twist: np.ndarray | Sequence[float]) -> np.ndarr
     """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
     # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
     # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
-    dx, dy, dz, wx, wy, wz = np.asarray(twist, dtype=float).tolist()
+    dx, dy, dz, wx, wy, wz = twist.tolist() if isinstance(twist, np.ndarray) else twist
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation_rows(wx, wy, wz)
     return np.array(
         [
@@ -245,11 +245,9 @@ class Controller:
         # plain floats: R w for force and torque, then J^T, are 54 multiply-adds but six
         # numpy calls
         fx, fy, fz, mx, my, mz = contact.wrench.tolist()
-        v = []
-        for a, b, c in R.tolist():
-            v.append(-(a * fx + b * fy + c * fz))
-        for a, b, c in R.tolist():
-            v.append(-(a * mx + b * my + c * mz))
+        rows = R.tolist()
+        v = [-(a * fx + b * fy + c * fz) for a, b, c in rows]
+        v += [-(a * mx + b * my + c * mz) for a, b, c in rows]
         v0, v1, v2, v3, v4, v5 = v
         J0, J1, J2, J3, J4, J5 = J.tolist()
         return np.array(
