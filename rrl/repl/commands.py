@@ -24,9 +24,8 @@ from rrl.cell import Cell, cell_for_program, default_cell, load_cell
 from rrl.control.force import DIRECTIONS, direction_to_twist
 from rrl.errors import Source, Span, render_diagnostic
 from rrl.lang import ast, check, parse, read_source
-from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix
+from rrl.robot.pose import MM, matrix_to_pose, move_in_tool, pose_to_matrix
 from rrl.sim import motions
-from rrl.sim.controller import move_in_tool
 from rrl.repl.journal import atomic_write
 from rrl.repl.session import (
     MAX_LINE, CommandError, Output, TeachSession, exact_number, fmt, location_sort_key,

@@ -141,6 +141,21 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return axis * angle
 
 
+def move_in_tool(T: np.ndarray, twist: np.ndarray | Sequence[float]) -> np.ndarray:
+    """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
+    # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
+    # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
+    dx, dy, dz, wx, wy, wz = twist.tolist() if isinstance(twist, np.ndarray) else twist
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation_rows(wx, wy, wz)
+    return np.array(
+        [
+            (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22,
+             a * dx + b * dy + c * dz + d)
+            for a, b, c, d in T.tolist()
+        ]
+    )  # fmt: skip
+
+
 def tool_frame_motion(T0: np.ndarray, T1: np.ndarray) -> np.ndarray:
     """Small motion from T0 to T1 in T0's tool frame: [dp (m), dtheta (rad)]."""
     # plain floats: R0^T (p1 - p0) and six entries of R0^T R1 are a few dozen

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Protocol, Self, Sequence
+from typing import Protocol, Self
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from rrl.control.force import HybridForceLaw, Selection
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
-from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix, rotation_rows, tool_frame_motion
+from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix, tool_frame_motion
 from rrl.sim.frame import FrameStepper
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.world.workpiece import Contact
@@ -71,21 +71,6 @@ class StopRequested(Exception):
 
 def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def move_in_tool(T: np.ndarray, twist: np.ndarray | Sequence[float]) -> np.ndarray:
-    """T moved by a small twist [dp (m), dtheta (rad)] given in T's own (tool) frame."""
-    # T @ [[R, dp], [0, 1]] on plain floats: the force loop calls this every 10 ms, and
-    # building D and the 4x4 product are a dozen numpy calls for some 60 multiply-adds.
-    dx, dy, dz, wx, wy, wz = twist.tolist() if isinstance(twist, np.ndarray) else twist
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation_rows(wx, wy, wz)
-    return np.array(
-        [
-            (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22,
-             a * dx + b * dy + c * dz + d)
-            for a, b, c, d in T.tolist()
-        ]
-    )  # fmt: skip
 
 
 class Controller:

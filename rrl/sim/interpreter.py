@@ -16,9 +16,9 @@ import numpy as np
 from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
 from rrl.errors import RobotFault
 from rrl.lang import ast
-from rrl.robot.pose import MM, pose_to_matrix
+from rrl.robot.pose import MM, move_in_tool, pose_to_matrix
 from rrl.sim import motions
-from rrl.sim.controller import Controller, move_in_tool
+from rrl.sim.controller import Controller
 
 # A program that loops without moving never advances robot time; this bounds it.
 MAX_STATEMENTS = 1_000_000

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrl.control.force import DIRECTION_COMPONENT, Selection
-from rrl.robot.pose import MM, PoseInterpolation, tool_frame_motion
+from rrl.robot.pose import MM, PoseInterpolation, move_in_tool, tool_frame_motion
 from rrl.sim.clock import MAIN_PERIOD_S
-from rrl.sim.controller import Controller, move_in_tool
+from rrl.sim.controller import Controller
 from rrl.sim.trajectory import Profile
 
 
