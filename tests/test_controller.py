@@ -177,9 +177,9 @@ def test_fast_solve_seeds_from_the_last_step_and_survives_a_bad_prediction() -> 
         c.q_cmd = c.solve(target, fast=True)
         assert np.linalg.norm(pose_error(target, c.arm.tcp(c.q_cmd, tool))) < 1e-7
     last = c._last_step
-    assert last is not None and last[0] is c.q_cmd and last[1] is path[-1]
+    assert last is not None and last.q is c.q_cmd and last.target is path[-1]
     # a prediction far off (a corrupted J^-1) must not change the answer, only the speed
-    c._last_step = (last[0], last[1], last[2], 1e3 * np.ones((6, 6)))
+    c._last_step = last._replace(jacobian_inverse=1e3 * np.ones((6, 6)))
     target = offset_in_tool(path[-1], [0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     q = c.solve(target, fast=True)
     assert np.linalg.norm(pose_error(target, c.arm.tcp(q, tool))) < 1e-7

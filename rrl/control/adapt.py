@@ -38,8 +38,8 @@ direction, torque directions are identified on their own.
 from __future__ import annotations
 
 import math
-from typing import Sequence
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Protocol, Self
+from typing import NamedTuple, Protocol, Self
 
 import numpy as np
 
@@ -65,6 +65,15 @@ class Motion(Protocol):
     def tick(self, controller: "Controller") -> bool: ...
 
 
+class _FastSolve(NamedTuple):
+    """The last fast IK solve, to seed the next (Controller.solve)."""
+
+    q: np.ndarray
+    target: np.ndarray
+    tool: np.ndarray
+    jacobian_inverse: np.ndarray
+
+
 class StopRequested(Exception):
     """A user stop (Ctrl-C in the teach session): the robot holds where it is."""
 
@@ -95,8 +104,7 @@ class Controller:
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
         self._previous_setpoint = q_home.tolist()  # q_m as floats, for the speed check
-        # the last fast IK solve: (q, target, tool, J^-1), to seed the next (see solve)
-        self._last_step: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last_step: _FastSolve | None = None
         self._axis_q = q_home.copy()
         self.servos.command(q_home, np.zeros(6))
 
@@ -409,12 +417,14 @@ class Controller:
             seed = self.q_cmd if near is None else near
             predicted: IKResult | None = None
             last = self._last_step
-            if near is None and last is not None and last[0] is self.q_cmd and last[2] is self.tool:
-                twist = tool_frame_motion(last[1], target) if step is None else step
-                predicted = self.arm.ik_step(target, self.tool, seed + np.dot(last[3], twist))
+            if near is None and last is not None and last.q is self.q_cmd and last.tool is self.tool:
+                twist = tool_frame_motion(last.target, target) if step is None else step
+                predicted = self.arm.ik_step(target, self.tool, seed + np.dot(last.jacobian_inverse, twist))
             result = predicted if predicted is not None and predicted.ok else self.arm.ik_step(target, self.tool, seed)
             q, J_inv = result.q, result.jacobian_inverse
-            self._last_step = (q, target, self.tool, J_inv) if result.ok and q is not None and J_inv is not None else None
+            self._last_step = None
+            if result.ok and q is not None and J_inv is not None:
+                self._last_step = _FastSolve(q, target, self.tool, J_inv)
         if not result.ok or result.q is None:
             code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
             where = "[" + " ".join(f"{round(v, 1) + 0.0:.1f}" for v in matrix_to_pose(target)) + "]"

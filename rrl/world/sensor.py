@@ -290,7 +290,8 @@ class ForceSensor:
         e, one_minus_e, ramp = _ramp_coefficients(self.params.filter_pole_rad_s * dt_s)
         u1s = R_tool[2].tolist()
         self._load_direction = [
-            e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._load_direction, self._load_input, u1s)
+            e * y + one_minus_e * u0 + ramp * (u1 - u0)
+            for y, u0, u1 in zip(self._load_direction, self._load_input, u1s)
         ]
         self._load_input = u1s
         return self._minus_load(reading, self._load_direction)
