@@ -24,25 +24,19 @@ import argparse
 import subprocess
 import sys
 import time
-from pathlib import Path
 from typing import Callable, TypeVar
 
 from machine import reference_s  # benchmarks/machine.py
+from scenario import PROGRAM, ROOT, deburring  # benchmarks/scenario.py
 
 T = TypeVar("T")
-ROOT = Path(__file__).resolve().parents[1]
-PROGRAM = ROOT / "programs" / "deburr.rrl"
 
 
 def loop_rtf(overrides: list[str], repeat: int) -> tuple[float, float]:
-    from rrl.cell import load_cell
-    from rrl.lang import read_source
     from rrl.sim.controller import Controller
     from rrl.sim.interpreter import Interpreter
-    from rrl.sim.run import load_program
 
-    cell = load_cell(None, overrides)
-    program = load_program(read_source(PROGRAM), cell)
+    cell, program = deburring(overrides)
     best = float("inf")
     robot_s = 0.0
     for _ in range(repeat):

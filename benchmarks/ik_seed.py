@@ -14,23 +14,17 @@ Run: python benchmarks/ik_seed.py
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
-from rrl.cell import load_cell
-from rrl.lang import read_source
+from scenario import deburring  # benchmarks/scenario.py
 from rrl.robot import kinematics
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import Interpreter
-from rrl.sim.run import load_program
-
-PROGRAM = Path(__file__).resolve().parents[1] / "programs" / "deburr.rrl"
 
 
 def main() -> None:
-    cell = load_cell(None, [])
-    program = load_program(read_source(PROGRAM), cell)
+    cell, program = deburring()
     controller = Controller(cell)
     arm = controller.arm
     solve = arm.ik_step

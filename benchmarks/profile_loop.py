@@ -15,22 +15,17 @@ import cProfile
 import pstats
 from pathlib import Path
 
-from rrl.cell import load_cell
-from rrl.lang import read_source
+from scenario import deburring  # benchmarks/scenario.py
 from rrl.sim.clock import MAIN_TICKS
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import Interpreter
-from rrl.sim.run import load_program
-
-PROGRAM = Path(__file__).resolve().parents[1] / "programs" / "deburr.rrl"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--top", type=int, default=20, help="functions to list (default 20)")
     args = parser.parse_args()
-    cell = load_cell(None, [])
-    program = load_program(read_source(PROGRAM), cell)
+    cell, program = deburring()
     controller = Controller(cell)
     interpreter = Interpreter(controller)
     profile = cProfile.Profile()
