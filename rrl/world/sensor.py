@@ -279,7 +279,7 @@ class ForceSensor:
         The tool's weight reaches the channels through the analog filter, so while the
         tool turns the reading lags its instantaneous weight; compensating that would
         leave a residual of the weight's change over the filter's time constant (the
-        tool's 3.4 Nm per rad of tilt at 20 ms is some ten times the face's rotational
+        tool's 3.4 Nm per rad of tilt at 20 ms is twelve times the face's rotational
         stiffness: the zero-torque loops would act on it and go unstable). So the known
         load goes through a twin of the filter: base Z seen from the tool, sampled every
         ``dt_s`` at ``R_tool`` and run linearly between samples — as the sensor's own
