@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from rrl.errors import ConfigError, UsageError
+from rrl.files import read_user_file
 
 DEFAULT_CELL_NAME = "<default cell>"
 _OPEN_TABLES = {"tools", "locations"}
@@ -129,14 +130,7 @@ def _default_tree() -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise UsageError(f"{path}: cell file not found") from None
-    except IsADirectoryError:
-        raise UsageError(f"{path}: is a directory, not a cell file") from None
-    except OSError as exc:
-        raise UsageError(f"{path}: cannot read cell file: {exc.strerror}") from None
+    raw = read_user_file(path, "cell file")
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:

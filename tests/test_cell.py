@@ -57,7 +57,7 @@ def test_toml_syntax_error_and_missing_file(tmp_path: Path) -> None:
     bad.write_text("[workpiece\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_cell(bad)
-    with pytest.raises(UsageError, match="not found"):
+    with pytest.raises(UsageError, match="no such file"):
         load_cell(tmp_path / "missing.toml")
 
 

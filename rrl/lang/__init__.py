@@ -12,7 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Collection
 
-from rrl.errors import Diagnostic, Source, SourceError, Span, UsageError
+from rrl.errors import Diagnostic, Source, SourceError, Span
+from rrl.files import read_user_file
 from rrl.lang.ast import Program
 from rrl.lang.checker import check
 from rrl.lang.parser import parse, parse_line
@@ -39,20 +40,11 @@ def read_source(path: str | Path) -> Source:
     """The program in file ``path``, reported under the name ``str(path)``.
 
     Raises UsageError (exit 2) if the file cannot be read (missing, a directory, no
-    permission), SourceError (exit 1) if it is not UTF-8 (with the line and column of
+    permission, not a regular file, too large: :func:`rrl.files.read_user_file`), SourceError (exit 1) if it is not UTF-8 (with the line and column of
     the first bad byte). A UTF-8 byte order mark is skipped.
     """
     name = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise UsageError(f"{name}: no such file") from None
-    except IsADirectoryError:
-        raise UsageError(f"{name}: is a directory, not a program file") from None
-    except PermissionError:
-        raise UsageError(f"{name}: permission denied") from None
-    except OSError as exc:
-        raise UsageError(f"{name}: cannot read: {exc.strerror or exc}") from None
+    data = read_user_file(path, "program file")
     return _decode(name, data)
 
 
