@@ -145,3 +145,25 @@ def atomic_write(path: str | Path, content: str | bytes) -> None:
             raise UsageError(f"{target}: cannot write: {_os_reason(exc)}") from None
         raise
     fsync_directory(target.parent if str(target.parent) else Path("."))
+
+
+def append_durable(path: str | Path, text: str, what: str) -> None:
+    """Append ``text`` (UTF-8) to the regular file ``path`` (created if missing) and
+    fsync it before returning. Opened non-blocking and checked with fstat, so a FIFO
+    put in its place is refused instead of blocking. Raises UsageError if not written."""
+    name = str(path)
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(name, flags, 0o666)
+    except OSError as exc:
+        raise UsageError(f"{name}: cannot write the {what}: {_os_reason(exc)}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise UsageError(f"{name}: not a regular file (a pipe, a device or a socket); "
+                             f"remove it so the {what} can be written")
+        os.write(fd, text.encode("utf-8", errors="replace"))
+        os.fsync(fd)
+    except OSError as exc:
+        raise UsageError(f"{name}: cannot write the {what}: {_os_reason(exc)}") from None
+    finally:
+        os.close(fd)
