@@ -145,7 +145,7 @@ def test_load_keeps_listing_numbers_and_save_writes_the_same_file(workdir: Path)
 def test_load_numbers_unnumbered_lines_and_goto_follows(workdir: Path) -> None:
     session = _session()
     out = session.execute("LOAD programs/teach_cycle.rrl")
-    assert "numbered 10, 20, ..." in out and "cell programs/teach_cycle.cell.toml" in out
+    assert "numbered 10, 20, 30, ..." in out and "cell programs/teach_cycle.cell.toml" in out
     assert session.buffer[90] == "MOVE TO above"  # was '10 MOVE TO above'
     assert session.buffer[150] == "IF count < 2 THEN GOTO 90"
     run = session.execute("RUN")
@@ -200,7 +200,7 @@ def test_taught_locations_are_journalled_and_offered_next_time(workdir: Path) ->
     first.execute("JOG Z 30")
     first.execute("HERE a")
     first.execute("TCP 1 = 0 340 0 0 0 0")
-    journal = Journal(workdir / "cell_job.journal")
+    journal = Journal(workdir / "cell_job.rrl.journal")
     assert journal.entries()[0].startswith("POINT A = ") and journal.entries()[1] == "TCP 1 = 0 340 0 0 0 0"
     taught = first.controller.locations["A"]
     # The next session (a crash of the first left the journal) offers it.
@@ -208,7 +208,7 @@ def test_taught_locations_are_journalled_and_offered_next_time(workdir: Path) ->
     second = TeachSession("cell_job.rrl", ask=lambda q, default: questions.append(q) or True)
     banner = second.start()
     assert questions and "2 entries" in questions[0]
-    assert "restored from cell_job.journal: A tool 1" in banner
+    assert "restored from cell_job.rrl.journal: A tool 1" in banner
     assert np.allclose(second.controller.locations["A"], taught, atol=1e-8)
     assert np.allclose(matrix_to_pose(second.controller.tool), [0, 340, 0, 0, 0, 0])
     assert second.dirty
@@ -216,14 +216,16 @@ def test_taught_locations_are_journalled_and_offered_next_time(workdir: Path) ->
     assert not journal.path.exists() and not second.dirty
 
 
-def test_declined_journal_is_removed_interactively_and_kept_without_a_terminal(workdir: Path) -> None:
+def test_declined_journal_is_kept_and_the_restore_question_defaults_to_no(workdir: Path) -> None:
     Journal(workdir / "untitled.journal").append("POINT P = 400 0 300 -90 0 0")
     batch = TeachSession()
     assert "-> no (input is not a terminal)" in batch.start()
     assert (workdir / "untitled.journal").exists() and "P" not in batch.controller.locations
-    interactive = TeachSession(ask=lambda q, default: False)
-    assert "untitled.journal removed" in interactive.start()
-    assert not (workdir / "untitled.journal").exists()
+    defaults: list[bool] = []
+    interactive = TeachSession(ask=lambda q, default: defaults.append(default) or default)  # Enter
+    assert "untitled.journal kept; new entries are added to it, SAVE removes it" in interactive.start()
+    assert defaults == [False] and "P" not in interactive.controller.locations
+    assert (workdir / "untitled.journal").exists()  # declining loses nothing
 
 
 # ------------------------------------------------------------------ questions, robustness
@@ -243,8 +245,13 @@ def test_exit_asks_before_unsaved_work_is_lost(workdir: Path) -> None:
 
 def test_execute_never_raises(workdir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     session = _session()
+    session.execute("10 HOME")
     monkeypatch.setattr(session, "_immediate", lambda text, out: 1 / 0)
-    assert session.execute("HOME") == "rrl: internal error: ZeroDivisionError: division by zero"
+    out = session.execute("HOME")
+    assert out.startswith("rrl: a defect of rrl stopped this command (ZeroDivisionError: division by zero)")
+    assert "a copy of the program is in untitled.rescue.rrl" in out and "internal error" not in out
+    assert (workdir / "untitled.rescue.rrl").read_text().endswith("10 HOME\n")
+    assert session.buffer == {10: "HOME"}  # the session goes on with its program
     assert session.execute("") == ""
 
 
@@ -263,8 +270,8 @@ def test_numbered_line_errors_point_at_the_place(workdir: Path) -> None:
     session = _session()
     assert session.execute("0 HOME").startswith("<input>:1:1: error: line numbers are 1 to 99999, got 0")
     assert "error: one line number per line" in session.execute("10 20 HOME")
-    assert "error: put a blank between the label and the statement" in session.execute("10HOME")
-    assert session.execute("20 FTRAK 1 2 3 4 5 6").startswith("<buffer>:20:4: error: unknown statement 'FTRAK'")
+    assert "1:3: error: put a blank between the line number and the statement" in session.execute("10HOME")
+    assert session.execute("20 FTRAK 1 2 3 4 5 6").startswith("<input>:1:4: error: 'FTRAK' is not a statement\n")
     assert session.buffer == {}
 
 

@@ -5,21 +5,27 @@ standard input or output is not a terminal (``rrl repl < session.txt``) it reads
 command per line, echoes it after the prompt (``rrl> LIST``) and prints the result, with
 no screen control; questions get their documented default answers. The exit status is
 0 at EXIT or the end of input, also after errors it reported; a cell file that cannot be
-used stops it before it starts (exit 1 or 2, as for ``rrl run``).
+used stops it before it starts (exit 1 or 2, as for ``rrl run``); a closed standard
+input is a usage error (exit 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
-from typing import TYPE_CHECKING, Callable, Iterable
+import threading
+from typing import TYPE_CHECKING, BinaryIO, Callable, Iterable, Iterator
 
-from rrl.errors import EXIT_OK
+from rrl.errors import EXIT_OK, UsageError
 
 if TYPE_CHECKING:
     from rrl.repl.session import TeachSession
 
 PROMPT = "rrl> "
+#: A typed line is a statement or a command: far below this. A longer "line" is not a
+#: session text (``rrl repl < /dev/zero``): reading stops there instead of filling memory.
+MAX_INPUT_LINE_BYTES = 64 * 1024
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,37 +35,100 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)")
 
 
+class InputTooLong(Exception):
+    """A line of piped input over MAX_INPUT_LINE_BYTES."""
+
+
+def input_lines(stream: BinaryIO, limit: int = MAX_INPUT_LINE_BYTES) -> Iterator[str]:
+    """The lines of a byte stream, decoded as UTF-8; bytes that are not UTF-8 are kept
+    as surrogates (the session names them). Raises InputTooLong for a line over
+    ``limit`` bytes, after at most ``limit + 1`` bytes of it were read."""
+    while True:
+        raw = stream.readline(limit + 1)
+        if not raw:
+            return
+        if len(raw) > limit and not raw.endswith(b"\n"):
+            raise InputTooLong
+        yield raw.decode("utf-8", errors="surrogateescape").rstrip("\r\n")
+
+
 def run_lines(session: "TeachSession", lines: Iterable[str], write: Callable[[str], None]) -> int:
     """The reader for input that is not a terminal: each line echoed after the prompt,
-    then its output; at the end of input the session quits as after EXIT."""
-    banner = session.start()
-    if banner:
-        write(banner)
-    for raw in lines:
-        line = raw.rstrip("\r\n")
-        write(PROMPT + line)
-        out = session.execute(line)
+    then its output; at the end of input the session quits as after EXIT.
+
+    A Ctrl-C that comes while no command runs (just after one that stopped the robot,
+    say) does not end the session: it is said, and the next line is read."""
+    with _ctrl_c_between_commands() as presses:
+        banner = session.start()
+        if banner:
+            write(banner)
+        iterator = iter(lines)
+        while True:
+            try:
+                raw = next(iterator)
+            except StopIteration:
+                break
+            except InputTooLong:
+                write(f"rrl: an input line longer than {MAX_INPUT_LINE_BYTES} bytes: this is not a session "
+                      "text; reading stops here")
+                break
+            if presses[0]:
+                write("Ctrl-C: no command was running (EXIT or the end of input quits)")
+                presses[0] = 0
+            line = raw.rstrip("\r\n")
+            write(PROMPT + line)
+            out = session.execute(line)
+            if out:
+                write(out)
+            if session.finished:
+                return EXIT_OK
+        out = session.end_of_input()
         if out:
             write(out)
-        if session.finished:
-            return EXIT_OK
-    out = session.end_of_input()
-    if out:
-        write(out)
     return EXIT_OK
+
+
+class _ctrl_c_between_commands:
+    """While the piped session runs, a Ctrl-C outside a command is counted, not raised
+    (the session's own handler makes a Ctrl-C during a command stop the robot)."""
+
+    def __enter__(self) -> list[int]:
+        self.presses = [0]
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            def count(signum: int, frame: object) -> None:
+                self.presses[0] += 1
+
+            self.previous = signal.signal(signal.SIGINT, count)
+        return self.presses
+
+    def __exit__(self, *exc: object) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
 
 
 def run(args: argparse.Namespace) -> int:
     from rrl.repl.session import TeachSession
 
+    if sys.stdin is None:
+        raise UsageError("standard input is closed: rrl repl reads its commands from it "
+                         "(type them on a terminal, or give a file: rrl repl < session.txt)")
+    if sys.stdout is None or not hasattr(sys.stdout, "isatty"):
+        raise UsageError("standard output is closed: rrl repl writes its answers to it")
     interactive = sys.stdin.isatty() and sys.stdout.isatty()
     if interactive:
         from rrl.repl.terminal import run_terminal
 
         return run_terminal(args.program, args.cell)
     session = TeachSession(args.program, args.cell)
+    stdout_errors = getattr(sys.stdout, "reconfigure", None)
+    if stdout_errors is not None:
+        sys.stdout.reconfigure(errors="backslashreplace")  # a typed byte that is not UTF-8 is shown, not fatal
 
     def write(text: str) -> None:
         print(text, flush=True)
 
-    return run_lines(session, sys.stdin, write)
+    stream = getattr(sys.stdin, "buffer", None)
+    if stream is None:  # a text stream (tests replace sys.stdin with io.StringIO)
+        return run_lines(session, sys.stdin, write)
+    return run_lines(session, input_lines(stream), write)

@@ -13,7 +13,9 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import re
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -22,11 +24,12 @@ import numpy as np
 
 from rrl.cell import Cell, cell_for_program, default_cell, load_cell
 from rrl.control.force import DIRECTIONS, direction_to_twist
-from rrl.errors import Source, Span, render_diagnostic
+from rrl.errors import RRLError, Source, Span, UsageError, render_diagnostic
+from rrl.files import atomic_write, read_user_file, write_temporary
 from rrl.lang import ast, check, parse, read_source
 from rrl.robot.pose import MM, matrix_to_pose, move_in_tool, pose_to_matrix
 from rrl.sim import motions
-from rrl.repl.journal import atomic_write
+from rrl.repl.journal import is_journal_or_rescue, remove_leftovers
 from rrl.repl.session import (
     MAX_LINE, CommandError, Output, TeachSession, exact_number, fmt, location_sort_key,
 )
@@ -77,9 +80,14 @@ def _no_arguments(text: str, ws: list[Word]) -> None:
 
 
 def _line_number(word: Word) -> int:
-    if not word.text.isdigit() or not 1 <= int(word.text) <= MAX_LINE:
-        raise CommandError(f"a line number is 1 to {MAX_LINE}, got '{word.text}'", word.column, len(word.text))
-    return int(word.text)
+    # ASCII digits only ('²'.isdigit() is true), compared as text before int(): Python
+    # refuses int() of more than 4300 digits.
+    text = word.text
+    if (re.fullmatch(r"[0-9]+", text) is None or len(text.lstrip("0")) > len(str(MAX_LINE))
+            or not 1 <= int(text) <= MAX_LINE):
+        shown = text if len(text) <= 20 else text[:17] + "..."
+        raise CommandError(f"a line number is 1 to {MAX_LINE}, got '{shown}'", word.column, len(word.text))
+    return int(text)
 
 
 def _parse_list(text: str, ws: list[Word]) -> tuple[int, int]:
@@ -92,16 +100,29 @@ def _parse_list(text: str, ws: list[Word]) -> tuple[int, int]:
     return first, last
 
 
+def _file_name(name: str, column: int) -> Path:
+    """The path a user typed, refused if it holds bytes that are not UTF-8 (they arrive
+    as surrogates) or control characters: such a name can be neither shown nor typed."""
+    for i, ch in enumerate(name):
+        category = unicodedata.category(ch)
+        if category == "Cs":
+            raise CommandError("the file name holds bytes that are not UTF-8 text: rename the file "
+                               "or use another name", column + i)
+        if category[0] == "C":
+            raise CommandError(f"the file name holds the control character U+{ord(ch):04X}", column + i)
+    return Path(name)
+
+
 def _parse_file(text: str, ws: list[Word]) -> Path:
     name, column = _rest(text, ws[0])
     if not name:
         raise CommandError(f"{ws[0].text.upper()} needs a file name: {ws[0].text.upper()} FILE.rrl", column)
-    return Path(name)
+    return _file_name(name, column)
 
 
 def _parse_optional_file(text: str, ws: list[Word]) -> Path | None:
-    name, _ = _rest(text, ws[0])
-    return Path(name) if name else None
+    name, column = _rest(text, ws[0])
+    return _file_name(name, column) if name else None
 
 
 def _parse_jog(text: str, ws: list[Word]) -> tuple[str, float, str]:
@@ -187,15 +208,18 @@ def _rearm_inputs(session: TeachSession) -> None:
     session.controller.rearm_inputs()
 
 
-LABEL = re.compile(r"[ \t]*(\d+)(?=[ \t]|$)")
+LABEL = re.compile(r"[ \t]*([0-9]+)(?=[ \t]|$)")
+NUMBERING_STEPS = (10, 5, 2, 1)  # LOAD numbers lines 10, 20, ... or, for a long file, closer
 
 
-def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], bool]:
-    """The program buffer of a file: (line number -> statement text, renumbered?).
+def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], int]:
+    """The program buffer of a file: (line number -> statement text, numbering step;
+    0 when the file's own labels are kept).
 
     When every non-blank line starts with a label and the labels increase (1 to
     MAX_LINE), the labels are the line numbers. Otherwise the lines are numbered 10,
-    20, ... and the targets of GOTO and IF ... THEN GOTO follow their lines. Blank
+    20, ... (5, 2 or 1 apart for files of more than 9 999 lines: the widest step that
+    fits) and the targets of GOTO and IF ... THEN GOTO follow their lines. Blank
     lines are dropped; a lone label becomes the comment ``*`` (it labels the next
     statement, as before).
     """
@@ -210,8 +234,12 @@ def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], 
         a < b for a, b in zip(labels, labels[1:])  # type: ignore[operator]
     )
     if keep:
-        return {label: _strip_label(text) for _, label, text in rows}, False  # type: ignore[misc]
-    step = 10 if len(rows) * 10 <= MAX_LINE else 1
+        return {label: _strip_label(text) for _, label, text in rows}, 0  # type: ignore[misc]
+    if len(rows) > MAX_LINE:
+        raise UsageError(f"{source.name}: {len(rows)} lines; a program in the teach session has at most "
+                         f"{MAX_LINE} (its line numbers are 1 to {MAX_LINE}): rrl run runs it")
+    # The widest step that fits leaves room to insert lines between two (VAL's 10, 20, ...).
+    step = next(k for k in NUMBERING_STEPS if len(rows) * k <= MAX_LINE)
     number_of_line = {i: (k + 1) * step for k, (i, _, _) in enumerate(rows)}
     number_of_label = {label: number_of_line[i] for i, label, _ in rows if label is not None}
     jumps = {line.statement.span.line: line.statement for line in program.lines
@@ -223,7 +251,7 @@ def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], 
             s = jump.label_span
             text = text[: s.column - 1] + str(number_of_label[jump.label]) + text[s.end_column - 1 :]
         buffer[number_of_line[i]] = _strip_label(text) if label is not None else text.strip()
-    return buffer, True
+    return buffer, step
 
 
 def _strip_label(text: str) -> str:
@@ -248,7 +276,12 @@ def load_program(session: TeachSession, path: Path, out: Output, *, missing_ok: 
     if cell.source != session.cell.source:
         switch_cell(session, cell)
         out.add(f"cell {cell.source}")
-    how = ", numbered 10, 20, ... (GOTO targets follow)" if renumbered else ""
+    how = ""
+    if renumbered:
+        first = ", ".join(str(renumbered * k) for k in (1, 2, 3))
+        how = f", numbered {first}, ... (GOTO targets follow)"
+        if renumbered == 1:
+            how += "; no room to insert lines between them"
     out.add(f"loaded {path}: {len(buffer)} line{'s' if len(buffer) != 1 else ''}{how}")
 
 
@@ -276,19 +309,121 @@ def cell_path_beside(program: Path) -> Path:
     return program.with_name(stem + ".cell.toml")
 
 
+def refuse_save_target(session: TeachSession, target: Path) -> None:
+    """CommandError unless ``target`` is a name SAVE may write a program to: never a cell
+    file, the session's journal or rescue copy, or something that is not a file."""
+    name = target.name
+    if name.endswith(".toml") or (session.cell_option is not None and _same_file(target, session.cell_option)):
+        raise CommandError(f"{target} is a cell file name: SAVE writes a program (and its cell beside it); "
+                           "give a .rrl name", 6, max(len(str(target)), 1))
+    if is_journal_or_rescue(target):
+        raise CommandError(f"{target} is a name the session keeps for its journal or rescue copy: "
+                           "give a .rrl name", 6, max(len(str(target)), 1))
+    if target.is_dir():
+        raise CommandError(f"{target} is a directory: give a file name", 6, max(len(str(target)), 1))
+    if target.exists() and not target.is_file():
+        raise CommandError(f"{target} is not a regular file (a pipe, a device or a socket): give another name",
+                           6, max(len(str(target)), 1))
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def intent_path(program: Path) -> Path:
+    """The note a SAVE leaves while it renames its two files (``.P.rrl.saving``)."""
+    return program.with_name(f".{program.name}.saving")
+
+
+def finish_interrupted_save(program: Path) -> str | None:
+    """Complete a SAVE of ``program`` that was killed between its renames: every
+    temporary file its note names is complete (fsynced before the note was written), so
+    the renames are done now. A sentence saying what was done, or None."""
+    note = intent_path(program)
+    if not note.is_file():
+        return None
+    try:
+        pairs = json.loads(read_user_file(note, "save note", limit=64 * 1024).decode("utf-8"))["renames"]
+        done = []
+        for tmp_name, final_name in pairs:
+            tmp, final = Path(tmp_name), Path(final_name)
+            if tmp.parent != program.parent or final.parent != program.parent:
+                raise ValueError("a note naming another directory")
+            if tmp.is_file():
+                os.replace(tmp, final)
+                done.append(final.name)
+        note.unlink()
+    except (OSError, ValueError, KeyError, TypeError, RRLError) as error:
+        return f"{note}: a SAVE was interrupted and could not be completed ({error}); remove the note"
+    if done:
+        return f"completed the SAVE of {program} that was interrupted: {' and '.join(done)} renamed into place"
+    return None
+
+
+def save_pair(program: Path, program_text: str, cell_path: Path, cell_text: str) -> None:
+    """Write a program and its cell so that each is the old file or the new, and the two
+    belong together: both are written to temporary files first (a full disk changes
+    nothing), a note naming both renames is written, the cell is renamed, then the
+    program, then the note is removed. If the program's rename fails the old cell is put
+    back. A kill between the renames leaves the note: the next start or SAVE of the
+    program finishes them (:func:`finish_interrupted_save`). Raises UsageError."""
+    note = intent_path(program)
+    old_cell = read_user_file(cell_path, "cell file") if cell_path.is_file() else None
+    tmps: list[Path] = []
+    try:
+        tmps.append(write_temporary(cell_path, cell_text.encode("utf-8")))
+        tmps.append(write_temporary(program, program_text.encode("utf-8")))
+        atomic_write(note, json.dumps({"renames": [[str(tmps[0]), str(cell_path)], [str(tmps[1]), str(program)]]}))
+    except BaseException:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+        raise
+    try:
+        os.replace(tmps[0], cell_path)
+    except OSError as exc:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+        note.unlink(missing_ok=True)
+        raise UsageError(f"{cell_path}: cannot write: {exc.strerror or exc}; nothing was changed") from None
+    try:
+        os.replace(tmps[1], program)
+    except OSError as exc:
+        tmps[1].unlink(missing_ok=True)
+        why = exc.strerror or exc
+        try:
+            if old_cell is None:
+                cell_path.unlink()
+            else:
+                atomic_write(cell_path, old_cell)
+        except (OSError, RRLError) as again:
+            note.unlink(missing_ok=True)
+            raise UsageError(f"{program}: cannot write: {why}; {cell_path} is already the new cell and the old one "
+                             f"could not be put back ({again}): SAVE again") from None
+        note.unlink(missing_ok=True)
+        raise UsageError(f"{program}: cannot write: {why}; {cell_path} was put back as it was: nothing was changed") from None
+    note.unlink(missing_ok=True)
+
+
 def _save(session: TeachSession, path: Path | None, out: Output) -> None:
     target = path if path is not None else session.path
     if target is None:
         raise CommandError("SAVE needs a file name: SAVE FILE.rrl (no program was loaded)", 5)
     if not target.suffix:
         target = target.with_suffix(".rrl")
+    refuse_save_target(session, target)
     cell_path = cell_path_beside(target)
+    finished = finish_interrupted_save(target)
+    if finished:
+        out.add(finished)
+    remove_leftovers(target, cell_path, intent_path(target))
     locations = known_locations(session)
     tools = known_tools(session)
     text = cell_toml(session.cell, locations, tools, target)
     old_journal = session.journal()
-    atomic_write(cell_path, text)
-    atomic_write(target, session.program_text())
+    save_pair(target, session.program_text(), cell_path, text)
     session.path = target
     session.program_dirty = False
     session.unsaved.clear()
@@ -447,7 +582,11 @@ def _where(session: TeachSession, _: None, out: Output) -> None:
     out.add(f"joints  {joints}  deg (J1..J6)")
     out.add(f"tcp     {pose}  mm, deg (x y z roll pitch yaw), tool {c.tool_number}")
     readings = []
-    for name, value in zip(session.cell.sensor.channels, c.channels):
+    # Before the first 10 ms step (at start-up, after a controlled stop) the channels
+    # are not yet filled: what the sensor reads then is its last sample (the tool's
+    # weight and the offsets until CALIBRATE FS), the value the next step would use.
+    reading = c.channels if c.calibrated else c.raw
+    for name, value in zip(session.cell.sensor.channels, reading):
         torque = name.startswith("m")
         readings.append(f"{name} {fmt(value, 3 if torque else 2)} {'Nm' if torque else 'N'}")
     state = "calibrated" if c.calibrated else "not calibrated"

@@ -1,37 +1,92 @@
-"""Nothing taught is lost: the autosave journal and atomic file writes.
+"""Nothing taught is lost: the autosave journal, the rescue copy of the program, and
+the leftovers of a crashed save.
 
-The journal is a plain RRL text beside the program (``prog.journal`` for ``prog.rrl``,
-``untitled.journal`` in the working directory without a program). Every location or
-tool taught at the prompt (``HERE``, ``POINT``, ``TCP``) is appended to it at once as
-the statement that recreates it, with the pose resolved to numbers
+The journal is a plain RRL text beside the program: ``prog.rrl.journal`` for
+``prog.rrl`` (the program's whole name and ``.journal``, so it is never the program
+itself nor any other file the user named: ``rrl repl x.journal`` journals to
+``x.journal.journal``), ``untitled.journal`` in the working directory without a program.
+Every location or tool taught at the prompt (``HERE``, ``POINT``, ``TCP``) is appended
+to it at once as the statement that recreates it, with the pose resolved to numbers
 (``POINT P1 = 450 0 300 -90 0 0``), flushed and fsynced. The next ``rrl repl`` of the
 same program offers to replay it. A successful ``SAVE`` removes it.
 
-:func:`atomic_write` writes a file so that a crash leaves the old or the new content,
-never part of one: a temporary file in the same directory, fsync, ``os.replace``, then
-fsync of the directory.
+The rescue copy (``prog.rrl.rescue.rrl``, ``untitled.rescue.rrl``) holds the program
+buffer when it could not be kept otherwise: after an internal error of the session, or
+when a session without a terminal ends with the program unsaved. It is a program
+``LOAD`` reads.
+
+Every file is read with :func:`rrl.files.read_user_file` and written with
+:func:`rrl.files.atomic_write` / :func:`rrl.files.append_durable`.
 """
 
 from __future__ import annotations
 
-import os
-import stat
-import tempfile
+import re
 from pathlib import Path
 
-from rrl.errors import UsageError
+from rrl.errors import RRLError
+from rrl.files import append_durable, atomic_write, read_user_file
 
 HEADER = "* rrl repl journal: locations and tools taught since the last SAVE, replayed in order\n"
-UNTITLED = "untitled.journal"
+UNTITLED = "untitled"
+JOURNAL_SUFFIX = ".journal"
+RESCUE_SUFFIX = ".rescue.rrl"
+#: A journal is a few lines per taught location; 1 MiB is thousands of them.
+MAX_JOURNAL_BYTES = 1024 * 1024
+
+__all__ = ["Journal", "atomic_write", "journal_path", "rescue_path", "remove_leftovers", "is_leftover"]
 
 
 def journal_path(program: Path | None) -> Path:
-    """Where the journal of ``program`` lives: ``P.journal`` beside ``P.rrl``, else
+    """Where the journal of ``program`` lives: ``P.rrl.journal`` beside ``P.rrl``, else
     ``untitled.journal`` in the working directory."""
     if program is None:
-        return Path(UNTITLED)
-    stem = program.name[: -len(program.suffix)] if program.suffix else program.name
-    return program.with_name(stem + ".journal")
+        return Path(UNTITLED + JOURNAL_SUFFIX)
+    return program.with_name(program.name + JOURNAL_SUFFIX)
+
+
+def rescue_path(program: Path | None) -> Path:
+    """Where the rescue copy of the program buffer goes: ``P.rrl.rescue.rrl`` beside
+    ``P.rrl``, else ``untitled.rescue.rrl`` in the working directory."""
+    if program is None:
+        return Path(UNTITLED + RESCUE_SUFFIX)
+    return program.with_name(program.name + RESCUE_SUFFIX)
+
+
+def is_journal_or_rescue(path: Path) -> bool:
+    """A name the session writes for itself: never a program SAVE may write."""
+    return path.name.endswith(JOURNAL_SUFFIX) or path.name.endswith(RESCUE_SUFFIX)
+
+
+def is_leftover(path: Path, target: Path) -> bool:
+    """A temporary file a crashed write of ``target`` left: ``.NAME.XXXXXXXX.tmp``, the
+    pattern of :func:`rrl.files.write_temporary` (``tempfile.mkstemp``)."""
+    pattern = re.escape(f".{target.name}.") + r"[A-Za-z0-9_]{8}" + re.escape(".tmp")
+    return path.parent == target.parent and re.fullmatch(pattern, path.name) is not None
+
+
+def remove_leftovers(*targets: Path) -> list[Path]:
+    """Remove what a save killed mid-way (kill -9 runs no cleanup code) left beside each
+    of ``targets``: their temporary files. Returns the files removed."""
+    removed: list[Path] = []
+    for target in targets:
+        directory = target.parent if str(target.parent) else Path(".")
+        try:
+            candidates = list(directory.glob(f".{glob_escape(target.name)}.*.tmp"))
+        except OSError:
+            continue
+        for path in candidates:
+            if is_leftover(path, directory / target.name) and path.is_file() and not path.is_symlink():
+                try:
+                    path.unlink()
+                    removed.append(path)
+                except OSError:
+                    pass
+    return removed
+
+
+def glob_escape(name: str) -> str:
+    return re.sub(r"([*?\[])", r"[\1]", name)
 
 
 class Journal:
@@ -41,25 +96,25 @@ class Journal:
         self.path = path
 
     def entries(self) -> list[str]:
-        """The statements in the journal, oldest first (comments and blank lines skipped)."""
-        try:
-            text = self.path.read_text(encoding="utf-8", errors="replace")
-        except OSError:
+        """The statements in the journal, oldest first (comments and blank lines skipped).
+
+        Raises UsageError when the journal exists but is not a regular file or cannot
+        be read (a FIFO put in its place is refused, not waited on)."""
+        return [text for _, text in self.numbered_entries()]
+
+    def numbered_entries(self) -> list[tuple[int, str]]:
+        """(line number in the file, statement) of every entry, oldest first."""
+        if not self.path.exists() and not self.path.is_symlink():
             return []
-        return [line.strip() for line in text.splitlines() if line.strip() and not line.lstrip().startswith("*")]
+        data = read_user_file(self.path, "journal", limit=MAX_JOURNAL_BYTES)
+        text = data.decode("utf-8", errors="replace")
+        return [(i, line.strip()) for i, line in enumerate(text.splitlines(), 1)
+                if line.strip() and not line.lstrip().startswith("*")]
 
     def append(self, statement: str) -> None:
-        """Add one statement and make it durable before returning."""
+        """Add one statement and make it durable before returning (UsageError if not)."""
         new = not self.path.exists()
-        try:
-            with open(self.path, "a", encoding="utf-8", newline="\n") as f:
-                if new:
-                    f.write(HEADER)
-                f.write(statement.rstrip("\n") + "\n")
-                f.flush()
-                os.fsync(f.fileno())
-        except OSError as exc:
-            raise UsageError(f"{self.path}: cannot write the journal: {exc.strerror or exc}") from None
+        append_durable(self.path, (HEADER if new else "") + statement.rstrip("\n") + "\n", "journal")
 
     def remove(self) -> None:
         try:
@@ -68,51 +123,9 @@ class Journal:
             pass
 
 
-def _fsync_directory(directory: Path) -> None:
+def read_journal_safely(journal: Journal) -> tuple[list[tuple[int, str]], str | None]:
+    """(numbered entries, None), or ([], why) when the journal cannot be read."""
     try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _file_mode(path: Path) -> int:
-    """The mode a replaced file keeps, or what a new file gets under the umask."""
-    try:
-        return stat.S_IMODE(os.stat(path).st_mode)
-    except OSError:
-        umask = os.umask(0)
-        os.umask(umask)
-        return 0o666 & ~umask
-
-
-def atomic_write(path: str | Path, text: str) -> None:
-    """Write ``text`` (UTF-8, ``\\n`` line ends) to ``path`` atomically.
-
-    Raises UsageError when the file cannot be written; the old file is then untouched.
-    """
-    target = Path(path)
-    directory = target.parent if str(target.parent) else Path(".")
-    if target.is_dir():
-        raise UsageError(f"{target}: is a directory")
-    try:
-        fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise UsageError(f"{target}: cannot write: {exc.strerror or exc}") from None
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, _file_mode(target))
-        os.replace(tmp, target)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise UsageError(f"{target}: cannot write: {exc.strerror or exc}") from None
-    _fsync_directory(directory)
+        return journal.numbered_entries(), None
+    except RRLError as error:
+        return [], str(error)

@@ -19,8 +19,11 @@ the caret under the place, as ``rrl check`` and ``rrl run`` print them.
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import math
 import re
 import signal
+import unicodedata
 import threading
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,11 +34,12 @@ import numpy as np
 from rrl.cell import Cell, cell_for_program
 from rrl.errors import Diagnostic, RobotFault, RRLError, Source, SourceError, Span, render, render_diagnostic
 from rrl.lang import ast, parse_line
+from rrl.lang.parser import STATEMENT_KEYWORDS
 from rrl.robot.pose import matrix_to_pose
 from rrl.sim import motions
 from rrl.sim.controller import Controller, Motion, StopRequested
 from rrl.sim.interpreter import Interpreter
-from rrl.repl.journal import Journal, journal_path
+from rrl.repl.journal import Journal, journal_path, read_journal_safely, remove_leftovers, rescue_path
 
 MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
 PROGRESS_EVERY_S = 1.0  # a motion reports its pose every second of robot time
@@ -49,6 +53,31 @@ MOTIONS = (ast.Move, ast.Appro, ast.Depart, ast.Home, ast.Calibrate, ast.Ftrack)
 PROGRAM_ERRORS = frozenset({"E_PROGRAM", "E_NO_FSEL"})
 
 Ask = Callable[[str, bool], bool]  # (question, default when Enter is pressed) -> answer
+
+BLANKS = " \t"  # what separates words of a line, as in a program file
+DIGITS = "0123456789"  # line numbers are ASCII digits ('²' and '١' are not)
+
+# Words of VAL / V+ monitors a RIKO user may type, and what this monitor offers instead.
+OTHER_MONITORS = {
+    "EDIT": "type program lines as '<n> statement' (and '<n>' deletes line n); LIST shows them",
+    "TYPE": "LIST lists the program",
+    "LISTP": "LIST lists the program",
+    "STEP": "there is no single-stepping: type a statement without a number to run it at once, or RUN",
+    "CONT": "there is no continue: RUN runs the program from its first line",
+    "PROCEED": "there is no continue: RUN runs the program from its first line",
+    "RETRY": "there is no continue: RUN runs the program from its first line",
+    "EXECUTE": "RUN runs the program",
+    "EXEC": "RUN runs the program",
+    "DO": "type the statement itself: a line without a number runs at once",
+    "TEACH": "HERE p records the present pose as location p",
+    "STORE": "SAVE FILE.rrl writes the program and its cell",
+    "DIRECTORY": "LISTL lists the locations; the shell lists files",
+    "DIR": "LISTL lists the locations; the shell lists files",
+    "STATUS": "WHERE shows the robot's state",
+    "ABORT": "Ctrl-C stops a running motion or program",
+    "QUIT": "EXIT quits",
+    "BYE": "EXIT quits",
+}
 
 
 class CommandError(RRLError):
@@ -64,6 +93,65 @@ class CommandError(RRLError):
 
     def diagnostic(self) -> Diagnostic:
         return Diagnostic("error", self.message, Span.point(1, self.column, self.width), hint=self.hint)
+
+
+def shorten(text: str, limit: int = 20) -> str:
+    """A piece of the user's line quoted in a message, cut to ``limit`` characters."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def odd_character(text: str) -> None:
+    """CommandError at the first character a program line cannot hold: a control
+    character, or a blank that is not a space or a tab (a no-break space pasted from a
+    document). Comments may hold anything printable."""
+    body = text.lstrip(BLANKS + DIGITS)
+    if body.lstrip(BLANKS).startswith("*"):
+        return
+    for i, ch in enumerate(text):
+        if ch in BLANKS:
+            continue
+        category = unicodedata.category(ch)
+        if category == "Cs":  # a byte of the input that is not UTF-8 (kept as a surrogate)
+            raise CommandError(f"byte 0x{ord(ch) - 0xDC00:02X} is not UTF-8 text: type the line in UTF-8 "
+                               "(or plain ASCII)", i + 1)
+        if category[0] == "C" or category[0] == "Z":
+            name = unicodedata.name(ch, "")
+            shown = f"U+{ord(ch):04X} ({name.lower()})" if name else f"U+{ord(ch):04X}"
+            what = "a blank that is not a space" if category[0] == "Z" else "a control character"
+            raise CommandError(f"{shown} is {what}: a line holds printable "
+                               "characters, words separated by spaces or tabs", i + 1,
+                               hint="retype the line, or replace it with a space")
+
+
+def unknown_word(text: str, start: int, *, numbered: bool) -> None:
+    """CommandError when the statement at ``start`` (0-based) begins with a word that is
+    no statement and no monitor command and is not a variable being assigned: the
+    message names the nearest statements and (at the prompt) commands apart, and the
+    command of this monitor for a word of another robot monitor (VAL's EDIT, STEP)."""
+    from rrl.repl.commands import COMMANDS
+
+    m = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)[ \t]*(=?)").match(text, start)
+    if m is None or m.group(2):
+        return
+    word = m.group(1).upper()
+    if word in STATEMENT_KEYWORDS or (word in COMMANDS and not numbered):
+        return
+    column, width = start + 1, len(m.group(1))
+    if word in COMMANDS:  # a command after a line number
+        raise CommandError(f"{word} is a monitor command: a program line holds a statement", column, width,
+                           hint=f"type {word} without a line number")
+    hint = OTHER_MONITORS.get(word)
+    if hint is None:
+        near_statements = difflib.get_close_matches(word, STATEMENT_KEYWORDS, n=2, cutoff=0.75)
+        near_commands = [] if numbered else difflib.get_close_matches(word, list(COMMANDS), n=2, cutoff=0.75)
+        parts = []
+        if near_statements:
+            parts.append(f"the statement{'s' if len(near_statements) > 1 else ''} {' or '.join(near_statements)}")
+        if near_commands:
+            parts.append(f"the monitor command{'s' if len(near_commands) > 1 else ''} {' or '.join(near_commands)}")
+        hint = f"did you mean {' or '.join(parts)}?" if parts else "HELP lists the statements and the monitor commands"
+    what = "a statement" if numbered else "a statement or a monitor command"
+    raise CommandError(f"'{shorten(m.group(1))}' is not {what}", column, width, hint=hint)
 
 
 def fmt(value: float, digits: int = 2) -> str:
@@ -177,11 +265,20 @@ class TeachSession:
         out = Output()
         out.add(f"rrl teach session: virtual RIKO 106, cell {self.cell.source}. HELP lists the commands.")
         if self.start_program is not None:
+            from rrl.repl.commands import cell_path_beside, finish_interrupted_save, intent_path
+
+            out.add(finish_interrupted_save(self.start_program) or "")
+            for path in remove_leftovers(self.start_program, cell_path_beside(self.start_program),
+                                         intent_path(self.start_program)):
+                out.add(f"removed {path}: left by a save that was killed before it ended")
             try:
                 commands.load_program(self, self.start_program, out, missing_ok=True)
             except RRLError as error:
                 out.add(render(error))
                 out.add("starting with an empty program")
+        rescued = rescue_path(self.start_program)
+        if rescued.is_file():
+            out.add(f"{rescued} holds a program rescued from an earlier session: LOAD {rescued} brings it back")
         self._offer_journal(out)
         return out.text()
 
@@ -198,8 +295,10 @@ class TeachSession:
             out.add(render(error))
         except KeyboardInterrupt:
             out.add("interrupted")
-        except Exception as error:  # the loop never dies
-            out.add(f"rrl: internal error: {type(error).__name__}: {error}")
+        except Exception as error:  # the loop never dies, and the program is not lost
+            out.add(f"rrl: a defect of rrl stopped this command ({type(error).__name__}: {shorten(str(error), 200)}); "
+                    "please report it with the line typed")
+            out.add(self.rescue("the session goes on with the program and the locations as they were"))
         return out.text()
 
     def end_of_input(self) -> str:
@@ -220,6 +319,8 @@ class TeachSession:
             elif kind == "numbered":
                 self._parse_numbered(text)
             elif kind == "statement":
+                odd_character(text)
+                unknown_word(text, len(text) - len(text.lstrip(BLANKS)), numbered=False)
                 parse_line(text, 1, INPUT_NAME)
         except CommandError as error:
             return Source(INPUT_NAME, text), error.diagnostic()
@@ -227,6 +328,8 @@ class TeachSession:
             errors = [d for d in error.diagnostics() if d.severity == "error"]
             if errors and error.source is not None:
                 return error.source, errors[0]
+        except Exception:  # the validator must never end the session; execute() reports it
+            return None
         return None
 
     @staticmethod
@@ -234,12 +337,13 @@ class TeachSession:
         """"empty", "numbered" (starts with a line number), "command" or "statement"."""
         from rrl.repl.commands import COMMANDS
 
-        stripped = text.strip()
-        if not stripped:
+        if not text.strip():
             return "empty"
-        if stripped[0].isdigit():
+        stripped = text.strip(BLANKS)
+        if stripped[0] in DIGITS:
             return "numbered"
-        if stripped.split()[0].upper() in COMMANDS:
+        first = stripped.split(None, 1)[0] if stripped.split() else ""
+        if first.upper() in COMMANDS:
             return "command"
         return "statement"
 
@@ -273,6 +377,21 @@ class TeachSession:
     def journal(self) -> Journal:
         return Journal(journal_path(self.path if self.path is not None else self.start_program))
 
+    def rescue(self, why: str) -> str:
+        """Write the program buffer to the rescue file; the sentence saying where (or
+        why it could not be written)."""
+        target = rescue_path(self.path if self.path is not None else self.start_program)
+        if not self.buffer:
+            return why
+        from rrl.files import atomic_write
+
+        try:
+            atomic_write(target, "* rescued by rrl repl: the program buffer, not saved; LOAD it, then SAVE\n"
+                         + self.program_text())
+        except RRLError as error:
+            return f"{why}; the copy of the program could not be written: {error}"
+        return f"{why}; a copy of the program is in {target} (LOAD {target} brings it back)"
+
     def source_name(self) -> str:
         return str(self.path) if self.path is not None else BUFFER_NAME
 
@@ -282,6 +401,8 @@ class TeachSession:
             what = self.unsaved_description()
             if not self.confirm(f"not saved: {what}. Quit without saving?", out, default=False, batch_answer=True):
                 return
+            if self.program_dirty and self.buffer and self.ask is None:  # nobody answered: keep it
+                out.add(self.rescue("the program is not saved"))
             if self.unsaved:
                 out.add(f"the taught locations stay in the journal {self.journal().path}: the next rrl repl offers them")
         self.finished = True
@@ -306,24 +427,28 @@ class TeachSession:
     def _parse_numbered(self, text: str) -> tuple[int, str | None]:
         """``<n> <statement>`` -> (n, statement text), ``<n>`` -> (n, None); the
         statement is checked for syntax errors (SourceError, as rrl check reports them)."""
-        m = re.match(r"[ \t]*(\d+)", text)
-        assert m is not None
+        m = re.match(r"[ \t]*([0-9]+)", text)
+        if m is None:  # classify() sends only lines starting with an ASCII digit here
+            raise CommandError("a program line starts with its line number: <n> statement")
         digits = m.group(1)
         column = m.start(1) + 1
         rest = text[m.end():]
-        if rest and rest[0] not in " \t":
-            parse_line(text, 1, INPUT_NAME)  # raises the parser's own message
+        if rest and rest[0] not in BLANKS:
+            odd_character(text)
             raise CommandError("put a blank between the line number and the statement", m.end() + 1)
+        # Compared as text first: int() of thousands of digits is refused by Python.
+        if len(digits.lstrip("0")) > len(str(MAX_LINE)) or not 1 <= int(digits) <= MAX_LINE:
+            raise CommandError(f"line numbers are 1 to {MAX_LINE}, got {shorten(digits)}", column, len(digits))
         number = int(digits)
-        if not 1 <= number <= MAX_LINE:
-            raise CommandError(f"line numbers are 1 to {MAX_LINE}, got {digits}", column, len(digits))
-        statement = rest.strip()
+        statement = rest.strip(BLANKS)
         if not statement:
             return number, None
-        if statement[0].isdigit():
-            at = len(text) - len(rest.lstrip(" \t")) + 1
+        odd_character(text)
+        if statement[0] in DIGITS:
+            at = len(text) - len(rest.lstrip(BLANKS)) + 1
             raise CommandError("one line number per line: a statement does not start with a number", at,
                                hint="the leading number is the line number; GOTO goes to it")
+        unknown_word(text, len(text) - len(rest.lstrip(BLANKS)), numbered=True)
         parse_line(text, number, BUFFER_NAME)  # SourceError shows <buffer>:n:col
         return number, statement
 
@@ -360,6 +485,8 @@ class TeachSession:
     # ------------------------------------------------------------ immediate statements
 
     def _immediate(self, text: str, out: Output) -> None:
+        odd_character(text)
+        unknown_word(text, len(text) - len(text.lstrip(BLANKS)), numbered=False)
         parsed = parse_line(text, 1, INPUT_NAME)
         if parsed is None:  # a comment
             return
@@ -374,6 +501,7 @@ class TeachSession:
         c = self.controller
         moving = isinstance(statement, MOTIONS + (ast.Delay, ast.WaitSignal))
         ftracks_before = len(self.interpreter.ftracks)
+        before = self._teach_state(statement)
         done = self.run_on_robot(lambda: self.interpreter.execute(statement), source, span, out,
                                  watch=isinstance(statement, MOTIONS))
         if not done:
@@ -381,10 +509,11 @@ class TeachSession:
         c = self.controller
         match statement:
             case ast.Here() | ast.Point():
-                self.record_location(statement.location.name, "HERE" if isinstance(statement, ast.Here) else "POINT")
-                out.add(f"{statement.location.name} = {pose_numbers(matrix_to_pose(c.locations[statement.location.name]))}")
+                name = statement.location.name
+                self.record_location(name, "HERE" if isinstance(statement, ast.Here) else "POINT", before, span, out)
+                out.add(f"{name} = {pose_numbers(matrix_to_pose(c.locations[name]))}")
             case ast.Tcp():
-                self.record_tool(c.tool_number, c.tool)
+                self.record_tool(c.tool_number, c.tool, before, span, out)
                 out.add(f"tool {c.tool_number} = {pose_numbers(matrix_to_pose(c.tool))}")
             case ast.Assign():
                 out.add(f"{statement.name} = {self.interpreter.state.variables[statement.name]:g}")
@@ -486,55 +615,147 @@ class TeachSession:
 
     # ------------------------------------------------------------ teaching
 
-    def record_location(self, name: str, how: str) -> None:
-        """A location taught at the prompt: remembered for SAVE and journalled."""
-        pose = self.controller.locations[name].copy()
+    def _teach_state(self, statement: ast.Statement) -> tuple[str, np.ndarray | None, str | None] | None:
+        """What a HERE / POINT / TCP is about to replace (to put it back if the result
+        cannot be taught): ("location", old pose or None, old origin) or ("tool", old
+        tool, old tool number)."""
+        c = self.controller
+        if isinstance(statement, (ast.Here, ast.Point)):
+            old = c.locations.get(statement.location.name)
+            return ("location", None if old is None else old.copy(), self.origins.get(statement.location.name))
+        if isinstance(statement, ast.Tcp):
+            return ("tool", c.tool.copy(), str(c.tool_number))
+        return None
+
+    def _refuse_taught(self, what: str, values: np.ndarray, span: Span | None) -> None:
+        """CommandError unless ``values`` (a pose, mm/deg) can be journalled and replayed."""
+        if all(math.isfinite(v) for v in values) and all(abs(v) < 1e9 for v in values):
+            return
+        shown = pose_numbers(values)
+        column, width = (span.column, span.end_column - span.column) if span is not None else (1, 1)
+        raise CommandError(f"{what} not taught: its pose {shorten(shown, 80)} is not a pose the robot can have "
+                           "(not finite, or beyond 1e9 mm/deg): nothing is recorded", column, width)
+
+    def record_location(self, name: str, how: str, before: tuple | None = None, span: Span | None = None,
+                        out: Output | None = None) -> None:
+        """A location taught at the prompt: checked, remembered for SAVE and journalled.
+
+        A pose that could not be replayed (not finite) is refused and the old value put
+        back; replacing a location of the cell (or the journal) is said, with the old pose.
+        """
+        c = self.controller
+        pose = c.locations[name].copy()
+        values = matrix_to_pose(pose)
+        old_pose, old_origin = (before[1], before[2]) if before is not None else (None, None)
+        try:
+            self._refuse_taught(f"location {name}", values, span)
+        except CommandError:
+            if old_pose is None:
+                c.locations.pop(name, None)
+            else:
+                c.locations[name] = old_pose
+            raise
         self.taught[name] = pose
         self.origins[name] = how
         self.unsaved.append(name)
-        self.journal().append(f"POINT {name} = {exact_pose(matrix_to_pose(pose))}")
+        if out is not None and old_pose is not None and old_origin in ("cell", "journal"):
+            whose = "the cell's" if old_origin == "cell" else "the journal's"
+            out.add(f"note: replaces {whose} location {name} (was {pose_numbers(matrix_to_pose(old_pose))}); "
+                    "a program that moves to it now goes to the new pose")
+        self._journal_entry(f"POINT {name} = {exact_pose(values)}", out)
 
-    def record_tool(self, number: int, tool: np.ndarray) -> None:
+    def record_tool(self, number: int, tool: np.ndarray, before: tuple | None = None, span: Span | None = None,
+                    out: Output | None = None) -> None:
+        values = matrix_to_pose(tool)
+        try:
+            self._refuse_taught(f"tool {number}", values, span)
+        except CommandError:
+            if before is not None and before[1] is not None:
+                self.controller.set_tool(int(before[2]), before[1])
+            raise
         self.taught_tools[number] = tool.copy()
         self.unsaved.append(f"tool {number}")
-        self.journal().append(f"TCP {number} = {exact_pose(matrix_to_pose(tool))}")
+        self._journal_entry(f"TCP {number} = {exact_pose(values)}", out)
+
+    def _journal_entry(self, entry: str, out: Output | None) -> None:
+        """Append ``entry`` to the journal; a journal that cannot be written is said, not fatal."""
+        try:
+            self.journal().append(entry)
+        except RRLError as error:
+            if out is not None:
+                out.add(f"warning: not in the journal ({error}): SAVE keeps it")
 
     def _offer_journal(self, out: Output) -> None:
         journal = self.journal()
-        entries = journal.entries()
+        entries, unreadable = read_journal_safely(journal)
+        if unreadable is not None:
+            out.add(f"the journal cannot be read: {unreadable}")
+            return
         if not entries:
             return
         question = (f"{journal.path} holds {len(entries)} entr{'ies' if len(entries) != 1 else 'y'} taught in an "
                     "earlier session. Restore them?")
-        if not self.confirm(question, out, default=True, batch_answer=False):
-            if self.ask is not None:
-                journal.remove()
-                out.add(f"{journal.path} removed")
-            else:
-                out.add(f"{journal.path} kept; new entries are added to it")
+        if not self.confirm(question, out, default=False, batch_answer=False):
+            out.add(f"{journal.path} kept; new entries are added to it, SAVE removes it")
             return
         restored: list[str] = []
-        for number, entry in enumerate(entries, 1):
+        replaced: list[str] = []
+        skipped = 0
+        for number, entry in entries:
+            source = Source(str(journal.path), "\n" * (number - 1) + entry)  # entry n on line n
             try:
                 parsed = parse_line(entry, number, str(journal.path))
-            except SourceError as error:
-                out.add(render(error))
-                continue
-            if parsed is None or not isinstance(parsed.statement, (ast.Point, ast.Tcp)):
-                continue
-            stmt = parsed.statement
-            self.interpreter.execute(stmt)
-            if isinstance(stmt, ast.Point):
-                name = stmt.location.name
-                self.taught[name] = self.controller.locations[name].copy()
-                self.origins[name] = "journal"
-                self.unsaved.append(name)
-                restored.append(name)
-            else:
-                self.taught_tools[stmt.tool] = self.controller.tool.copy()
-                self.unsaved.append(f"tool {stmt.tool}")
-                restored.append(f"tool {stmt.tool}")
-        out.add(f"restored from {journal.path}: {' '.join(dict.fromkeys(restored))}")
+                if parsed is None:
+                    continue
+                stmt = parsed.statement
+                if not isinstance(stmt, (ast.Point, ast.Tcp)):
+                    raise CommandError("a journal holds POINT and TCP entries only", 1, len(entry))
+                before = self._teach_state(stmt)
+                self.begin_command()
+                self.interpreter.execute(stmt)
+                if isinstance(stmt, ast.Point):
+                    name = stmt.location.name
+                    pose = self.controller.locations[name]
+                    try:
+                        self._refuse_taught(f"location {name}", matrix_to_pose(pose), None)
+                    except CommandError:
+                        if before is not None and before[1] is not None:
+                            self.controller.locations[name] = before[1]
+                        else:
+                            self.controller.locations.pop(name, None)
+                        raise
+                    if before is not None and before[2] == "cell":
+                        replaced.append(f"{name} (was {pose_numbers(matrix_to_pose(before[1]))})")
+                    self.taught[name] = pose.copy()
+                    self.origins[name] = "journal"
+                    self.unsaved.append(name)
+                    restored.append(name)
+                else:
+                    self._refuse_taught(f"tool {stmt.tool}", matrix_to_pose(self.controller.tool), None)
+                    self.taught_tools[stmt.tool] = self.controller.tool.copy()
+                    self.unsaved.append(f"tool {stmt.tool}")
+                    restored.append(f"tool {stmt.tool}")
+            except CommandError as error:
+                skipped += 1
+                diag = dataclasses.replace(error.diagnostic(), span=Span.point(number, error.column, error.width))
+                out.add(render_diagnostic(diag, source))
+                out.add("  skipped")
+            except RRLError as error:
+                skipped += 1
+                out.add(render(error) if error.source is not None else f"{journal.path}:{number}: {error}")
+                out.add("  skipped")
+            except Exception as error:  # a defect must not stop every later start
+                skipped += 1
+                out.add(f"{journal.path}:{number}: {shorten(entry, 60)}: not restored ({type(error).__name__})")
+                out.add("  skipped")
+        if restored:
+            out.add(f"restored from {journal.path}: {' '.join(dict.fromkeys(restored))}")
+        if replaced:
+            out.add(f"note: the journal replaces the cell's location{'s' if len(replaced) > 1 else ''} "
+                    f"{', '.join(replaced)}")
+        if skipped:
+            out.add(f"{skipped} journal entr{'ies' if skipped != 1 else 'y'} skipped; "
+                    f"{journal.path} stays as it is until SAVE")
 
     # ------------------------------------------------------------ Ctrl-C
 
