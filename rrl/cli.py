@@ -15,6 +15,7 @@ stderr once (:func:`report`) and returns ``error.exit_code``. Exit codes: 0 succ
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 from dataclasses import dataclass
@@ -55,9 +56,8 @@ def report(error: RRLError) -> None:
 
 def cell_facts(program: str | Path, cell: str | Path | None) -> tuple[Collection[str], int]:
     """(location names, A/D channel count) of the cell a program is checked against:
-    the cell ``rrl run`` would use (rrl.cell.cell_for_program)."""
-    if cell is not None and not Path(cell).is_file():
-        raise UsageError(f"{cell}: no such cell file")
+    the cell ``rrl run`` would use, read the way ``rrl run`` reads it
+    (rrl.cell.cell_for_program, rrl.files.read_user_file), so both give one answer."""
     from rrl.cell import cell_for_program
 
     the_cell = cell_for_program(program, cell)
@@ -156,32 +156,111 @@ def _subcommand(argv: Sequence[str]) -> str:
     return ""
 
 
+class _ClosedStream:
+    """Stands in for a standard stream whose descriptor was closed when rrl started
+    (``rrl run p.rrl >&-``): Python then leaves ``sys.stdout`` None and ``print`` would
+    write nothing, or, for stderr, to stdout. Writing to stdout fails as a write to a
+    closed descriptor fails; writing to stderr is dropped (there is nowhere to tell)."""
+
+    def __init__(self, fails: bool) -> None:
+        self.fails = fails
+
+    def write(self, text: str) -> int:
+        if self.fails:
+            raise OSError(errno.EBADF, "standard output is closed")
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def _guard_standard_streams() -> None:
+    """Hold descriptors 0, 1 and 2 open (on /dev/null where they were closed) so no file
+    rrl opens later takes their number and receives what is meant for a terminal."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            try:
+                null = os.open(os.devnull, os.O_RDWR)
+                if null != fd:
+                    os.dup2(null, fd)
+                    os.close(null)
+            except OSError:
+                pass
+    if sys.stdout is None:
+        sys.stdout = _ClosedStream(fails=True)  # type: ignore[assignment]
+    if sys.stderr is None:
+        sys.stderr = _ClosedStream(fails=False)  # type: ignore[assignment]
+
+
+def _discard_stream(fd: int) -> None:
+    """Point ``fd`` at /dev/null, so what Python still has buffered for it is flushed
+    there at exit instead of failing a second time with a traceback."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except OSError:
+        pass
+
+
+#: errno values of a write to a standard stream that cannot go on.
+_STREAM_ERRORS = {errno.ENOSPC, errno.EBADF, errno.EIO, errno.EPIPE, errno.EDQUOT, errno.EFBIG, errno.EAGAIN}
+
+
+def _stream_failure(exc: OSError) -> int:
+    """One line on stderr (if it can still be written) for a standard stream that could
+    not be written (or, failing that, any other system error); the exit code."""
+    _discard_stream(1)
+    reason = exc.strerror or str(exc)
+    if exc.errno in _STREAM_ERRORS or exc.errno is None:
+        line = f"rrl: error: cannot write the output: {reason}"
+    else:
+        line = f"rrl: error: {exc.filename + ': ' if exc.filename else ''}{reason}"
+    try:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        _discard_stream(2)
+    return EXIT_USAGE
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``rrl`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
+    _guard_standard_streams()
     try:
-        words = sys.argv[1:] if argv is None else argv
-        parser = build_parser(only=_subcommand(words))
         try:
-            args = parser.parse_args(words)
-        except SystemExit as exit_:  # --help, --version
-            return exit_.code if isinstance(exit_.code, int) else EXIT_OK
-        if getattr(args, "run", None) is None:
-            parser.print_usage(sys.stderr)
-            return EXIT_USAGE
-        return int(args.run(args))
-    except RRLError as error:
-        report(error)
-        return error.exit_code
+            words = sys.argv[1:] if argv is None else argv
+            parser = build_parser(only=_subcommand(words))
+            try:
+                args = parser.parse_args(words)
+            except SystemExit as exit_:  # --help, --version
+                return exit_.code if isinstance(exit_.code, int) else EXIT_OK
+            if getattr(args, "run", None) is None:
+                parser.print_usage(sys.stderr)
+                return EXIT_USAGE
+            status = int(args.run(args))
+        except RRLError as error:
+            report(error)
+            status = error.exit_code
+        # Flushed here, not at exit: a full disk or a closed pipe is then reported.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        return status
     except KeyboardInterrupt:
-        print("rrl: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:
-        try:  # keep Python from complaining again while flushing at exit
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
+        try:
+            print("rrl: interrupted", file=sys.stderr)
         except (OSError, ValueError):
             pass
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader went away (rrl run ... | head -1): end quietly
+        _discard_stream(1)
         return EXIT_BROKEN_PIPE
+    except OSError as exc:
+        # Files go through rrl.files, which raises UsageError: what is left is stdout or
+        # stderr on a full device, or closed.
+        return _stream_failure(exc)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,10 @@ from __future__ import annotations
 import os
 import stat
 import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator, Sequence
 
 from rrl.errors import UsageError
 
@@ -167,3 +170,164 @@ def append_durable(path: str | Path, text: str, what: str) -> None:
         raise UsageError(f"{name}: cannot write the {what}: {_os_reason(exc)}") from None
     finally:
         os.close(fd)
+
+
+# ---------------------------------------------------------------- output targets
+#
+# A log or a plot is named by the user before a run of seconds or minutes; every way the
+# name can be wrong is found before the run (:func:`output_target`), so the run is never
+# lost for a typo, and the file is then written through :func:`replacing`, so a full disk
+# leaves the old file as it was.
+
+#: The figure formats rrl writes, by the extension of the name (matplotlib writes them
+#: with no extra dependency).
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+#: Names an output never takes: they are the user's programs and cells.
+_SOURCE_SUFFIXES = {".rrl": "an RRL program", ".toml": "a cell file"}
+
+
+@dataclass(frozen=True)
+class OutputTarget:
+    """A checked output file. ``path`` is where it is written: the name with symlinks
+    resolved (a symlink stays a symlink, its file is replaced). ``discard`` is set for
+    ``/dev/null``: the output is accepted and not written. ``format`` is the plot format
+    (None for other outputs)."""
+
+    name: str
+    path: Path
+    discard: bool = False
+    format: str | None = None
+
+
+def _same_file(a: os.stat_result, b: os.stat_result) -> bool:
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _is_devnull(info: os.stat_result) -> bool:
+    try:
+        null = os.stat(os.devnull)
+    except OSError:
+        return False
+    return stat.S_ISCHR(info.st_mode) and info.st_rdev == null.st_rdev
+
+
+def output_target(
+    name: str,
+    option: str,
+    what: str,
+    *,
+    formats: Sequence[str] | None = None,
+    protected: Sequence[tuple[str | Path, str]] = (),
+    example: str = "out.csv",
+) -> OutputTarget:
+    """Check the output file ``name`` given with ``option`` (``--log``) for the ``what``
+    ("log") before anything is computed; raise UsageError saying what to do otherwise.
+
+    Refused: an empty name; a directory; a FIFO, device or socket (except ``/dev/null``,
+    which discards); a file in ``protected`` (``(path, "the program")`` pairs), compared
+    by device and inode so symlinks and hard links are caught; a name (or symlink
+    target) ending in ``.rrl`` or ``.toml``; with ``formats``, a name whose extension is
+    not one of them; a directory that does not exist or cannot be written in.
+    """
+    if not name.strip():
+        raise UsageError(f"{option} needs a file name, e.g. {option} {example} (leave {option} out to write no {what})")
+    if "\0" in name:
+        raise UsageError(f"{option} {name!r}: a file name cannot contain a NUL character")
+    real = Path(os.path.realpath(name))
+    try:
+        info: os.stat_result | None = os.stat(name)
+    except FileNotFoundError:
+        info = None  # a new file (or a dangling symlink: its target is created)
+    except OSError as exc:
+        raise UsageError(f"{name}: cannot write the {what} there: {_os_reason(exc)}") from None
+    if info is not None:
+        if _is_devnull(info):
+            return OutputTarget(name, Path(os.devnull), discard=True, format=None)
+        if stat.S_ISDIR(info.st_mode):
+            raise UsageError(f"{name}: is a directory; give a file name for the {what}, "
+                             f"e.g. {option} {os.path.join(name, example)}")
+        if not stat.S_ISREG(info.st_mode):
+            raise UsageError(f"{name}: not a regular file (a pipe, a device or a socket); "
+                             f"give a file name for the {what}")
+        for path, description in protected:
+            try:
+                if _same_file(info, os.stat(path)):
+                    raise UsageError(f"{name}: is {description} ({path}); writing the {what} would "
+                                     f"destroy it: give another file name")
+            except OSError:
+                continue
+    for candidate in (Path(name), real):
+        for suffix, description in _SOURCE_SUFFIXES.items():
+            if candidate.name.lower().endswith(suffix):
+                raise UsageError(f"{name}: names {description} ({candidate.name}); writing the {what} "
+                                 f"would destroy it: give another file name, e.g. {option} {example}")
+    fmt: str | None = None
+    if formats is not None:
+        ext = Path(name).suffix.lower().lstrip(".")
+        choices = ", ".join(f".{f}" for f in formats)
+        if not ext:
+            raise UsageError(f"{name}: no extension to tell the {what}'s format; "
+                             f"give a name ending in {choices}")
+        if ext not in formats:
+            raise UsageError(f"{name}: cannot write a {what} as .{ext}; give a name ending in {choices}")
+        fmt = ext
+    directory = real.parent
+    if not directory.is_dir():
+        raise UsageError(f"{name}: no such directory {str(Path(name).parent)!r}; create it first")
+    try:  # the one sure test that the file can be created there (read-only mounts, permissions)
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=f".{real.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UsageError(f"{name}: cannot write the {what} in {str(directory)!r}: {_os_reason(exc)}") from None
+    return OutputTarget(name, real, format=fmt)
+
+
+def distinct_targets(targets: Sequence[tuple[OutputTarget, str]]) -> None:
+    """Refuse two outputs (``(target, "--log")`` pairs) that would write one file."""
+    for i, (a, option_a) in enumerate(targets):
+        for b, option_b in targets[i + 1:]:
+            if a.discard or b.discard:
+                continue
+            same = a.path == b.path
+            if not same:
+                try:
+                    same = _same_file(os.stat(a.path), os.stat(b.path))
+                except OSError:
+                    same = False
+            if same:
+                raise UsageError(f"{option_a} {a.name} and {option_b} {b.name} name the same file; "
+                                 f"give each its own name")
+
+
+@contextmanager
+def replacing(target: Path, what: str = "file", *, suffix: str = ".tmp") -> Iterator[Path]:
+    """A temporary file beside ``target`` for a writer that wants a path (matplotlib):
+    yields its path; when the block ends without error the file is fsynced, given the
+    mode ``target`` has (or would get) and renamed over ``target``. On any error it is
+    removed and ``target`` is untouched; an OSError becomes a UsageError naming ``what``.
+    ``suffix`` ends the temporary name (``.png``: writers that choose the format by it).
+    """
+    directory = target.parent if str(target.parent) else Path(".")
+    try:
+        fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=suffix)
+        os.close(fd)
+    except OSError as exc:
+        raise UsageError(f"{target}: cannot write the {what}: {_os_reason(exc)}") from None
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.chmod(tmp, file_mode(target))
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+    except BaseException as exc:  # a full disk, a writer's error, or Ctrl-C: never leave the tmp file
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise UsageError(f"{target}: cannot write the {what}: {_os_reason(exc)}") from None
+        raise
+    fsync_directory(directory)

@@ -271,7 +271,7 @@ def test_cli_plot_unwritable(tmp_path):
     parser = argparse.ArgumentParser()
     design_cli.add_arguments(parser)
     args = parser.parse_args(["--plot", str(tmp_path / "no" / "such" / "dir.png")])
-    with pytest.raises(UsageError, match="cannot write plot"):
+    with pytest.raises(UsageError, match="no such directory"):
         design_cli.run(args, out=io.StringIO())
 
 

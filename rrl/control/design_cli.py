@@ -16,13 +16,22 @@ import numpy as np
 
 from rrl.control import design as fd
 from rrl.errors import UsageError
+from rrl.files import PLOT_FORMATS, OutputTarget, output_target, replacing
+
+# The ranges of the options (docs/reliability.md). The designer's work grows with the
+# delay (each sample is one more closed-loop pole to find at every gain it tries: 500
+# samples took 74 s); 20 samples, 0.2 s, is ten times the paper's loop delay. The
+# stiffness only scales the gains (K = L / k): outside 0.001-1000 N/mm they are printed
+# as 0.0000 or overflow, and no workpiece a wrist force sensor presses on is there.
+STIFFNESS_RANGE_N_PER_MM = (1e-3, 1e3)
+DELAY_RANGE_SAMPLES = (0, 20)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of `rrl design`."""
     parser.add_argument(
         "--stiffness", type=float, default=1.0, metavar="N_PER_MM",
-        help="environment stiffness the loop is designed for, N/mm (default 1)",
+        help="environment stiffness the loop is designed for, N/mm, %g to %g (default 1)" % STIFFNESS_RANGE_N_PER_MM,
     )
     parser.add_argument(
         "--zeta", type=float, default=0.5,
@@ -30,8 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--delay", type=int, default=None, metavar="SAMPLES",
-        help="force-loop delay in 10 ms samples (default: 2 for the physical model, "
-        "none beyond the printed G(z) for the paper model)",
+        help="force-loop delay in 10 ms samples, %d to %d (default: 2 for the physical model, "
+        "none beyond the printed G(z) for the paper model)" % DELAY_RANGE_SAMPLES,
     )
     parser.add_argument(
         "--model", choices=fd.MODELS, default="physical",
@@ -42,19 +51,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="zero of the PI force law, eq. (9), in [0, 1) (default: the built-in cell's force.pi_zero "
         "for the physical model, the paper's 0.997 for the paper model)",
     )
-    parser.add_argument("--plot", metavar="OUT.png", default=None, help="draw the discrete root locus to a file")
+    parser.add_argument("--plot", metavar="OUT.png", default=None,
+                        help="draw the discrete root locus to a file (.png, .pdf or .svg)")
     parser.add_argument("--json", action="store_true", help="print the design as JSON")
 
 
 def _validate(args: argparse.Namespace) -> None:
+    low, high = STIFFNESS_RANGE_N_PER_MM
     if not (math.isfinite(args.stiffness) and args.stiffness > 0.0):
         raise UsageError(f"--stiffness must be a positive number of N/mm, got {args.stiffness:g}")
+    if not low <= args.stiffness <= high:
+        raise UsageError(f"--stiffness must lie between {low:g} and {high:g} N/mm, got {args.stiffness:g}")
     if not (math.isfinite(args.zeta) and 0.0 < args.zeta < 1.0):
         raise UsageError(f"--zeta must lie strictly between 0 and 1, got {args.zeta:g}")
     if args.pi_zero is not None and not (math.isfinite(args.pi_zero) and 0.0 <= args.pi_zero < 1.0):
         raise UsageError(f"--pi-zero must lie in [0, 1), got {args.pi_zero:g}")
     if args.delay is not None and args.delay < 0:
         raise UsageError(f"--delay must be 0 or more samples, got {args.delay}")
+    if args.delay is not None and args.delay > DELAY_RANGE_SAMPLES[1]:
+        raise UsageError(f"--delay must be at most {DELAY_RANGE_SAMPLES[1]} samples "
+                         f"({DELAY_RANGE_SAMPLES[1] * fd.SAMPLE_S:g} s), got {args.delay}")
 
 
 def _fmt_roots(values: tuple[complex, ...]) -> str:
@@ -94,7 +110,7 @@ def format_summary(d: fd.ForceLoopDesign) -> str:
     return "\n".join(lines)
 
 
-def plot_root_locus(d: fd.ForceLoopDesign, path: str) -> None:
+def plot_root_locus(d: fd.ForceLoopDesign, path: str | OutputTarget) -> None:
     """Discrete root locus with unit circle, the constant-zeta curve and both gains."""
     import matplotlib
 
@@ -130,16 +146,23 @@ def plot_root_locus(d: fd.ForceLoopDesign, path: str) -> None:
     ax.set_title(f"force loop root locus ({d.model}, {d.stiffness_n_per_mm:g} N/mm, delay {d.delay_samples})")
     ax.grid(True, lw=0.3)
     ax.legend(loc="lower left", fontsize=7)
-    try:
-        fig.savefig(path, dpi=120)
-    except OSError as exc:
-        raise UsageError(f"cannot write plot '{path}': {exc.strerror or exc}") from exc
+    target = path if isinstance(path, OutputTarget) else output_target(path, "--plot", "plot", formats=PLOT_FORMATS,
+                                                                         example="locus.png")
+    if target.discard:
+        return
+    # savefig raises OSError for the file, which replacing turns into a UsageError.
+    with replacing(target.path, "plot", suffix=f".tmp.{target.format}") as tmp:
+        fig.savefig(tmp, dpi=120, format=target.format)
 
 
 def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """Run `rrl design`; returns the exit code. Bad options raise UsageError."""
     out = out if out is not None else sys.stdout
     _validate(args)
+    # The plot's name is checked before the design, which takes seconds.
+    plot = None
+    if args.plot is not None:
+        plot = output_target(args.plot, "--plot", "plot", formats=PLOT_FORMATS, example="locus.png")
     try:
         pi_zero = args.pi_zero
         if pi_zero is None:
@@ -152,12 +175,12 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
         d = fd.design_force_loop(args.stiffness, args.zeta, delay_samples=args.delay, model=args.model, pi_zero=pi_zero)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
-    if args.plot:
-        plot_root_locus(d, args.plot)
+    if plot is not None:
+        plot_root_locus(d, plot)
     if args.json:
         out.write(json.dumps(d.to_dict(), indent=2, sort_keys=True) + "\n")
     else:
         out.write(format_summary(d) + "\n")
-        if args.plot:
-            out.write(f"  root locus written to {args.plot}\n")
+        if plot is not None and not plot.discard:
+            out.write(f"  root locus written to {plot.name}\n")
     return 0

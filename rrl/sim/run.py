@@ -10,6 +10,7 @@ import numpy as np
 
 from rrl.cell import Cell, cell_for_program, load_cell
 from rrl.errors import RobotFault, Source, SourceError, UsageError
+from rrl.files import replacing
 from rrl.lang import ast, read_source
 from rrl.lang.checker import check
 from rrl.lang.parser import parse
@@ -111,14 +112,16 @@ def run(
 
 
 def write_log_csv(result: RunResult, path: str | Path) -> None:
-    """The log as CSV, fixed formats so files compare across machines."""
+    """The log as CSV, fixed formats so files compare across machines.
+
+    Written atomically (rrl.files.replacing): a full disk or a crash leaves the old log
+    as it was, never a truncated one. Raises UsageError if it cannot be written. Check
+    the name before the run with rrl.files.output_target."""
     formats = {"t": "{:.4f}", "line": "{:.0f}", "contact": "{:.0f}"}
     cols = [result.log[name] for name in LOG_COLUMNS]
     fmt = [formats.get(name, "{:.4f}") for name in LOG_COLUMNS]
-    try:
-        with open(path, "w", encoding="utf-8", newline="\n") as out:
+    with replacing(Path(path), "log", suffix=".csv.tmp") as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as out:
             out.write(",".join(LOG_COLUMNS) + "\n")
             for row in zip(*cols):
                 out.write(",".join(f.format(v) for f, v in zip(fmt, row)) + "\n")
-    except OSError as exc:
-        raise UsageError(f"{path}: cannot write the log: {exc.strerror}") from None

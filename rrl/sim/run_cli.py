@@ -1,12 +1,26 @@
-"""``rrl run FILE [--cell CELL] [--set KEY=VALUE ...] [--log OUT.csv] [--plot OUT.png] [--quiet]``."""
+"""``rrl run FILE [--cell CELL] [--set KEY=VALUE ...] [--log OUT.csv] [--plot OUT.png] [--quiet]``.
+
+The run is always reported. The log and plot names are checked before the run
+(rrl.files.output_target: not the program, not its cell, no program or cell name, not a
+pipe or device, a plot format rrl writes, a directory that exists and can be written
+in), so a run of minutes is never thrown away for a bad name; the files are written
+atomically after the run, and a file that still cannot be written is reported after the
+run's summary and faults. Exit code: 2 for a fault, else 2 if an output was not written,
+else 0 (docs/reliability.md).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable, TextIO
 
-from rrl.errors import EXIT_FAULT, EXIT_OK, render
+from rrl.errors import EXIT_FAULT, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
+from rrl.files import PLOT_FORMATS, OutputTarget, distinct_targets, output_target, replacing
+
+if TYPE_CHECKING:
+    from rrl.sim.run import RunResult
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,28 +30,109 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
         help="override a cell key, e.g. --set workpiece.stiffness=4 (repeatable)",
     )  # fmt: skip
-    parser.add_argument("--log", metavar="OUT.csv", help="write one row per 10 ms force-loop sample")
-    parser.add_argument("--plot", metavar="OUT.png", help="draw normal force and wrist torques against time")
+    parser.add_argument("--log", metavar="OUT.csv", help="write one row per 10 ms force-loop sample (CSV)")
+    parser.add_argument("--plot", metavar="OUT.png",
+                        help="draw normal force and wrist torques against time (.png, .pdf or .svg)")
     parser.add_argument("--quiet", action="store_true", help="print no trace, only the summary and faults")
+
+
+class _Trace:
+    """Standard output for the trace and the summary. A write that fails (the reader of a
+    pipe went away, a full disk, a closed descriptor) stops the printing, not the run,
+    when files are still to be written; the error is raised after the run is reported."""
+
+    def __init__(self, stream: TextIO, keep_running: bool) -> None:
+        self.stream = stream
+        self.keep_running = keep_running
+        self.error: OSError | None = None
+
+    def line(self, text: str) -> None:
+        if self.error is not None:
+            return
+        try:
+            self.stream.write(text + "\n")
+        except OSError as exc:
+            self._failed(exc)
+
+    def flush(self) -> None:
+        if self.error is not None:
+            return
+        try:
+            self.stream.flush()
+        except OSError as exc:
+            self._failed(exc)
+
+    def _failed(self, exc: OSError) -> None:
+        self.error = exc
+        if not self.keep_running:
+            raise exc
+
+
+def check_targets(args: argparse.Namespace) -> tuple[OutputTarget | None, OutputTarget | None]:
+    """The checked --log and --plot targets (None where not given); UsageError otherwise."""
+    from rrl.cell import cell_path_for
+
+    program = Path(args.file)
+    protected: list[tuple[str | Path, str]] = [(program, "the program")]
+    try:
+        cell = cell_path_for(program, args.cell)
+    except (OSError, ValueError):
+        cell = None
+    if cell is not None:
+        protected.append((cell, "the program's cell file"))
+    log = plot = None
+    if args.log is not None:
+        log = output_target(args.log, "--log", "log", protected=protected, example="out.csv")
+    if args.plot is not None:
+        plot = output_target(args.plot, "--plot", "plot", formats=PLOT_FORMATS, protected=protected,
+                             example="out.png")
+    if log is not None and plot is not None:
+        distinct_targets([(log, "--log"), (plot, "--plot")])
+    return log, plot
+
+
+def write_plot(result: "RunResult", target: OutputTarget) -> None:
+    """The Fig. 9 plot to ``target``, atomically (a temporary file of the same format
+    beside it, renamed over it)."""
+    from rrl.sim.plot import plot_forces
+
+    with replacing(target.path, "plot", suffix=f".tmp.{target.format or 'png'}") as tmp:
+        plot_forces(result, tmp)
 
 
 def run(args: argparse.Namespace) -> int:
     from rrl.sim.run import run as run_program
     from rrl.sim.run import write_log_csv
 
-    def show(line: str) -> None:
-        print(line, flush=False)
+    log, plot = check_targets(args)
+    trace = _Trace(sys.stdout, keep_running=log is not None or plot is not None)
+    from rrl.cell import command_line_overrides  # errors name the layer "--set"
 
-    result = run_program(Path(args.file), args.cell, args.overrides, on_trace=None if args.quiet else show)
+    overrides = command_line_overrides(args.overrides)
+    result = run_program(Path(args.file), args.cell, overrides, on_trace=None if args.quiet else trace.line)
     # The log and the plot are written also after a fault: they show what led to it.
-    if args.log:
-        write_log_csv(result, args.log)
-    if args.plot:
-        from rrl.sim.plot import plot_forces
-
-        plot_forces(result, args.plot)
-    print(result.summary())
-    sys.stdout.flush()
+    not_written: list[RRLError] = []
+    writers: list[tuple[OutputTarget | None, Callable[[OutputTarget], None]]] = [
+        (log, lambda target: write_log_csv(result, target.path)),
+        (plot, lambda target: write_plot(result, target)),
+    ]
+    for target, write in writers:
+        if target is None or target.discard:
+            continue
+        try:
+            write(target)
+        except UsageError as error:
+            not_written.append(error)
+        except OSError as exc:  # a writer's own I/O outside rrl.files
+            not_written.append(UsageError(f"{target.name}: cannot write: {exc.strerror or exc}"))
+    trace.line(result.summary())
+    trace.flush()
     for fault in result.faults:
         print(render(fault), file=sys.stderr)
-    return EXIT_FAULT if result.faults else EXIT_OK
+    for error in not_written:
+        print(render(error), file=sys.stderr)
+    if trace.error is not None:
+        raise trace.error
+    if result.faults:
+        return EXIT_FAULT
+    return EXIT_USAGE if not_written else EXIT_OK
