@@ -1,28 +1,167 @@
 """The cell file: the world a program runs in (TOML, schema in docs/cell.md).
 
-A cell is read in three layers: the built-in default cell (``rrl/data/default.cell.toml``),
-then the user's file, then ``--set key=value`` overrides. The default cell is also the
-schema: a key the default does not have is unknown, and a value must have the type of
-the default's value. The tables ``tools``, ``locations`` and the array
-``signals.input`` are open-ended and checked entry by entry.
+A cell is read in layers: the built-in default cell (``rrl/data/default.cell.toml``),
+then the user's file, then overrides: ``--set key=value`` on the command line or
+``overrides=`` of the Python API. The default cell is also the schema: a key the
+default does not have is unknown, and a value must have the type of the default's
+value. :data:`BOUNDS` gives every number its allowed range; it is the one place those
+ranges live (docs/cell.md shows them, tests/test_cell.py checks the page against it).
+The tables ``tools``, ``locations`` and the array ``signals.input`` are open-ended and
+checked entry by entry.
+
+Every error is a ConfigError naming the layer the offending value came from (the
+file's path, ``<default cell>``, ``--set`` or ``overrides=``), the key and what is
+allowed. The tree is kept with the layer of every value so a value is blamed on the
+layer that set it, not on the one read last.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import numbers
+import re
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, NamedTuple
 
 from rrl.errors import ConfigError, UsageError
 from rrl.files import read_user_file
 
+# ------------------------------------------------------------------ layers
+
 DEFAULT_CELL_NAME = "<default cell>"
+COMMAND_LINE_LAYER = "--set"
+API_LAYER = "overrides="
+# Later layers win; a check that involves two keys blames the later of their layers.
+_RANK_DEFAULT, _RANK_FILE, _RANK_OVERRIDE = 0, 1, 2
+
 _OPEN_TABLES = {"tools", "locations"}
 _WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
+_UTF8_BOM = b"\xef\xbb\xbf"
+
+#: Deepest nesting of tables and arrays a layer may have. The deepest real value is a
+#: profile point, [workpiece] -> profile -> list -> point; the bound is checked on the
+#: text before TOML parses it (the parser recurses) and on every value before it is
+#: walked.
+MAX_NESTING = 8
+#: Tool and location numbers are written as in a program: ASCII digits, at most this
+#: many without leading zeros (the parser's integer literals, rrl/lang/parser.py).
+MAX_NUMBER_DIGITS = 9
+MAX_TOOLS = 100
+MAX_LOCATIONS = 10_000
+MAX_INPUTS = 1_000
+MAX_PROFILE_POINTS = 10_000
+#: Closest two profile points may be: two steps of the contact's height table
+#: (0.05 mm, rrl/world/workpiece.py); closer detail is not represented.
+MIN_PROFILE_SPACING_MM = 0.1
+#: Steepest the profile may be between two points (84 deg): the flat-face contact
+#: pushes along the surface normal with the spring force as its vertical part, so its
+#: sideways part is slope times the spring force; a steeper flank is a wall the model
+#: does not describe.
+MAX_PROFILE_SLOPE = 10.0
+#: numpy.random.default_rng takes any integer >= 0; the cell keeps to what a TOML
+#: integer holds (64-bit signed), so every seed can be written back by SAVE.
+MAX_SEED = 2**63 - 1
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The closed range ``low .. high`` of a number, in ``unit``."""
+
+    low: float
+    high: float
+    unit: str = ""
+
+    def holds(self, value: float) -> bool:
+        return self.low <= value <= self.high
+
+    def text(self) -> str:
+        return f"{_number_text(self.low)} .. {_number_text(self.high)}" + (f" {self.unit}" if self.unit else "")
+
+
+POSITION = Bound(-5000, 5000, "mm")  # the cell's extent: any place a RIKO 106 cell holds
+ANGLE = Bound(-360, 360, "deg")
+POSE_BOUNDS = (POSITION,) * 3 + (ANGLE,) * 3
+PROFILE_X = Bound(-2000, 2000, "mm")
+OFFSET = Bound(-100_000, 100_000, "N or Nm")  # and inside the channel's range (Builder.sensor)
+PROFILE_H = Bound(-500, 500, "mm")
+SIGNAL_NUMBER = Bound(0, 10**MAX_NUMBER_DIGITS - 1)
+
+#: The allowed range of every number of the cell (list keys: of each element;
+#: ``tools.N`` and ``locations.NAME`` stand for every tool and location). Physical
+#: meaning and units: docs/cell.md.
+BOUNDS: dict[str, Bound] = {
+    "seed": Bound(0, MAX_SEED),
+    "robot.home": ANGLE,
+    "tools.N.pose": POSITION,  # x y z; roll pitch yaw: ANGLE (POSE_BOUNDS)
+    "tools.N.mass": Bound(0, 100, "kg"),
+    "tools.N.cog": POSITION,
+    "tools.N.face_radius": Bound(0.1, 500, "mm"),
+    "locations.NAME": POSITION,  # x y z; roll pitch yaw: ANGLE (POSE_BOUNDS)
+    "workpiece.pose": POSITION,  # x y z; roll pitch yaw: ANGLE (POSE_BOUNDS)
+    "workpiece.stiffness": Bound(0.001, 100_000, "N/mm"),
+    "workpiece.stiffness_gradient": Bound(-100, 100, "N/mm per mm"),
+    "workpiece.width": Bound(1, 10_000, "mm"),
+    "workpiece.friction": Bound(0, 2),
+    "sensor.offset": OFFSET,
+    "sensor.noise": Bound(0, 100, "N"),
+    "sensor.noise_torque": Bound(0, 10, "Nm"),
+    "sensor.resolution": Bound(0, 100, "N"),
+    "sensor.resolution_torque": Bound(0, 10, "Nm"),
+    "sensor.range": Bound(1, 100_000, "N"),
+    "sensor.range_torque": Bound(0.1, 10_000, "Nm"),
+    "sensor.cross_coupling": Bound(0, 0.5),
+    "sensor.filter_pole": Bound(1, 100_000, "rad/s"),
+    "force.design_stiffness": Bound(0.001, 100_000, "N/mm"),
+    "force.damping": Bound(0.01, 0.99),
+    "force.pi_zero": Bound(0, 0.999),
+    "force.forgetting": Bound(0.01, 1),
+    "force.speed_limit": Bound(0.1, 5000, "mm/s"),
+    "force.speed_limit_rot": Bound(0.1, 1000, "deg/s"),
+    "force.contact_threshold": Bound(0.01, 10_000, "N"),
+    "force.contact_speed_limit": Bound(0.1, 10_000, "mm/s"),
+    "force.max_contact_force": Bound(1, 100_000, "N"),
+    "controller.calibrate_time": Bound(0.01, 60, "s"),
+    "controller.max_tracking_error": Bound(0.1, 10_000, "mm"),
+    "joints.coulomb_friction": Bound(0, 1000, "Nm"),
+    "joints.backlash": Bound(0, 10, "deg"),
+    "limits.ftrack_timeout": Bound(0.01, 86_400, "s"),
+    "limits.run_time": Bound(0.01, 86_400, "s"),
+    "limits.contact_lost_time": Bound(0.01, 86_400, "s"),
+    "signals.input.signal": SIGNAL_NUMBER,
+    "signals.input.at_time": Bound(0, 86_400, "s"),
+    "signals.input.workpiece_x": PROFILE_X,
+}
+
+
+def bound_for(key: str) -> Bound | None:
+    """The range of a dotted key as written (``tools.2.mass``, ``locations.P``)."""
+    parts = key.split(".")
+    if parts[0] == "tools" and len(parts) == 3:
+        return BOUNDS.get(f"tools.N.{parts[2]}")
+    if parts[0] == "locations" and len(parts) == 2:
+        return BOUNDS["locations.NAME"]
+    return BOUNDS.get(key)
+
+
+class Setting(NamedTuple):
+    """One override: a dotted key, its value and the layer it came from."""
+
+    key: str
+    value: Any
+    layer: str
+
+
+def command_line_overrides(texts: Iterable[str]) -> list[Setting]:
+    """The ``--set KEY=VALUE`` options of the command line, as overrides that name
+    ``--set`` in their errors (plain strings and pairs are ``overrides=`` of the API)."""
+    return [Setting(*parse_override(text, COMMAND_LINE_LAYER), COMMAND_LINE_LAYER) for text in texts]
+
+
+# ------------------------------------------------------------------ the typed cell
 
 
 @dataclass(frozen=True)
@@ -100,6 +239,7 @@ class JointsConfig:
 class LimitsConfig:
     ftrack_timeout_s: float
     run_time_s: float
+    contact_lost_time_s: float = 0.2  # FTRACK without contact after having had it: E_CONTACT_LOST
 
 
 @dataclass(frozen=True)
@@ -121,22 +261,37 @@ class Cell:
     joints: JointsConfig = JointsConfig()
 
 
-# ------------------------------------------------------------------ loading
+# ------------------------------------------------------------------ showing values
 
 
-def _default_tree() -> dict[str, Any]:
-    text = resources.files("rrl").joinpath("data/default.cell.toml").read_text(encoding="utf-8")
-    return tomllib.loads(text)
+def _number_text(value: float) -> str:
+    """A bound or a value as a user writes it: 100000, 0.001, 1e-05, -0.5."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if abs(value) < 10**20:
+            return str(value)
+        return f"{'-' if value < 0 else ''}an integer of {value.bit_length()} bits"
+    if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
+        return str(int(value))
+    return repr(float(value))
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    raw = read_user_file(path, "cell file")
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text (byte {exc.start})", file=str(path)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML: {exc}", file=str(path)) from None
+def _show(value: Any, depth: int = 0) -> str:
+    """A short TOML-like rendering of a value for a message (never huge, never recursing
+    more than two levels)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return _number_text(value)
+    if isinstance(value, str):
+        return repr(value if len(value) <= 40 else value[:40] + "...")
+    if isinstance(value, list):
+        if depth >= 2:
+            return "[...]"
+        items = [_show(v, depth + 1) for v in value[:6]]
+        return "[" + ", ".join(items + (["..."] if len(value) > 6 else [])) + "]"
+    if isinstance(value, dict):
+        return "{...}"
+    return type(value).__name__
 
 
 def _type_name(value: Any) -> str:
@@ -155,6 +310,85 @@ def _type_name(value: Any) -> str:
     return type(value).__name__
 
 
+# ------------------------------------------------------------------ reading layers
+
+
+def _default_tree() -> dict[str, Any]:
+    text = resources.files("rrl").joinpath("data/default.cell.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+# Strings, comments and brackets of TOML text, in the order they start; the nesting of
+# brackets outside strings and comments is the nesting of the values.
+_TOML_TOKENS = re.compile(
+    r'"""(?:\\.|[^\\])*?"""|\'\'\'.*?\'\'\'|"(?:\\.|[^"\\\n])*"|\'[^\'\n]*\'|#[^\n]*|[\[\]{}]', re.S
+)
+
+
+def _check_text_nesting(text: str, layer: str, key: str | None = None) -> None:
+    depth = 0
+    for token in _TOML_TOKENS.finditer(text):
+        c = token.group()
+        if c in "[{":
+            depth += 1
+            if depth > MAX_NESTING:
+                line = text.count("\n", 0, token.start()) + 1
+                where = f"line {line}: " if key is None else ""
+                raise ConfigError(f"{where}tables and arrays nested deeper than {MAX_NESTING} levels; "
+                                  "no cell value needs more than 4", file=layer, key=key)  # fmt: skip
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    name = str(path)
+    raw = read_user_file(path, "cell file")
+    if raw.startswith(_UTF8_BOM):  # as programs: editors on Windows write one
+        raw = raw[len(_UTF8_BOM):]
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not UTF-8 text (byte {exc.start})", file=name) from None
+    _check_text_nesting(text, name)
+    try:
+        tree = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML: {exc}", file=name) from None
+    except RecursionError:  # the text check above bounds the nesting; kept as a last guard
+        raise ConfigError(f"nested deeper than {MAX_NESTING} levels", file=name) from None
+    return _plain(tree, name, "")  # type: ignore[no-any-return]
+
+
+def _plain(value: Any, layer: str, key: str, depth: int = 0) -> Any:
+    """The value as plain TOML data (dict with string keys, list, str, bool, int, float),
+    nested at most MAX_NESTING deep: API overrides may hold tuples, numpy numbers, or a
+    list that contains itself."""
+    if depth > MAX_NESTING:
+        raise ConfigError(f"tables and arrays nested deeper than {MAX_NESTING} levels", file=layer, key=key or None)
+    if isinstance(value, (bool, str, int, float)):
+        return value
+    if isinstance(value, Mapping):
+        out: dict[str, Any] = {}
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise ConfigError(f"table keys are strings, got {_show(k)}", file=layer, key=key or None)
+            out[k] = _plain(v, layer, f"{key}.{k}" if key else k, depth + 1)
+        return out
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, layer, key, depth + 1) for v in value]
+    if isinstance(value, numbers.Integral) and not _is_boolish(value):
+        return int(value)
+    if isinstance(value, numbers.Real) and not _is_boolish(value):
+        return float(value)
+    if _is_boolish(value):
+        return bool(value)
+    return value  # dates and times of TOML: refused by the type check with their name
+
+
+def _is_boolish(value: Any) -> bool:
+    return isinstance(value, bool) or type(value).__name__ == "bool_"  # numpy.bool_
+
+
 def _same_kind(default: Any, value: Any) -> bool:
     if isinstance(default, bool) or isinstance(value, bool):
         return isinstance(default, bool) and isinstance(value, bool)
@@ -163,232 +397,393 @@ def _same_kind(default: Any, value: Any) -> bool:
     return isinstance(value, type(default)) or (isinstance(default, str) and isinstance(value, list))
 
 
-def _merge(base: dict[str, Any], layer: Mapping[str, Any], file: str, prefix: str = "") -> None:
-    """Merge ``layer`` into ``base`` in place, checking keys and types against ``base``."""
-    for key, value in layer.items():
+def _wanted(key: str, default: Any) -> str:
+    if key == "workpiece.profile":
+        return 'must be "paper" or a list of [x, h] points in mm'
+    bound = bound_for(key)
+    if isinstance(default, bool):
+        return "must be true or false"
+    if isinstance(default, int):
+        return "must be an integer" + (f" in {bound.text()}" if bound else "")
+    if isinstance(default, float):
+        return "must be a number" + (f" in {bound.text()}" if bound else "")
+    return f"must be {_type_name(default)}"
+
+
+class _Origins:
+    """The layer every value of the merged tree came from."""
+
+    def __init__(self) -> None:
+        self._of: dict[str, tuple[int, str]] = {}
+        self.spelled: dict[str, str] = {}  # "locations.P" -> "locations.p" as the layer wrote it
+
+    def as_written(self, key: str) -> str:
+        head, _, rest = key.partition(".")
+        name, dot, tail = rest.partition(".")
+        written = self.spelled.get(f"{head}.{name}")
+        return key if written is None else written + dot + tail
+
+    def set(self, key: str, rank: int, layer: str) -> None:
+        self._of[key] = (rank, layer)
+
+    def layer(self, key: str) -> str:
+        return self._of.get(key, (_RANK_DEFAULT, DEFAULT_CELL_NAME))[1]
+
+    def latest(self, *keys: str) -> str:
+        """Of several keys, the one set by the latest layer (the first on a tie)."""
+        return max(keys, key=lambda k: self._of.get(k, (_RANK_DEFAULT, ""))[0])
+
+    def note_tree(self, prefix: str, tree: Mapping[str, Any], rank: int, layer: str) -> None:
+        for k, v in tree.items():
+            if isinstance(v, dict):
+                self.note_tree(f"{prefix}{k}.", v, rank, layer)
+            else:
+                self.set(f"{prefix}{k}", rank, layer)
+
+
+def _tool_number(name: str, layer: str) -> int:
+    digits = name.lstrip("0")
+    if not (name.isascii() and name.isdigit()) or not digits or len(digits) > MAX_NUMBER_DIGITS:
+        raise ConfigError(f"tools are numbered from 1 to {10**MAX_NUMBER_DIGITS - 1}, as TCP n of a program: "
+                          "[tools.1], [tools.2], ...", file=layer, key=f"tools.{name}")  # fmt: skip
+    return int(digits)
+
+
+def _location_name(name: str, layer: str) -> str:
+    """The name a program uses for the location: a number without leading zeros, or an
+    identifier in upper case (programs are case-insensitive)."""
+    if name.isascii() and name.isdigit():
+        digits = name.lstrip("0") or "0"
+        if len(digits) <= MAX_NUMBER_DIGITS:
+            return digits
+    elif re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        return name.upper()
+    raise ConfigError(f"a location is named by a number of at most {MAX_NUMBER_DIGITS} digits or an identifier "
+                      "(ASCII letters, digits and _, not starting with a digit), as in a program",
+                      file=layer, key=f"locations.{name}")  # fmt: skip
+
+
+def _merge_open_table(
+    base: dict[str, Any], key: str, value: Any, rank: int, layer: str, origins: _Origins, template: dict[str, Any]
+) -> None:
+    if not isinstance(value, dict):
+        raise ConfigError(f"must be a table, got {_type_name(value)}", file=layer, key=key)
+    seen: dict[str, str] = {}
+    for name, entry in value.items():
+        canonical = str(_tool_number(name, layer)) if key == "tools" else _location_name(name, layer)
+        if canonical in seen:
+            raise ConfigError(f"'{seen[canonical]}' and '{name}' name the same {key[:-1]} {canonical}",
+                              file=layer, key=f"{key}.{name}")  # fmt: skip
+        seen[canonical] = name
+        dotted = f"{key}.{canonical}"
+        origins.spelled[dotted] = f"{key}.{name}"
+        if key == "tools":
+            if not isinstance(entry, dict):
+                raise ConfigError(f"must be a table, got {_type_name(entry)}", file=layer, key=dotted)
+            if canonical not in base[key]:  # a new tool: tool 1 of the built-in cell
+                base[key][canonical] = copy.deepcopy(template)
+            _merge(base[key][canonical], entry, rank, layer, origins, dotted + ".")
+        else:
+            base[key][canonical] = entry
+            origins.set(dotted, rank, layer)
+    limit = MAX_TOOLS if key == "tools" else MAX_LOCATIONS
+    if len(base[key]) > limit:
+        raise ConfigError(f"more than {limit} {key} in the cell", file=layer, key=key)
+
+
+def _merge(base: dict[str, Any], layer_tree: Mapping[str, Any], rank: int, layer: str, origins: _Origins,
+           prefix: str = "", template: dict[str, Any] | None = None) -> None:  # fmt: skip
+    """Merge one layer into ``base`` in place, checking keys and types against ``base``."""
+    for key, value in layer_tree.items():
         dotted = f"{prefix}{key}"
         if prefix == "" and key in _OPEN_TABLES:
-            if not isinstance(value, dict):
-                raise ConfigError(f"must be a table, got {_type_name(value)}", file=file, key=dotted)
-            if key == "tools":
-                for name, tool in value.items():
-                    if not isinstance(tool, dict):
-                        raise ConfigError("must be a table", file=file, key=f"tools.{name}")
-                    merged = copy.deepcopy(base["tools"].get(name, base["tools"]["1"]))
-                    _merge(merged, tool, file, f"tools.{name}.")
-                    base["tools"][name] = merged
-            else:
-                base[key].update(value)
+            _merge_open_table(base, key, value, rank, layer, origins, template or {})
             continue
         if dotted == "signals.input":
             if not isinstance(value, list):
-                raise ConfigError("must be an array of tables [[signals.input]]", file=file, key=dotted)
+                raise ConfigError("must be an array of tables [[signals.input]]", file=layer, key=dotted)
+            if len(value) > MAX_INPUTS:
+                raise ConfigError(f"more than {MAX_INPUTS} input signals", file=layer, key=dotted)
             base["input"] = value  # base is the [signals] table here
+            origins.set(dotted, rank, layer)
             continue
         if key not in base:
             known = ", ".join(sorted(base))
-            raise ConfigError(f"unknown key (known here: {known})", file=file, key=dotted)
+            raise ConfigError(f"unknown key (known here: {known})", file=layer, key=dotted)
         default = base[key]
         if isinstance(default, dict):
             if not isinstance(value, dict):
-                raise ConfigError(f"must be a table, got {_type_name(value)}", file=file, key=dotted)
-            _merge(default, value, file, dotted + ".")
+                raise ConfigError(f"must be a table, got {_type_name(value)}", file=layer, key=dotted)
+            _merge(default, value, rank, layer, origins, dotted + ".", template)
             continue
         if not _same_kind(default, value):
-            wanted = "a number" if isinstance(default, float) else _type_name(default)
-            raise ConfigError(f"must be {wanted}, got {_type_name(value)} ({value!r})", file=file, key=dotted)
+            raise ConfigError(f"{_wanted(dotted, default)}, got {_type_name(value)} ({_show(value)})",
+                              file=layer, key=dotted)  # fmt: skip
         base[key] = value
+        origins.set(dotted, rank, layer)
 
 
-def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> dict[str, Any]:
+def _set_dotted(dotted: str, value: Any, layer: str) -> dict[str, Any]:
     """A one-key layer ``{a: {b: value}}`` for the override ``a.b=value``."""
-    layer: dict[str, Any] = {}
-    node = layer
+    layer_tree: dict[str, Any] = {}
+    node = layer_tree
     parts = dotted.split(".")
     if not all(parts):
-        raise ConfigError("empty part in a dotted key", file="--set", key=dotted)
+        raise ConfigError("empty part in a dotted key", file=layer, key=dotted)
+    if len(parts) > MAX_NESTING:
+        raise ConfigError(f"more than {MAX_NESTING} parts; no cell key has more than 3", file=layer, key=dotted)
     for part in parts[:-1]:
         node = node.setdefault(part, {})
     node[parts[-1]] = value
-    return layer
+    return layer_tree
 
 
-def parse_override(text: str) -> tuple[str, Any]:
+def parse_override(text: str, layer: str = COMMAND_LINE_LAYER) -> tuple[str, Any]:
     """``key=value`` of ``--set``: the value is read as TOML (``true``, ``4``, ``[1, 2]``),
     or as a bare string when it is not valid TOML."""
     key, sep, value = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise UsageError(f"--set {text!r}: expected KEY=VALUE, e.g. --set workpiece.stiffness=4")
+        if layer == COMMAND_LINE_LAYER:
+            raise UsageError(f"--set {_show(text)}: expected KEY=VALUE, e.g. --set workpiece.stiffness=4")
+        raise UsageError(f"{layer} {_show(text)}: expected 'KEY=VALUE', e.g. 'workpiece.stiffness=4', "
+                         "or a (key, value) pair")
+    _check_text_nesting(value, layer, key)
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value.strip()
+    except RecursionError:
+        raise ConfigError(f"nested deeper than {MAX_NESTING} levels", file=layer, key=key) from None
     return key, parsed
 
 
 # ------------------------------------------------------------------ typed view
 
 
-def _numbers(value: Any, n: int | None, file: str, key: str) -> tuple[float, ...]:
-    if not isinstance(value, list) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
-        raise ConfigError(f"must be a list of numbers, got {value!r}", file=file, key=key)
-    if n is not None and len(value) != n:
-        raise ConfigError(f"must have {n} numbers, got {len(value)}", file=file, key=key)
-    if not all(math.isfinite(v) for v in value):
-        raise ConfigError("numbers must be finite", file=file, key=key)
-    return tuple(float(v) for v in value)
+class _Builder:
+    """Turns the merged tree into a Cell, every error naming the key's layer."""
 
+    def __init__(self, tree: dict[str, Any], origins: _Origins) -> None:
+        self.tree = tree
+        self.origins = origins
 
-def _positive(value: float, file: str, key: str, *, allow_zero: bool = False) -> float:
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigError(f"must be {bound}, got {value}", file=file, key=key)
-    return float(value)
+    def error(self, key: str, message: str, *, layer_of: str | None = None) -> ConfigError:
+        return ConfigError(message, file=self.origins.layer(layer_of or key), key=self.origins.as_written(key))
 
+    def number(self, key: str, value: Any, bound: Bound | None = None, *, layer_of: str | None = None) -> float:
+        bound = bound or bound_for(layer_of or key)
+        assert bound is not None, key
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"must be a number in {bound.text()}, got {_type_name(value)} ({_show(value)})",
+                             layer_of=layer_of)  # fmt: skip
+        if not bound.holds(value):  # NaN holds nowhere; a huge integer compares exactly
+            raise self.error(key, f"must be in {bound.text()}, got {_show(value)}", layer_of=layer_of)
+        return float(value)
 
-def _location_name(name: str, file: str) -> str:
-    text = name.strip().upper()
-    if text.isdigit():
-        return str(int(text))
-    if not text or not (text[0].isalpha() or text[0] == "_") or not all(c.isalnum() or c == "_" for c in text):
-        raise ConfigError("a location is named by a number or an identifier", file=file, key=f"locations.{name}")
-    return text
+    def integer(self, key: str, value: Any, bound: Bound, *, layer_of: str | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer in {bound.text()}, got {_type_name(value)} ({_show(value)})",
+                             layer_of=layer_of)  # fmt: skip
+        if not bound.holds(value):
+            raise self.error(key, f"must be in {bound.text()}, got {_show(value)}", layer_of=layer_of)
+        return value
 
+    def numbers(
+        self, key: str, value: Any, bounds: tuple[Bound, ...], *, what: str = "numbers",
+        names: tuple[str, ...] = (), prefix: str = "", layer_of: str | None = None,
+    ) -> tuple[float, ...]:  # fmt: skip
+        if not isinstance(value, list):
+            raise self.error(key, f"must be a list of {len(bounds)} {what}, got {_type_name(value)} ({_show(value)})",
+                             layer_of=layer_of)  # fmt: skip
+        if len(value) != len(bounds):
+            raise self.error(key, f"must have {len(bounds)} {what}, got {len(value)}", layer_of=layer_of)
+        out = []
+        for i, (v, bound) in enumerate(zip(value, bounds)):
+            name = prefix + (names[i] if names else f"element {i + 1}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise self.error(key, f"{name} must be a number in {bound.text()}, got {_type_name(v)} ({_show(v)})",
+                                 layer_of=layer_of)  # fmt: skip
+            if not bound.holds(v):
+                raise self.error(key, f"{name} must be in {bound.text()}, got {_show(v)}", layer_of=layer_of)
+            out.append(float(v))
+        return tuple(out)
 
-def _build(tree: dict[str, Any], file: str) -> Cell:
-    seed = tree["seed"]
-    tools: dict[int, Tool] = {}
-    for name, t in tree["tools"].items():
-        if not name.isdigit():
-            raise ConfigError("tools are numbered: [tools.1], [tools.2], ...", file=file, key=f"tools.{name}")
-        tools[int(name)] = Tool(
-            pose=_numbers(t["pose"], 6, file, f"tools.{name}.pose"),
-            mass_kg=_positive(t["mass"], file, f"tools.{name}.mass", allow_zero=True),
-            cog_mm=_numbers(t["cog"], 3, file, f"tools.{name}.cog"),  # type: ignore[arg-type]
-            face_radius_mm=_positive(t["face_radius"], file, f"tools.{name}.face_radius"),
+    def pose(self, key: str, value: Any) -> tuple[float, ...]:
+        return self.numbers(key, value, POSE_BOUNDS, what="numbers (x y z mm, roll pitch yaw deg)",
+                            names=("x", "y", "z", "roll", "pitch", "yaw"))
+
+    # -- sections
+
+    def tools(self) -> dict[int, Tool]:
+        tools: dict[int, Tool] = {}
+        for name, t in self.tree["tools"].items():
+            k = f"tools.{name}"
+            tools[int(name)] = Tool(
+                pose=self.pose(f"{k}.pose", t["pose"]),
+                mass_kg=self.number(f"{k}.mass", t["mass"]),
+                cog_mm=self.numbers(f"{k}.cog", t["cog"], (POSITION,) * 3, what="numbers (x y z mm)",
+                                    names=("x", "y", "z")),  # type: ignore[arg-type]
+                face_radius_mm=self.number(f"{k}.face_radius", t["face_radius"]),
+            )
+        return tools
+
+    def profile(self, value: Any) -> str | tuple[tuple[float, float], ...]:
+        key = "workpiece.profile"
+        if isinstance(value, str):
+            if value != "paper":
+                raise self.error(key, f'must be "paper" or a list of [x, h] points in mm, got {_show(value)}')
+            return value
+        if not 2 <= len(value) <= MAX_PROFILE_POINTS:
+            raise self.error(key, f"needs 2 to {MAX_PROFILE_POINTS} points [x, h] in mm, got {len(value)}")
+        points = [
+            self.numbers(key, p, (PROFILE_X, PROFILE_H), what="numbers [x, h] in mm", names=("x", "h"),
+                         prefix=f"point {i}: ")
+            for i, p in enumerate(value, start=1)
+        ]  # fmt: skip
+        for i, ((x0, h0), (x1, h1)) in enumerate(zip(points, points[1:]), start=2):
+            if x1 - x0 < MIN_PROFILE_SPACING_MM:
+                raise self.error(key, f"point {i}: x must increase by at least {MIN_PROFILE_SPACING_MM:g} mm "
+                                      f"from point {i - 1}, got {x0:g} then {x1:g}")  # fmt: skip
+            if abs(h1 - h0) > MAX_PROFILE_SLOPE * (x1 - x0):
+                raise self.error(key, f"points {i - 1} to {i} rise {h1 - h0:g} mm over {x1 - x0:g} mm: steeper than "
+                                      f"{MAX_PROFILE_SLOPE:g} mm per mm (84 deg), which the contact model does not "
+                                      "describe; spread the step over more x")  # fmt: skip
+        return tuple((p[0], p[1]) for p in points)
+
+    def sensor(self) -> SensorConfig:
+        s = self.tree["sensor"]
+        channels = s["channels"]
+        if not 1 <= len(channels) <= len(_WRENCH_COMPONENTS):
+            raise self.error("sensor.channels", f"needs 1 to 6 channels of {', '.join(_WRENCH_COMPONENTS)}, "
+                                                f"got {len(channels)}")  # fmt: skip
+        for c in channels:
+            if not isinstance(c, str) or c not in _WRENCH_COMPONENTS:
+                raise self.error("sensor.channels", f"channel {_show(c)} is not one of {', '.join(_WRENCH_COMPONENTS)}")
+        repeated = sorted({c for c in channels if channels.count(c) > 1})
+        if repeated:
+            raise self.error("sensor.channels", f"{repeated[0]!r} is measured by two channels: each channel "
+                                                "measures a different component")  # fmt: skip
+        range_n = self.number("sensor.range", s["range"])
+        range_nm = self.number("sensor.range_torque", s["range_torque"])
+        offsets = s["offset"]
+        if isinstance(offsets, list) and len(offsets) != len(channels):
+            key = self.origins.latest("sensor.offset", "sensor.channels")
+            raise self.error(key, f"sensor.offset has {len(offsets)} numbers "
+                                  f"(from {self.origins.layer('sensor.offset')}) for the {len(channels)} "
+                                  f"channel{'s' if len(channels) != 1 else ''} of sensor.channels "
+                                  f"(from {self.origins.layer('sensor.channels')}): give one offset per channel")
+        offset = self.numbers("sensor.offset", offsets, (OFFSET,) * len(channels))
+        for i, (c, v) in enumerate(zip(channels, offset), start=1):
+            range_key, full_scale, unit = ("sensor.range", range_n, "N") if c[0] == "f" else \
+                ("sensor.range_torque", range_nm, "Nm")  # fmt: skip
+            if abs(v) >= full_scale:
+                raise self.error(self.origins.latest("sensor.offset", range_key),
+                                 f"the offset of channel {i} ({c}), {v:g} {unit} "
+                                 f"(sensor.offset from {self.origins.layer('sensor.offset')}), is not inside its "
+                                 f"range, {range_key} = {full_scale:g} {unit} (from {self.origins.layer(range_key)}): "
+                                 "the channel would read full scale from the start")  # fmt: skip
+        return SensorConfig(
+            channels=tuple(channels),
+            offset=offset,
+            noise_n=self.number("sensor.noise", s["noise"]),
+            noise_nm=self.number("sensor.noise_torque", s["noise_torque"]),
+            resolution_n=self.number("sensor.resolution", s["resolution"]),
+            resolution_nm=self.number("sensor.resolution_torque", s["resolution_torque"]),
+            range_n=range_n,
+            range_nm=range_nm,
+            cross_coupling=self.number("sensor.cross_coupling", s["cross_coupling"]),
+            filter_pole_rad_s=self.number("sensor.filter_pole", s["filter_pole"]),
         )
-    locations = {
-        _location_name(name, file): _numbers(v, 6, file, f"locations.{name}") for name, v in tree["locations"].items()
-    }
-    w = tree["workpiece"]
-    profile = w["profile"]
-    if isinstance(profile, str):
-        if profile != "paper":
-            raise ConfigError('must be "paper" or a list of [x, h] points in mm', file=file, key="workpiece.profile")
-        profile_value: str | tuple[tuple[float, float], ...] = profile
-    else:
-        points = [_numbers(p, 2, file, "workpiece.profile") for p in profile]
-        if len(points) < 2 or any(b[0] <= a[0] for a, b in zip(points, points[1:])):
-            raise ConfigError("needs at least 2 points with increasing x", file=file, key="workpiece.profile")
-        profile_value = tuple((p[0], p[1]) for p in points)
-    workpiece = WorkpieceConfig(
-        pose=_numbers(w["pose"], 6, file, "workpiece.pose"),
-        profile=profile_value,
-        stiffness_n_per_mm=_positive(w["stiffness"], file, "workpiece.stiffness"),
-        stiffness_gradient_n_per_mm_per_mm=float(w["stiffness_gradient"]),
-        width_mm=_positive(w["width"], file, "workpiece.width"),
-        friction=_positive(w["friction"], file, "workpiece.friction", allow_zero=True),
-    )
-    s = tree["sensor"]
-    channels = tuple(s["channels"])
-    for c in channels:
-        if c not in _WRENCH_COMPONENTS:
-            raise ConfigError(f"channel {c!r} is not one of {', '.join(_WRENCH_COMPONENTS)}", file=file, key="sensor.channels")
-    sensor = SensorConfig(
-        channels=channels,
-        offset=_numbers(s["offset"], len(channels), file, "sensor.offset"),
-        noise_n=_positive(s["noise"], file, "sensor.noise", allow_zero=True),
-        noise_nm=_positive(s["noise_torque"], file, "sensor.noise_torque", allow_zero=True),
-        resolution_n=_positive(s["resolution"], file, "sensor.resolution", allow_zero=True),
-        resolution_nm=_positive(s["resolution_torque"], file, "sensor.resolution_torque", allow_zero=True),
-        range_n=_positive(s["range"], file, "sensor.range"),
-        range_nm=_positive(s["range_torque"], file, "sensor.range_torque"),
-        cross_coupling=_positive(s["cross_coupling"], file, "sensor.cross_coupling", allow_zero=True),
-        filter_pole_rad_s=_positive(s["filter_pole"], file, "sensor.filter_pole"),
-    )
-    f = tree["force"]
-    damping = float(f["damping"])
-    if not 0 < damping < 1:
-        raise ConfigError(f"must be between 0 and 1, got {damping}", file=file, key="force.damping")
-    forgetting = float(f["forgetting"])
-    if not 0 < forgetting <= 1:
-        raise ConfigError(f"must be in (0, 1], got {forgetting}", file=file, key="force.forgetting")
-    pi_zero = float(f["pi_zero"])
-    if not 0 <= pi_zero < 1:
-        raise ConfigError(f"must be in [0, 1), got {pi_zero}", file=file, key="force.pi_zero")
-    force = ForceConfig(
-        adaptive=f["adaptive"],
-        design_stiffness_n_per_mm=_positive(f["design_stiffness"], file, "force.design_stiffness"),
-        damping=damping,
-        pi_zero=pi_zero,
-        forgetting=forgetting,
-        speed_limit_mm_s=_positive(f["speed_limit"], file, "force.speed_limit"),
-        speed_limit_rot_deg_s=_positive(f["speed_limit_rot"], file, "force.speed_limit_rot"),
-        contact_threshold_n=_positive(f["contact_threshold"], file, "force.contact_threshold"),
-        contact_speed_limit_mm_s=_positive(f["contact_speed_limit"], file, "force.contact_speed_limit"),
-        max_contact_force_n=_positive(f["max_contact_force"], file, "force.max_contact_force"),
-    )
-    c = tree["controller"]
-    controller = ControllerConfig(
-        calibrate_time_s=_positive(c["calibrate_time"], file, "controller.calibrate_time"),
-        max_tracking_error_mm=_positive(c["max_tracking_error"], file, "controller.max_tracking_error"),
-        fine_contact=c["fine_contact"],
-    )
-    lim = tree["limits"]
-    limits = LimitsConfig(
-        ftrack_timeout_s=_positive(lim["ftrack_timeout"], file, "limits.ftrack_timeout"),
-        run_time_s=_positive(lim["run_time"], file, "limits.run_time"),
-    )
-    j = tree["joints"]
-    joints = JointsConfig(
-        coulomb_friction_nm=_positive(j["coulomb_friction"], file, "joints.coulomb_friction", allow_zero=True),
-        backlash_deg=_positive(j["backlash"], file, "joints.backlash", allow_zero=True),
-    )
-    inputs = tuple(_input_signal(i, entry, file) for i, entry in enumerate(tree.get("signals", {}).get("input", [])))
-    return Cell(
-        source=file,
-        seed=seed,
-        home_deg=_numbers(tree["robot"]["home"], 6, file, "robot.home"),
-        tools=tools,
-        locations=locations,
-        workpiece=workpiece,
-        sensor=sensor,
-        force=force,
-        controller=controller,
-        limits=limits,
-        inputs=inputs,
-        data=tree,
-        joints=joints,
-    )
 
+    def input_signal(self, index: int, entry: Any) -> InputSignal:
+        key = f"signals.input[{index}]"
+        layer = "signals.input"
+        if not isinstance(entry, dict):
+            raise self.error(key, "must be a table with 'signal' and 'at_time' or 'workpiece_x'", layer_of=layer)
+        unknown = set(entry) - {"signal", "on", "at_time", "workpiece_x"}
+        if unknown:
+            raise self.error(key, f"unknown key {sorted(unknown)[0]!r} (known: signal, on, at_time, workpiece_x)",
+                             layer_of=layer)  # fmt: skip
+        if "signal" not in entry:
+            raise self.error(key, "needs 'signal', the input number", layer_of=layer)
+        signal = self.integer(f"{key}.signal", entry["signal"], SIGNAL_NUMBER, layer_of=layer)
+        on = entry.get("on", True)
+        if not isinstance(on, bool):
+            raise self.error(f"{key}.on", "must be true or false", layer_of=layer)
+        at_time = entry.get("at_time")
+        at_x = entry.get("workpiece_x")
+        if (at_time is None) == (at_x is None):
+            raise self.error(key, "give exactly one of 'at_time' (s) or 'workpiece_x' (mm)", layer_of=layer)
+        return InputSignal(
+            signal=signal,
+            on=on,
+            at_time_s=None if at_time is None else self.number(
+                f"{key}.at_time", at_time, BOUNDS["signals.input.at_time"], layer_of=layer),
+            workpiece_x_mm=None if at_x is None else self.number(
+                f"{key}.workpiece_x", at_x, BOUNDS["signals.input.workpiece_x"], layer_of=layer),
+        )  # fmt: skip
 
-def _input_signal(index: int, entry: Any, file: str) -> InputSignal:
-    key = f"signals.input[{index}]"
-    if not isinstance(entry, dict):
-        raise ConfigError("must be a table with 'signal' and 'at_time' or 'workpiece_x'", file=file, key=key)
-    unknown = set(entry) - {"signal", "on", "at_time", "workpiece_x"}
-    if unknown:
-        raise ConfigError(f"unknown key {sorted(unknown)[0]!r} (known: signal, on, at_time, workpiece_x)", file=file, key=key)
-    signal = entry.get("signal")
-    if isinstance(signal, bool) or not isinstance(signal, int) or signal < 0:
-        raise ConfigError("'signal' must be an input number >= 0", file=file, key=key)
-    on = entry.get("on", True)
-    if not isinstance(on, bool):
-        raise ConfigError("'on' must be true or false", file=file, key=key)
-    at_time = entry.get("at_time")
-    at_x = entry.get("workpiece_x")
-    if (at_time is None) == (at_x is None):
-        raise ConfigError("give exactly one of 'at_time' (s) or 'workpiece_x' (mm)", file=file, key=key)
-    for name, v in (("at_time", at_time), ("workpiece_x", at_x)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
-            raise ConfigError(f"'{name}' must be a number", file=file, key=key)
-    return InputSignal(
-        signal=signal,
-        on=on,
-        at_time_s=None if at_time is None else float(at_time),
-        workpiece_x_mm=None if at_x is None else float(at_x),
-    )
+    def build(self, source: str) -> Cell:
+        tree = self.tree
+        seed = self.integer("seed", tree["seed"], BOUNDS["seed"])
+        tools = self.tools()
+        locations = {name: self.pose(f"locations.{name}", v) for name, v in tree["locations"].items()}
+        w = tree["workpiece"]
+        workpiece = WorkpieceConfig(
+            pose=self.pose("workpiece.pose", w["pose"]),
+            profile=self.profile(w["profile"]),
+            stiffness_n_per_mm=self.number("workpiece.stiffness", w["stiffness"]),
+            stiffness_gradient_n_per_mm_per_mm=self.number("workpiece.stiffness_gradient", w["stiffness_gradient"]),
+            width_mm=self.number("workpiece.width", w["width"]),
+            friction=self.number("workpiece.friction", w["friction"]),
+        )
+        f = tree["force"]
+        force = ForceConfig(
+            adaptive=f["adaptive"],
+            design_stiffness_n_per_mm=self.number("force.design_stiffness", f["design_stiffness"]),
+            damping=self.number("force.damping", f["damping"]),
+            pi_zero=self.number("force.pi_zero", f["pi_zero"]),
+            forgetting=self.number("force.forgetting", f["forgetting"]),
+            speed_limit_mm_s=self.number("force.speed_limit", f["speed_limit"]),
+            speed_limit_rot_deg_s=self.number("force.speed_limit_rot", f["speed_limit_rot"]),
+            contact_threshold_n=self.number("force.contact_threshold", f["contact_threshold"]),
+            contact_speed_limit_mm_s=self.number("force.contact_speed_limit", f["contact_speed_limit"]),
+            max_contact_force_n=self.number("force.max_contact_force", f["max_contact_force"]),
+        )
+        c = tree["controller"]
+        controller = ControllerConfig(
+            calibrate_time_s=self.number("controller.calibrate_time", c["calibrate_time"]),
+            max_tracking_error_mm=self.number("controller.max_tracking_error", c["max_tracking_error"]),
+            fine_contact=c["fine_contact"],
+        )
+        lim = tree["limits"]
+        limits = LimitsConfig(
+            ftrack_timeout_s=self.number("limits.ftrack_timeout", lim["ftrack_timeout"]),
+            run_time_s=self.number("limits.run_time", lim["run_time"]),
+            contact_lost_time_s=self.number("limits.contact_lost_time", lim["contact_lost_time"]),
+        )
+        j = tree["joints"]
+        joints = JointsConfig(
+            coulomb_friction_nm=self.number("joints.coulomb_friction", j["coulomb_friction"]),
+            backlash_deg=self.number("joints.backlash", j["backlash"]),
+        )
+        inputs = tuple(self.input_signal(i, e) for i, e in enumerate(tree.get("signals", {}).get("input", [])))
+        return Cell(
+            source=source,
+            seed=seed,
+            home_deg=self.numbers("robot.home", tree["robot"]["home"], (ANGLE,) * 6),
+            tools=tools,
+            locations=locations,
+            workpiece=workpiece,
+            sensor=self.sensor(),
+            force=force,
+            controller=controller,
+            limits=limits,
+            inputs=inputs,
+            data=tree,
+            joints=joints,
+        )
 
 
 # ------------------------------------------------------------------ public
@@ -396,21 +791,45 @@ def _input_signal(index: int, entry: Any, file: str) -> InputSignal:
 
 def default_cell() -> Cell:
     """The built-in cell: the paper's deburring task."""
-    return _build(_default_tree(), DEFAULT_CELL_NAME)
+    return load_cell()
 
 
-def load_cell(path: str | Path | None = None, overrides: Iterable[str | tuple[str, Any]] = ()) -> Cell:
-    """The default cell, overlaid with the file at ``path`` (if any), then ``overrides``
-    (``"key=value"`` strings or ``(key, value)`` pairs)."""
+Override = str | tuple[str, Any] | Setting
+
+
+def load_cell(path: str | Path | None = None, overrides: Iterable[Override] | Mapping[str, Any] = ()) -> Cell:
+    """The default cell, overlaid with the file at ``path`` (if any), then ``overrides``:
+    :class:`Setting` (the layer named in it, ``--set`` from :func:`command_line_overrides`),
+    or ``"key=value"`` strings and ``(key, value)`` pairs, which are ``overrides=`` of the
+    Python API.
+
+    The one way a cell is read: ``rrl check``, ``rrl run``, ``rrl repl`` and ``rrl.run``
+    all come here (through :func:`cell_for_program`). Raises ConfigError (exit 1) for a
+    bad value, naming its layer, key and allowed range; UsageError (exit 2) for a file
+    that cannot be read."""
     tree = _default_tree()
+    origins = _Origins()
+    origins.note_tree("", tree, _RANK_DEFAULT, DEFAULT_CELL_NAME)
+    template = copy.deepcopy(tree["tools"]["1"])
     name = DEFAULT_CELL_NAME
     if path is not None:
         name = str(path)
-        _merge(tree, _read_toml(Path(path)), name)
-    for item in overrides:
-        key, value = parse_override(item) if isinstance(item, str) else item
-        _merge(tree, _set_dotted(tree, key, value), "--set")
-    return _build(tree, name)
+        _merge(tree, _read_toml(Path(path)), _RANK_FILE, name, origins, template=template)
+    items = list(overrides.items()) if isinstance(overrides, Mapping) else overrides
+    for item in items:
+        if isinstance(item, Setting):
+            key, value, layer = item
+        elif isinstance(item, str):
+            key, value = parse_override(item, API_LAYER)
+            layer = API_LAYER
+        elif isinstance(item, (tuple, list)) and len(item) == 2 and isinstance(item[0], str):
+            (key, value), layer = item, API_LAYER
+        else:
+            raise UsageError(f"{API_LAYER} {_show(item)}: an override is 'KEY=VALUE' or a (key, value) pair "
+                             "with a dotted key, e.g. ('workpiece.stiffness', 4)")  # fmt: skip
+        plain = _plain(value, layer, key)
+        _merge(tree, _set_dotted(key, plain, layer), _RANK_OVERRIDE, layer, origins, template=template)
+    return _Builder(tree, origins).build(name)
 
 
 def cell_path_for(program: str | Path | None, cell: str | Path | None = None) -> Path | None:
@@ -425,6 +844,9 @@ def cell_path_for(program: str | Path | None, cell: str | Path | None = None) ->
 
 
 def cell_for_program(
-    program: str | Path | None, cell: str | Path | None = None, overrides: Iterable[str | tuple[str, Any]] = ()
+    program: str | Path | None, cell: str | Path | None = None, overrides: Iterable[Override] | Mapping[str, Any] = ()
 ) -> Cell:
+    """The cell ``rrl check`` and ``rrl run`` use for ``program``: :func:`cell_path_for`,
+    read by :func:`load_cell`. Callers make no checks of their own on the path, so both
+    commands say the same about a missing file, a directory or /dev/null."""
     return load_cell(cell_path_for(program, cell), overrides)

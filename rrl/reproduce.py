@@ -21,8 +21,7 @@ import numpy as np
 import rrl
 from rrl.cell import default_cell
 from rrl.control.design import design_force_loop
-
-BAND = 0.05  # "within 5 % of the desired force"
+from rrl.control.settling import BAND, outside_band, settle_index
 PRESS_FORCE_N = 50.0
 DEBURR_FORCE_N = 70.0
 DEBURR_FTRACK_LINE = 13  # line of FTRACK in programs/deburr.rrl
@@ -88,13 +87,6 @@ class ForceMetrics:
         return self.settle_mean_s is not None and self.liftoffs_after_settle_mean == 0
 
 
-def _settle_index(f: np.ndarray, desired: float, tol: float, i0: int) -> int | None:
-    out = np.abs(f - desired) > tol
-    out[:i0] = True
-    last_out = int(np.flatnonzero(out)[-1]) if out.any() else -1
-    return last_out + 1 if last_out + 1 < len(f) else None
-
-
 def force_metrics(rows: Mapping[str, np.ndarray], desired: float, axis: str = "y", band: float = BAND) -> ForceMetrics:
     """Measures of one FTRACK's force in direction ``axis`` (true force: ``f_contact``)."""
     t, f, contact = rows["t"], rows["f_contact"], rows["contact"]
@@ -105,19 +97,16 @@ def force_metrics(rows: Mapping[str, np.ndarray], desired: float, axis: str = "y
         return ForceMetrics(desired, None, None, 0.0, 0, 0, math.nan, math.nan, 0.0, 0.0, float(kf[-1]), t=t, force=f)
     i0 = int(np.argmax(touched))
     t0 = float(t[i0])
-    tol = band * abs(desired)
-    out = np.abs(f - desired) > tol
-    out[:i0] = True
-    last_out = int(np.flatnonzero(out)[-1]) if out.any() else -1
-    settle_i = last_out + 1 if last_out + 1 < len(t) else None
+    out = outside_band(f, desired, band)
+    settle_i = settle_index(out, i0)
     liftoff = np.flatnonzero(np.diff(contact) < 0) + 1  # first sample without contact
     liftoffs = int(np.count_nonzero(liftoff > i0))
     after1 = t >= t0 + 1.0
-    frac = float(np.mean(~out[after1])) if after1.any() else 0.0
-    sensor_frac = float(np.mean(np.abs(measured[after1] - desired) <= tol)) if after1.any() else 0.0
+    frac = float(np.mean(~out[after1])) if after1.any() else 0.0  # after1 starts after i0
+    sensor_frac = float(np.mean(~outside_band(measured[after1], desired, band))) if after1.any() else 0.0
     n = 10  # 0.1 s causal running mean
     mean_f = np.convolve(f, np.ones(n) / n)[: len(f)]
-    settle_m = _settle_index(mean_f, desired, tol, min(i0 + n, len(f) - 1))
+    settle_m = settle_index(outside_band(mean_f, desired, band), min(i0 + n, len(f) - 1))
     settle_mean_s = None if settle_m is None else float(t[settle_m] - t0)
     lift_after_mean = liftoffs if settle_m is None else int(np.count_nonzero(liftoff > settle_m))
     rms = float(np.sqrt(np.mean((f[after1] - desired) ** 2))) if after1.any() else math.nan
@@ -139,10 +128,8 @@ def gain_settle_s(rows: Mapping[str, np.ndarray], target: float, band: float = B
     if not (contact > 0).any():
         return None
     i0 = int(np.argmax(contact > 0))
-    out = np.abs(kf - target) > band * target
-    out[:i0] = True
-    last = int(np.flatnonzero(out)[-1])
-    return None if last + 1 >= len(t) else float(t[last + 1] - t[i0])
+    settled = settle_index(outside_band(kf, target, band), i0)
+    return None if settled is None else float(t[settled] - t[i0])
 
 
 # ------------------------------------------------------------------ scenarios

@@ -193,14 +193,16 @@ class Controller:
             if self.stop_requested:
                 self.stop_requested = False
                 raise StopRequested()
+            # Checked before every period, not only while a motion is unfinished: many
+            # short statements use up robot time as surely as one long one.
+            if self.tick >= limit_ticks:
+                raise self.fault("E_TIMEOUT", f"the program ran past the cell's time limit of {self.cell.limits.run_time_s:g} s")
             self._advance_plant_to_next_main_tick()
             self._main_cpu_begin()
             done = motion.tick(self)
             self._main_cpu_end()
             if done:
                 return
-            if self.tick >= limit_ticks:
-                raise self.fault("E_TIMEOUT", f"the program ran past the cell's time limit of {self.cell.limits.run_time_s:g} s")
 
     # ------------------------------------------------------------ plant and axis computer
 

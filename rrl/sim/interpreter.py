@@ -22,7 +22,6 @@ from rrl.sim.controller import Controller
 
 # A program that loops without moving never advances robot time; this bounds it.
 MAX_STATEMENTS = 1_000_000
-SETTLED_FRACTION = 0.05  # the FTRACK summary starts when every force is within 5 % of its target
 
 
 @dataclass(frozen=True)
@@ -40,56 +39,49 @@ class DirectionSummary:
 
 @dataclass(frozen=True)
 class FtrackSummary:
-    """Forces of one FTRACK over its settled part (from ``settled_s`` to ``end_s``)."""
+    """Forces of one FTRACK over its settled part (from ``settled_s`` to ``end_s``; the
+    settling rule is rrl.control.settling's: within 5 % from then to the end)."""
 
     line: int
     start_s: float
     end_s: float
-    settled_s: float | None  # None: the forces never settled within 5 %
+    settled_s: float | None  # None: the forces did not stay within 5 % up to the end
     directions: tuple[DirectionSummary, ...]
+    contact_lost: int = 0  # times the tool left the work after its first contact
 
     def text(self) -> str:
         head = f"FTRACK line {self.line}: {self.start_s:.3f} s to {self.end_s:.3f} s"
         if self.settled_s is None:
-            head += ", never within 5 % of the desired force; over the whole FTRACK:"
+            head += ", never settled (within 5 % of the desired force to its end); over the whole FTRACK:"
         else:
-            head += f", settled at {self.settled_s:.3f} s; after settling:"
+            head += f", settled at {self.settled_s:.3f} s (within 5 % from then to its end); after settling:"
         rows = [head]
         for d in self.directions:
             rows.append(
                 f"  {d.direction:<5} desired {d.desired:8.3f} {d.unit:<2}  mean {d.mean:8.3f} {d.unit:<2}"
                 f"  mean error {d.mean_error:+8.3f} {d.unit:<2}  rms error {d.rms_error:7.3f} {d.unit}"
             )
+        if self.contact_lost:
+            rows.append(f"  contact lost {self.contact_lost} time{'s' if self.contact_lost != 1 else ''} after the first contact")
         return "\n".join(rows)
 
 
 def summarise_ftrack(line: int, motion: motions.ForceTrack, start_s: float, end_s: float) -> FtrackSummary | None:
-    """The force summary of an FTRACK; None when it controlled no force."""
-    mask = motion.selection.force_mask
-    idx = np.flatnonzero(mask)
+    """The force summary of an FTRACK (measured forces); None when it controlled no force."""
+    idx = np.flatnonzero(motion.selection.force_mask)
     if idx.size == 0:
         return None
-    if not motion.samples:
-        return FtrackSummary(line, start_s, end_s, None, ())
-    times = np.array([t for t, _ in motion.samples])
-    measured = np.array([m for _, m in motion.samples])[:, idx]
-    desired = motion.values[idx]
-    # Settled: every force with a nonzero target within 5 % of it (torques aimed at 0
-    # have no relative band and follow the forces).
-    nonzero = np.abs(desired) > 1e-12
-    if nonzero.any():
-        ok = np.all(np.abs(measured[:, nonzero] - desired[nonzero]) <= SETTLED_FRACTION * np.abs(desired[nonzero]), axis=1)
-        first = int(np.argmax(ok)) if ok.any() else None
-    else:
-        first = 0
-    window = measured if first is None else measured[first:]
-    rms = np.sqrt(np.mean((window - desired) ** 2, axis=0))
+    stats = motion.stats
+    if stats is None or stats.samples == 0:
+        return FtrackSummary(line, start_s, end_s, None, (), motion.contact_losses)
+    settled = stats.settled_s
+    part = settled is not None
+    means, rms = stats.means(part), stats.rms_errors(part)
     dirs = tuple(
-        DirectionSummary(DIRECTIONS[i], FORCE_UNITS[i], float(desired[j]), float(window[:, j].mean()), float(rms[j]))
+        DirectionSummary(DIRECTIONS[i], FORCE_UNITS[i], float(motion.values[i]), means[j], rms[j])
         for j, i in enumerate(idx)
     )
-    settled = None if first is None else float(times[first])
-    return FtrackSummary(line, start_s, end_s, settled, dirs)
+    return FtrackSummary(line, start_s, end_s, settled, dirs, motion.contact_losses)
 
 
 @dataclass
@@ -240,8 +232,10 @@ class Interpreter:
             raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
         until_signal = s.until.signal if isinstance(s.until, ast.UntilSignal) else None
         until_s = self.value(s.until.seconds) if isinstance(s.until, ast.UntilTime) else None
+        limits = c.cell.limits
         motion = motions.ForceTrack(
-            c.selection, np.array(self.values(s.values)), until_signal, until_s, c.cell.limits.ftrack_timeout_s
+            c.selection, np.array(self.values(s.values)), until_signal, until_s, limits.ftrack_timeout_s,
+            limits.contact_lost_time_s,
         )
         start = c.time_s
         try:

@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrl.control.force import DIRECTION_COMPONENT, Selection
+from rrl.control.settling import SettlingStatistics
 from rrl.robot.pose import MM, PoseInterpolation, move_in_tool, tool_frame_motion
 from rrl.sim.clock import MAIN_PERIOD_S
 from rrl.sim.controller import Controller
-from rrl.sim.trajectory import Profile
+from rrl.sim.trajectory import RAMP_S, Profile
 
 
 @dataclass
@@ -107,12 +108,35 @@ class Calibrate:
         return True
 
 
+_RAMP_PERIODS = round(RAMP_S / MAIN_PERIOD_S)  # an FTRACK's speed ramp in whole 10 ms periods
+
+
+def _ramp_travel(t_s: float) -> float:
+    """Integral of the sin^2 speed ramp of the trajectory generator from 0 to ``t_s``
+    (in seconds at full speed): the distance, per unit speed, covered while ramping."""
+    t = min(max(t_s, 0.0), RAMP_S)
+    return t / 2.0 - RAMP_S / (2.0 * math.pi) * math.sin(math.pi * t / RAMP_S)
+
+
 @dataclass
 class ForceTrack:
     """FTRACK: programmed velocities in position directions, the PI force law in force ones.
 
-    ``until_signal``: input number that ends it (when on); ``until_s``: duration.
-    Without a condition it runs until the cell's FTRACK time limit (E_TIMEOUT).
+    ``until_signal``: input number that ends it (when on); ``until_s``: duration. An
+    FTRACK without a condition, or waiting for a signal, gives up after ``timeout_s``
+    (E_TIMEOUT); one with a duration is bounded by the program's run time only.
+
+    The position directions' speeds ramp up over the trajectory generator's sin^2 ramp
+    (RAMP_S, as a MOVES starts) and, once the end condition holds, down again the same
+    way while the force loop goes on: the FTRACK ends when they are at rest. A pure
+    press (no programmed speed) ends at its condition.
+
+    Contact is held while the force law senses it in a translational force direction (a
+    measured force above its contact threshold) with the whole tool face over the part
+    (Workpiece.face_over_part: overhanging an end, the pressure cannot be centred on the
+    TCP and the torque loops tilt the tool over the edge without end). Having held it,
+    an FTRACK that does not for ``contact_lost_s`` stops with E_CONTACT_LOST, naming
+    where the tool left the work.
     """
 
     selection: Selection
@@ -120,13 +144,26 @@ class ForceTrack:
     until_signal: int | None
     until_s: float | None
     timeout_s: float
+    contact_lost_s: float = math.inf
     elapsed_s: float = 0.0
     started: bool = False
-    samples: list[tuple[float, np.ndarray]] = field(default_factory=list)  # (t, measured) for the summary
+    stats: SettlingStatistics | None = None  # the forces measured, for the summary
+    contact_losses: int = 0  # true contact lost after the first contact (the summary)
+    _touched: bool = False  # true contact seen
+    _in_contact: bool = False
+    _held: bool = False  # contact held since the start (see the docstring)
+    _free_s: float = 0.0  # time since contact was last held
+    _lost_by_force: bool = True  # the force went (else the face overhung the part)
+    _last_contact_pose: np.ndarray | None = None
+    _ramp_periods: int = 0  # position on the speed ramp: 0 at rest .. _RAMP_PERIODS at full speed
+    _stopping: bool = False
     _previous_pose: np.ndarray | None = None
     _travel: list[float] = field(default_factory=lambda: [0.0] * 6)  # actual motion, tool frame, integrated
     _mask: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=bool))
-    _position_step: list[float] = field(default_factory=lambda: [0.0] * 6)  # per 10 ms, m / rad
+    _force_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    _translational: list[int] = field(default_factory=list)
+    _velocity: list[float] = field(default_factory=lambda: [0.0] * 6)  # programmed, m/s / rad/s
+    _moves: bool = False
 
     def tick(self, c: Controller) -> bool:
         if not self.started:
@@ -134,7 +171,11 @@ class ForceTrack:
             c.force_law.start(self.selection, np.where(mask, self.values, 0.0))
             c.adaptation.reset()
             velocity = np.where(mask, 0.0, self.values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
-            self._position_step = (velocity * MAIN_PERIOD_S).tolist()
+            self._velocity = velocity.tolist()
+            self._moves = bool(np.any(velocity != 0.0))
+            self._force_index = np.flatnonzero(mask)
+            self._translational = [i for i in range(3) if mask[i]]
+            self.stats = SettlingStatistics(self.values[self._force_index])
             self._previous_pose = c.T_act
             self.started = True
         mask = self._mask
@@ -148,22 +189,82 @@ class ForceTrack:
         gains = c.adaptation.update(measured, self._travel, mask)
         if c.adaptation.active:
             c.force_law.set_gains(gains)
-        if self.until_signal is not None and c.inputs.get(self.until_signal, False):
-            return True
-        if self.until_s is not None and self.elapsed_s >= self.until_s - 1e-9:
-            return True
-        if self.elapsed_s >= self.timeout_s:
+        if not self._stopping and self._end_condition(c):
+            if not self._moves or self._ramp_periods == 0:
+                return True
+            self._stopping = True
+        if self.until_s is None and self.elapsed_s >= self.timeout_s:
             what = f"input {self.until_signal} never came on" if self.until_signal is not None else "no end condition"
             raise c.fault("E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout")
         increment = c.force_law.step(c.channels).tolist()
+        self._watch_contact(c)
+        scale = self._advance_ramp()
         twist = [0.0] * 6
-        for i, (k, p) in enumerate(zip(DIRECTION_COMPONENT, self._position_step)):
-            twist[k] = p + increment[i]
+        for i, (k, v) in enumerate(zip(DIRECTION_COMPONENT, self._velocity)):
+            twist[k] = v * scale + increment[i]
         c.T_cmd = move_in_tool(c.T_cmd, twist)
         c.q_cmd = c.solve(c.T_cmd, fast=True, step=twist)
-        self.samples.append((c.time_s, measured))
+        assert self.stats is not None
+        self.stats.add(c.time_s, measured[self._force_index])
         self.elapsed_s += MAIN_PERIOD_S
-        return False
+        return self._stopping and self._ramp_periods == 0
+
+    def _end_condition(self, c: Controller) -> bool:
+        if self.until_signal is not None and c.inputs.get(self.until_signal, False):
+            return True
+        return self.until_s is not None and self.elapsed_s >= self.until_s - 1e-9
+
+    def _advance_ramp(self) -> float:
+        """Seconds at full speed that this 10 ms period's motion in the position
+        directions amounts to (MAIN_PERIOD_S at cruise, less on the ramps)."""
+        if not self._moves:
+            return 0.0
+        k = self._ramp_periods
+        if self._stopping:
+            self._ramp_periods = max(0, k - 1)
+        elif k >= _RAMP_PERIODS:
+            return MAIN_PERIOD_S
+        else:
+            self._ramp_periods = k + 1
+        return abs(_ramp_travel(self._ramp_periods * MAIN_PERIOD_S) - _ramp_travel(k * MAIN_PERIOD_S))
+
+    def _watch_contact(self, c: Controller) -> None:
+        """The summary's count of true contact losses, and E_CONTACT_LOST on the force
+        law's sensed contact."""
+        touching = c.contact.in_contact
+        if touching and not self._touched:
+            self._touched = True
+        elif self._in_contact and not touching:
+            self.contact_losses += 1
+        self._in_contact = touching
+        if not self._translational:
+            return  # a torque cannot tell free space from contact
+        free = c.force_law.free_space
+        sensed = not all(free[i] for i in self._translational)
+        if sensed and c.workpiece.face_over_part(c.T_act):
+            self._held = True
+            self._free_s = 0.0
+            self._last_contact_pose = c.T_act
+            return
+        if not self._held:
+            return  # still approaching
+        if self._free_s == 0.0:
+            self._lost_by_force = not sensed
+        self._free_s += MAIN_PERIOD_S
+        if self._free_s >= self.contact_lost_s - 1e-9:
+            raise c.fault("E_CONTACT_LOST", self._lost_message(c))
+
+    def _lost_message(self, c: Controller) -> str:
+        pose = self._last_contact_pose if self._last_contact_pose is not None else c.T_act
+        where = " ".join(f"{round(v / MM, 1) + 0.0:.1f}" for v in pose[:3, 3])
+        at = f"at [{where}] mm (workpiece x {c.workpiece.along_x_mm(pose):.1f} mm)"
+        within = f"{self.contact_lost_s:g} s (limits.contact_lost_time)"
+        if self._lost_by_force:
+            return (
+                f"contact lost {at}: no force above the contact threshold "
+                f"({c.force_law.contact_threshold_n:g} N) for {within}"
+            )
+        return f"the tool ran off the part {at}: its face overhung the part's end or side for {within}"
 
 
 @dataclass

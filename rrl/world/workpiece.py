@@ -283,6 +283,24 @@ class Workpiece:
         a0, a1, a2, a3 = self._wb_rows[0]
         return float(a0 * tcp[0, 3] + a1 * tcp[1, 3] + a2 * tcp[2, 3] + a3) / MM
 
+    def face_over_part(self, tcp: np.ndarray) -> bool:
+        """Whether the whole tool face lies over the part (every face point within its
+        ends along X and its sides across): where the pressure on the face can be
+        centred on the TCP. Overhanging an end or a side, it cannot, and the zero-torque
+        loops tilt the tool over the edge without end."""
+        T_wt = self._in_workpiece(tcp)
+        u, v = self._u_axis, self._v_axis
+        ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
+        ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
+        x_min, x_max = self._x0, self._x0 + self._n_seg / self._inv_dx
+        half_width = self._half_width
+        for pu, pv in self._face_uv:
+            if not x_min <= ax_u * pu + ax_v * pv + tx <= x_max:
+                return False
+            if abs(ay_u * pu + ay_v * pv + ty) > half_width:
+                return False
+        return True
+
     def _in_workpiece(self, tcp: np.ndarray) -> list[list[float]]:
         """Rows 0..2 of T_wb @ tcp (the tool frame in W) as floats: 36 multiply-adds on
         floats cost less than the numpy product and its conversion to lists."""
