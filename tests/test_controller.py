@@ -212,5 +212,52 @@ def test_restarted_keeps_the_robots_settings_and_starts_clock_and_calibration_af
     assert new.tool_number == 2 and np.array_equal(new.tool, c.tool)
     assert new.speed_percent == 40.0 and new.outputs == {2: True}
     assert set(new.locations) == set(c.locations) and new.locations["7"] is not c.locations["7"]
-    assert new.time_s == 0.0 and not new.calibrated and new.log_rows == []
+    assert new.time_s == 0.0 and not new.calibrated and len(new.log_rows) == 0
     np.testing.assert_array_equal(new.home_q, c.home_q)  # HOME stays the cell's home
+
+
+def _log_row(i: int) -> tuple:
+    T = np.eye(4)
+    T[0, 3] = i * 1e-3
+    return (i * MAIN_TICKS, 1, T, np.full(6, float(i)), np.array([float(i), 0.0, 0.0]), float(i), True, np.zeros(6))
+
+
+def test_log_store_is_bounded_and_covers_the_whole_run() -> None:
+    import tracemalloc
+
+    from rrl.sim.controller import LogStore
+
+    def fill(samples: int) -> tuple[LogStore, int]:
+        store = LogStore(3, max_rows=2_048, chunk_rows=256)
+        tracemalloc.start()
+        for i in range(samples):
+            store.append(_log_row(i))
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        return store, peak
+
+    short, peak_short = fill(20_000)
+    long, peak_long = fill(80_000)  # four times the run
+    for store, samples in ((short, 20_000), (long, 80_000)):
+        rows = store.array()
+        assert len(rows) <= 2_048 and len(store) == len(rows)
+        ticks = rows[:, 0] / MAIN_TICKS
+        assert ticks[0] == 0 and samples - 1 - ticks[-1] < store.interval  # start to end
+        assert np.all(np.diff(ticks) == store.interval)  # evenly spaced, 10 ms x 2^k
+        np.testing.assert_array_equal(rows[:, 14], ticks)  # the row is the sample's own
+    assert long.interval == 4 * short.interval
+    # memory is the store's bound, not the run's length: 2048 rows of 34 floats
+    assert peak_long < 1.3 * peak_short and peak_long < 2 * 2_048 * 34 * 8 + 256 * 2_000
+
+
+def test_long_delay_logs_the_whole_run_within_the_bound(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rrl.sim.controller import LogStore
+
+    monkeypatch.setattr(LogStore, "MAX_ROWS", 512)
+    monkeypatch.setattr(LogStore, "CHUNK_ROWS", 128)
+    c = Controller(default_cell())
+    _execute("DELAY 30", c)  # 3000 samples
+    log = c.log_arrays()
+    assert len(log["t"]) <= 512 and c.log_rows.interval == 8
+    assert log["t"][0] == pytest.approx(0.01) and log["t"][-1] == pytest.approx(30.0, abs=8 * 0.01)
+    assert np.allclose(np.diff(log["t"]), 0.08)
