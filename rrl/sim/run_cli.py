@@ -92,12 +92,27 @@ def check_targets(args: argparse.Namespace) -> tuple[OutputTarget | None, Output
 
 
 def write_plot(result: "RunResult", target: OutputTarget) -> None:
-    """The Fig. 9 plot to ``target``, atomically (a temporary file of the same format
-    beside it, renamed over it)."""
-    from rrl.sim.plot import plot_forces
+    """The Fig. 9 plot to ``target``, atomically, in the format its extension names."""
+    from rrl.sim.plot import forces_figure, plot_forces
 
-    with replacing(target.path, "plot", suffix=f".tmp.{target.format or 'png'}") as tmp:
-        plot_forces(result, tmp)
+    if target.format in (None, "png"):
+        plot_forces(result, target.path)  # atomic (rrl.files.atomic_write)
+        return
+    import matplotlib
+
+    # No dates and fixed SVG ids: the same run gives the same file.
+    metadata = {"Date": None} if target.format == "svg" else {"CreationDate": None}
+    with matplotlib.rc_context({"svg.hashsalt": "rrl"}):
+        figure = forces_figure(result)
+        with replacing(target.path, "plot", suffix=f".tmp.{target.format}") as tmp:
+            figure.savefig(tmp, format=target.format, metadata=metadata)
+
+
+def _not_written(target: OutputTarget, what: str, error: RRLError | OSError) -> UsageError:
+    """The error of an output that could not be written, under the name the user gave
+    (the writers name the file they wrote: a symlink's target)."""
+    reason = (error.strerror or str(error)) if isinstance(error, OSError) else str(error).rsplit(": ", 1)[-1]
+    return UsageError(f"{target.name}: cannot write the {what}: {reason}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -112,19 +127,17 @@ def run(args: argparse.Namespace) -> int:
     result = run_program(Path(args.file), args.cell, overrides, on_trace=None if args.quiet else trace.line)
     # The log and the plot are written also after a fault: they show what led to it.
     not_written: list[RRLError] = []
-    writers: list[tuple[OutputTarget | None, Callable[[OutputTarget], None]]] = [
-        (log, lambda target: write_log_csv(result, target.path)),
-        (plot, lambda target: write_plot(result, target)),
+    writers: list[tuple[OutputTarget | None, str, Callable[[OutputTarget], None]]] = [
+        (log, "log", lambda target: write_log_csv(result, target.path)),
+        (plot, "plot", lambda target: write_plot(result, target)),
     ]
-    for target, write in writers:
+    for target, what, write in writers:
         if target is None or target.discard:
             continue
         try:
             write(target)
-        except UsageError as error:
-            not_written.append(error)
-        except OSError as exc:  # a writer's own I/O outside rrl.files
-            not_written.append(UsageError(f"{target.name}: cannot write: {exc.strerror or exc}"))
+        except (UsageError, OSError) as error:  # OSError: a writer's own I/O outside rrl.files
+            not_written.append(_not_written(target, what, error))
     trace.line(result.summary())
     trace.flush()
     for fault in result.faults:
