@@ -41,6 +41,8 @@ def read_user_file(path: str | Path, what: str, *, limit: int = MAX_INPUT_BYTES)
     with fstat before a byte is read.
     """
     name = str(path)
+    if "\0" in name:  # os.open would raise ValueError
+        raise UsageError(f"{name!r}: a file name cannot contain a NUL character")
     try:
         fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
@@ -255,7 +257,7 @@ def output_target(
                 if _same_file(info, os.stat(path)):
                     raise UsageError(f"{name}: is {description} ({path}); writing the {what} would "
                                      f"destroy it: give another file name")
-            except OSError:
+            except (OSError, ValueError):  # a protected file that is not there (or no file name)
                 continue
     for candidate in (Path(name), real):
         for suffix, description in _SOURCE_SUFFIXES.items():

@@ -339,3 +339,10 @@ def test_output_target_resolves_symlinks_and_refuses_protected(tmp_path: Path) -
     target = output_target(str(tmp_path / "new.csv"), "--log", "log")
     assert target.path == (tmp_path / "new.csv").resolve() and not target.discard and target.format is None
     assert output_target(os.devnull, "--log", "log").discard
+
+
+def test_nul_in_a_file_name_is_an_error(cell_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Found by tests/test_fuzz.py::test_run_is_always_reported: os.open raised ValueError."""
+    for argv in (["--cell", "a\0b"], ["--log", "a\0b.csv"]):
+        assert main(["run", "p.rrl", *argv]) == 2
+        assert "a file name cannot contain a NUL character" in capsys.readouterr().err

@@ -161,3 +161,86 @@ def test_hundred_thousand_lines(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 def test_hundred_thousand_bad_lines(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert run_cli(tmp_path, b"FSEL 1\n" * 20_000, capsys) == 1
+
+
+# ---------------------------------------------------------------- rrl run: the run is always reported
+#
+# Random bad --log / --plot / --set / --cell arguments never give a traceback, never touch
+# the program or its cell (hashed before and after), and end with exit 0, 1 or 2.
+# Names stay inside the test's directory (no "..", no absolute paths but devices).
+
+RUN_FUZZ = settings(max_examples=25, deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+_NAME_CHARS = st.sampled_from(list("abcXYZ019._- é") + ["\x00", "\t", "*", "?", "'", "\\"])
+_TRICKY_NAMES = ["p.rrl", "./p.rrl", "p.cell.toml", "P.RRL", "other.rrl", "x.toml", "", " ", ".", "sub",
+                 "sub/", "missing/x.csv", "fifo", "link_to_p.csv", "hard_to_p.png", "link_to_cell.svg",
+                 "/dev/null", "/dev/zero", "/dev/full", "out.csv", "out.png", "OUT.PDF", "out.svg", "out.xyz",
+                 "out", "sub/out.png", "-", "--", "p.rrl.csv", ".hidden.png"]
+_names = st.one_of(st.sampled_from(_TRICKY_NAMES),
+                   st.lists(_NAME_CHARS, min_size=0, max_size=12).map("".join).filter(
+                       lambda n: not n.startswith("/") and ".." not in n))
+_overrides = st.one_of(
+    st.sampled_from(["workpiece.stiffness=4", "workpiece.stiffness=-1", "workpiece.stiffness=nan",
+                     "workpiece.stiffness=1e308", "seed=2", "seed=-1", "nonsense", "=", "force.adaptive=maybe",
+                     "sensor.noise=0", "no.such.key=1", "run_time=1e308", "workpiece=3"]),
+    st.text(alphabet=_NAME_CHARS, max_size=20))
+
+
+@st.composite
+def run_arguments(draw: st.DrawFn) -> list[str]:
+    argv = ["run", "p.rrl", "--quiet"]
+    if draw(st.booleans()):
+        argv += ["--log", draw(_names)]
+    if draw(st.booleans()):
+        argv += ["--plot", draw(_names)]
+    if draw(st.booleans()):
+        argv += ["--cell", draw(st.one_of(st.sampled_from(["p.cell.toml", "fifo", "/dev/null", "/dev/zero",
+                                                            "sub", "none.toml", "p.rrl"]), _names))]
+    for override in draw(st.lists(_overrides, max_size=3)):
+        argv += ["--set", override]
+    return argv
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("run_fuzz")
+    (root / "p.rrl").write_text("DELAY 0.02\n", encoding="utf-8")
+    (root / "p.cell.toml").write_text("[workpiece]\nstiffness = 2.0\n", encoding="utf-8")
+    (root / "other.rrl").write_text("HOME\n", encoding="utf-8")
+    (root / "x.toml").write_text("[workpiece]\nstiffness = 3.0\n", encoding="utf-8")
+    (root / "sub").mkdir()
+    os.mkfifo(root / "fifo")
+    os.symlink("p.rrl", root / "link_to_p.csv")
+    os.link(root / "p.rrl", root / "hard_to_p.png")
+    os.symlink("p.cell.toml", root / "link_to_cell.svg")
+    return root
+
+
+def _sources(root: Path) -> dict[str, str]:
+    import hashlib
+
+    return {name: hashlib.sha256((root / name).read_bytes()).hexdigest()
+            for name in ("p.rrl", "p.cell.toml", "other.rrl", "x.toml")}
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+@RUN_FUZZ
+@given(run_arguments())
+def test_run_is_always_reported(run_dir: Path, capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
+    before = _sources(run_dir)
+    cwd = os.getcwd()
+    os.chdir(run_dir)
+    try:
+        code = main(argv)
+    finally:
+        os.chdir(cwd)
+    out, err = capsys.readouterr()
+    assert code in (0, 1, 2), (argv, code)
+    assert "Traceback" not in err and "Traceback" not in out
+    if code == 0:
+        assert out.startswith("robot time "), argv  # a run that went is reported
+    else:
+        assert err.strip(), argv  # every failure says why
+    assert _sources(run_dir) == before, argv
+    assert Path(os.devnull).is_char_device()
+    assert (run_dir / "fifo").is_fifo() and (run_dir / "link_to_p.csv").is_symlink()
