@@ -99,7 +99,7 @@ def test_teach_save_and_rrl_run_reaches_the_taught_poses(workdir: Path) -> None:
     session.execute("HOME")
     assert "robot time" in session.execute("RUN")
     assert np.allclose(matrix_to_pose(session.controller.T_act)[:3], end, atol=0.2)
-    assert not session.dirty and not (workdir / "taught.journal").exists()
+    assert not session.dirty and not (workdir / "taught.rrl.journal").exists()
 
 
 def test_saved_cell_keeps_the_session_cell_settings(workdir: Path) -> None:

@@ -130,13 +130,27 @@ def test_validator_rejects_a_bad_line_and_reports_the_column() -> None:
     validator.validate(Document("10 FSEL 0 1 0 0 2 3"))
 
 
-def test_a_bad_line_is_not_accepted_at_the_prompt() -> None:
-    # Enter on a bad line keeps it in the buffer; the next keys go on editing it:
-    # Ctrl-E (end of line) and Backspace make it "SPEED = 20", which is accepted.
-    session, printed = _drive("SPEED = 20)" + ENTER + "\x05\x7f" + ENTER + "10 HOME" + ENTER + "EXIT" + ENTER + "y" + ENTER)
-    assert session.controller.speed_percent == 20.0
+def test_enter_on_a_bad_line_reports_it_and_gives_a_fresh_prompt() -> None:
+    # Issue 10.9: Enter used to keep the bad line and the next keys landed in front of
+    # it ("WHEREFTRAK 1 2 3"). Enter sends the line, the error comes back with its
+    # caret, and what is typed next is a new line.
+    session, printed = _drive("FTRAK 1 2 3" + ENTER + "WHERE" + ENTER + "10 HOME" + ENTER + "EXIT" + ENTER + "y" + ENTER)
+    text = "\n".join(printed)
+    assert "<input>:1:1: error: 'FTRAK' is not a statement or a monitor command" in text
+    assert "    1 | FTRAK 1 2 3\n      | ^^^^^" in text
+    assert "joints" in text and "WHEREFTRAK" not in text  # WHERE ran as a line of its own
     assert session.buffer == {10: "HOME"}
-    assert not any("error" in text for text in printed)
+
+
+def test_the_line_being_typed_shows_its_error_underlined_and_in_the_toolbar() -> None:
+    from rrl.repl.terminal import error_message
+
+    session = _started()
+    fragments = RRLLexer(session).lex_document(Document("FSEL 0 1"))(0)
+    underlined = "".join(text for style, text in fragments if "class:error" in style)
+    assert underlined == "0 1"  # the span of the values, as rrl check puts its carets
+    assert error_message(session, "FSEL 0 1") == "column 6: error: FSEL takes 6 values, got 2"
+    assert error_message(session, "FSEL 0 1 0 0 2 3") == ""
 
 
 def test_ctrl_c_during_a_long_motion_returns_to_the_prompt_with_the_robot_stopped() -> None:

@@ -349,9 +349,9 @@ def finish_interrupted_save(program: Path) -> str | None:
         pairs = json.loads(read_user_file(note, "save note", limit=64 * 1024).decode("utf-8"))["renames"]
         done = []
         for tmp_name, final_name in pairs:
-            tmp, final = Path(tmp_name), Path(final_name)
-            if tmp.parent != program.parent or final.parent != program.parent:
+            if Path(tmp_name).name != tmp_name or Path(final_name).name != final_name:
                 raise ValueError("a note naming another directory")
+            tmp, final = program.with_name(tmp_name), program.with_name(final_name)
             if tmp.is_file():
                 os.replace(tmp, final)
                 done.append(final.name)
@@ -376,7 +376,8 @@ def save_pair(program: Path, program_text: str, cell_path: Path, cell_text: str)
     try:
         tmps.append(write_temporary(cell_path, cell_text.encode("utf-8")))
         tmps.append(write_temporary(program, program_text.encode("utf-8")))
-        atomic_write(note, json.dumps({"renames": [[str(tmps[0]), str(cell_path)], [str(tmps[1]), str(program)]]}))
+        # Names only: the note is read back beside the program, wherever the session runs.
+        atomic_write(note, json.dumps({"renames": [[tmps[0].name, cell_path.name], [tmps[1].name, program.name]]}))
     except BaseException:
         for tmp in tmps:
             tmp.unlink(missing_ok=True)

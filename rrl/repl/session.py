@@ -268,7 +268,10 @@ class TeachSession:
             from rrl.repl.commands import cell_path_beside, finish_interrupted_save, intent_path
 
             out.add(finish_interrupted_save(self.start_program) or "")
-            for path in remove_leftovers(self.start_program, cell_path_beside(self.start_program),
+            # While a note of an unfinished save is there, its temporary files are the
+            # new pair: they are kept for the user (the message above names the note).
+            unfinished = intent_path(self.start_program).exists()
+            for path in [] if unfinished else remove_leftovers(self.start_program, cell_path_beside(self.start_program),
                                          intent_path(self.start_program)):
                 out.add(f"removed {path}: left by a save that was killed before it ended")
             try:
@@ -386,8 +389,7 @@ class TeachSession:
         from rrl.files import atomic_write
 
         try:
-            atomic_write(target, "* rescued by rrl repl: the program buffer, not saved; LOAD it, then SAVE\n"
-                         + self.program_text())
+            atomic_write(target, self.program_text())  # as SAVE writes it: LOAD keeps the numbers
         except RRLError as error:
             return f"{why}; the copy of the program could not be written: {error}"
         return f"{why}; a copy of the program is in {target} (LOAD {target} brings it back)"
@@ -739,6 +741,10 @@ class TeachSession:
                 skipped += 1
                 diag = dataclasses.replace(error.diagnostic(), span=Span.point(number, error.column, error.width))
                 out.add(render_diagnostic(diag, source))
+                out.add("  skipped")
+            except RobotFault as fault:  # a value the interpreter refuses
+                skipped += 1
+                out.add(render(fault if fault.source is not None else fault.located(source, stmt.span)))
                 out.add("  skipped")
             except RRLError as error:
                 skipped += 1

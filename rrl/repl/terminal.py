@@ -1,11 +1,13 @@
 """The prompt-toolkit front end of the teach session.
 
-Highlighting (:class:`RRLLexer`), completion of statements, monitor commands, location
-names and file names after LOAD/SAVE (:class:`RRLCompleter`), persistent history
-(``~/.rrl_history`` or ``$RRL_HISTORY``) and a validator that refuses a bad line
-before it is accepted, with the cursor on the error and the message of ``rrl check``
-(:class:`RRLValidator`). All the work is done by :class:`~rrl.repl.session.TeachSession`;
-this module only reads lines, asks questions and shows output.
+Highlighting (:class:`RRLLexer`, with the first error of the line underlined while it
+is typed), completion of what can follow the words typed so far (:class:`RRLCompleter`),
+persistent history (``~/.rrl_history`` or ``$RRL_HISTORY``) and a toolbar showing the
+error of the line being typed in the words of ``rrl check`` (:class:`RRLValidator`
+finds it). Enter always sends the line, as on a controller's terminal: an error is
+reported with its caret and a fresh prompt follows. All the work is done by
+:class:`~rrl.repl.session.TeachSession`; this module only reads lines, asks questions
+and shows output.
 """
 
 from __future__ import annotations
@@ -28,16 +30,17 @@ from prompt_toolkit.styles import Style
 from prompt_toolkit.validation import ValidationError, Validator
 
 from rrl.errors import EXIT_OK
+from rrl.lang.parser import STATEMENT_KEYWORDS
 from rrl.repl.commands import COMMANDS, JOG_AXES
 from rrl.repl.session import TeachSession
 
 PROMPT = "rrl> "
 
-STATEMENTS = ("MAXSP", "SPEED", "TCP", "POINT", "HERE", "MOVE", "MOVES", "APPRO", "DEPART", "HOME",
-              "CALIBRATE", "FSEL", "FTRACK", "DELAY", "SIGNAL", "WAIT", "GOTO", "IF", "END")
+STATEMENTS = STATEMENT_KEYWORDS
 SUBKEYWORDS = ("TO", "FOR", "UNTIL", "SIG", "TIME", "FS", "THEN", "GOTO")
-# Statements after whose keyword (and TO) a location name comes.
-LOCATION_AFTER = {"MOVE", "MOVES", "APPRO", "HERE", "POINT"}
+LOCATION = "<location>"  # stands for the names of the known locations
+LABEL = "<label>"  # stands for the line numbers of the program
+COMPARISONS = {"=", "<>", "<", ">", "<=", ">="}
 
 STYLE = Style.from_dict({
     "keyword": "bold ansiblue",
@@ -46,6 +49,9 @@ STYLE = Style.from_dict({
     "comment": "italic ansigreen",
     "location": "ansiyellow",
     "linenumber": "ansibrightblack",
+    "error": "underline ansired",
+    "bottom-toolbar": "noreverse",
+    "bottom-toolbar.text": "ansired",
 })
 
 _TOKEN = re.compile(r"\s+|[A-Za-z_][A-Za-z0-9_]*|[0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?|.")
@@ -67,9 +73,24 @@ class RRLLexer(Lexer):
         lines = document.lines
 
         def get_line(i: int) -> StyleAndTextTuples:
-            return self.fragments(lines[i]) if i < len(lines) else []
+            return self.underline_error(lines[i], self.fragments(lines[i])) if i < len(lines) else []
 
         return get_line
+
+    def underline_error(self, text: str, fragments: StyleAndTextTuples) -> StyleAndTextTuples:
+        """``fragments`` with the characters of the line's first error underlined."""
+        problem = self.session.diagnose(text)
+        if problem is None or problem[1].span is None or problem[1].span.line != problem[1].span.end_line:
+            return fragments
+        span = problem[1].span
+        start, end = span.column - 1, max(span.end_column - 1, span.column)
+        out: StyleAndTextTuples = []
+        pos = 0
+        for style, piece in fragments:
+            for ch in piece:
+                out.append((f"{style} class:error" if start <= pos < end else style, ch))
+                pos += 1
+        return out
 
     def fragments(self, text: str) -> StyleAndTextTuples:
         out: StyleAndTextTuples = []
@@ -104,19 +125,68 @@ class RRLLexer(Lexer):
         return out
 
 
+def _rrl_or_directory(name: str) -> bool:
+    """LOAD and SAVE complete programs: ``.rrl`` files and directories, not cells."""
+    return name.endswith(".rrl") or os.path.isdir(name)
+
+
+def following(words: list[str], numbered: bool) -> tuple[str, ...]:
+    """What can follow the complete ``words`` of a line (statement or command first):
+    keywords, LOCATION (a location name), LABEL (a line number), or nothing."""
+    first = words[0].upper()
+    rest = [w.upper() for w in words[1:]]
+    n = len(rest)
+    if first in ("MOVE", "MOVES"):
+        return ("TO",) if n == 0 else (LOCATION,) if rest == ["TO"] else ()
+    if first == "APPRO":
+        return ("TO",) if n == 0 else (LOCATION,) if n == 1 and rest[0] == "TO" else ("FOR",) if n == 2 else ()
+    if first == "DEPART":
+        return ("FOR",) if n == 0 else ()
+    if first == "HERE":
+        return (LOCATION,) if n == 0 else ()
+    if first == "POINT":
+        return (LOCATION,) if n == 0 else ("=",) if n == 1 else (LOCATION,) if n == 2 and rest[1] == "=" else ()
+    if first == "CALIBRATE":
+        return ("FS",) if n == 0 else ()
+    if first in ("MAXSP", "SPEED"):
+        return ("=",) if n == 0 else ()
+    if first == "FTRACK":
+        if n == 6:
+            return ("UNTIL",)
+        return ("SIG", "TIME") if n == 7 and rest[6] == "UNTIL" else ()
+    if first == "WAIT":
+        return ("SIG",) if n == 0 else ()
+    if first == "GOTO":
+        return (LABEL,) if n == 0 else ()
+    if first == "IF":
+        if "THEN" in rest:
+            return ("GOTO",) if rest[-1] == "THEN" else (LABEL,) if rest[-1] == "GOTO" else ()
+        has_comparison = any(op in w for w in rest for op in "<>=")
+        return ("THEN",) if rest and has_comparison and rest[-1] not in COMPARISONS else ()
+    if numbered:
+        return ()
+    if first == "JOG":
+        return JOG_AXES if n == 0 else ()
+    if first == "HELP":
+        return tuple(STATEMENTS) + tuple(COMMANDS) if n == 0 else ()
+    return ()
+
+
 class RRLCompleter(Completer):
-    """Statements and commands first on a line; location names and the words of a
-    statement after it; JOG axes; file names after LOAD and SAVE."""
+    """Statements and commands first on a line; after them what can follow the words
+    typed so far (``MOVE`` -> ``TO`` -> a location name, ``FTRACK`` six values ->
+    ``UNTIL`` -> ``SIG TIME``, ``GOTO`` -> a line number); JOG axes; program files and
+    directories after LOAD and SAVE."""
 
     def __init__(self, session: TeachSession) -> None:
         self.session = session
-        self.paths = PathCompleter(expanduser=True)
+        self.paths = PathCompleter(expanduser=True, file_filter=_rrl_or_directory)
 
     def get_completions(self, document: Document, complete_event: CompleteEvent) -> Iterable[Completion]:
         before = document.text_before_cursor
-        numbered = re.match(r"\s*\d+\s+", before)
+        numbered = re.match(r"[ \t]*[0-9]+[ \t]+", before)
         body = before[numbered.end():] if numbered else before
-        file_command = re.match(r"\s*(LOAD|SAVE)\s+", body, re.IGNORECASE)
+        file_command = re.match(r"[ \t]*(LOAD|SAVE)[ \t]+", body, re.IGNORECASE)
         if file_command and not numbered:
             rest = body[file_command.end():]
             yield from self.paths.get_completions(Document(rest, len(rest)), complete_event)
@@ -125,12 +195,16 @@ class RRLCompleter(Completer):
         current = "" if not body or body[-1].isspace() else words[-1]
         previous = words[:-1] if current else words
         if not previous:
-            candidates: Iterable[str] = STATEMENTS if numbered else STATEMENTS + tuple(COMMANDS)
-        elif previous[0].upper() == "JOG" and not numbered:
-            candidates = JOG_AXES if len(previous) == 1 else ()
+            candidates: Iterable[str] = STATEMENTS if numbered else tuple(STATEMENTS) + tuple(COMMANDS)
         else:
-            names = sorted(self.session.controller.locations)
-            candidates = tuple(names) + SUBKEYWORDS if previous[0].upper() in LOCATION_AFTER else SUBKEYWORDS
+            candidates = []
+            for word in following(previous, numbered is not None):
+                if word == LOCATION:
+                    candidates.extend(sorted(self.session.controller.locations))
+                elif word == LABEL:
+                    candidates.extend(str(n) for n in sorted(self.session.buffer))
+                else:
+                    candidates.append(word)
         key = current.upper()
         for word in candidates:
             if word.upper().startswith(key) and word.upper() != key:
@@ -138,8 +212,10 @@ class RRLCompleter(Completer):
 
 
 class RRLValidator(Validator):
-    """Refuses a line with an error before it is accepted: the cursor goes to the
-    error's column, the message is that of ``rrl check``."""
+    """The first error of a line, as a ValidationError at its column with the message of
+    ``rrl check``. The prompt does not use it to refuse Enter (a controller's terminal
+    sends the line, and the error comes back with its caret); :func:`error_toolbar`
+    shows its message while the line is typed."""
 
     def __init__(self, session: TeachSession) -> None:
         self.session = session
@@ -154,20 +230,35 @@ class RRLValidator(Validator):
                               message=f"column {column}: {diag.severity}: {diag.message}")
 
 
+def error_message(session: TeachSession, text: str) -> str:
+    """The toolbar line: the first error of the line being typed, or nothing."""
+    try:
+        RRLValidator(session).validate(Document(text))
+    except ValidationError as error:
+        return error.message
+    return ""
+
+
 def make_prompt(session: TeachSession, *, input: Input | None = None, output: PTOutput | None = None,
                 history: History | None = None) -> PromptSession[str]:
-    return PromptSession(
+    prompt: PromptSession[str]
+
+    def toolbar() -> str:
+        text = prompt.default_buffer.text
+        return error_message(session, text) if text.strip() else ""
+
+    prompt = PromptSession(
         PROMPT,
         lexer=RRLLexer(session),
         completer=RRLCompleter(session),
         complete_while_typing=True,
         history=history if history is not None else FileHistory(str(history_path())),
-        validator=RRLValidator(session),
-        validate_while_typing=False,
+        bottom_toolbar=toolbar,
         style=STYLE,
         input=input,
         output=output,
     )
+    return prompt
 
 
 def run_terminal(
@@ -217,19 +308,20 @@ def run_terminal(
         show(banner)
     while not session.finished:
         try:
-            line = prompt.prompt()
-        except KeyboardInterrupt:  # Ctrl-C at the prompt: drop the line
-            continue
-        except EOFError:  # Ctrl-D: quit, asking about unsaved work
-            text = session.end_of_input()
+            try:
+                line = prompt.prompt()
+            except EOFError:  # Ctrl-D: quit, asking about unsaved work
+                text = session.end_of_input()
+                if text:
+                    show(text)
+                continue
+            text = session.execute(line)
+            if status["shown"]:
+                sys.stdout.write("\r\x1b[K")
+                sys.stdout.flush()
+                status["shown"] = False
             if text:
                 show(text)
+        except KeyboardInterrupt:  # Ctrl-C at the prompt, or just after a command: drop the line
             continue
-        text = session.execute(line)
-        if status["shown"]:
-            sys.stdout.write("\r\x1b[K")
-            sys.stdout.flush()
-            status["shown"] = False
-        if text:
-            show(text)
     return EXIT_OK
