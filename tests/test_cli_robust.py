@@ -346,3 +346,15 @@ def test_nul_in_a_file_name_is_an_error(cell_dir: Path, capsys: pytest.CaptureFi
     for argv in (["--cell", "a\0b"], ["--log", "a\0b.csv"]):
         assert main(["run", "p.rrl", *argv]) == 2
         assert "a file name cannot contain a NUL character" in capsys.readouterr().err
+
+
+def test_readme_starts_with_the_two_commands_and_says_how_to_call_rrl() -> None:
+    """Issue 10, item 14: the commands after the first two need an activated environment."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    first_block = readme.split("```sh\n", 1)[1].split("```", 1)[0]
+    assert first_block == (
+        "python3 -m venv .venv && .venv/bin/pip install -e . && .venv/bin/rrl run programs/deburr.rrl\n"
+        ".venv/bin/pip install -e '.[test]' && .venv/bin/python -m pytest\n"
+    )
+    before_other_commands = readme.split("```sh\n", 2)[1]
+    assert ". .venv/bin/activate" in before_other_commands and ".venv/bin/rrl" in before_other_commands
