@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+matplotlib.rcdefaults()  # the built-in style: the figure does not depend on a matplotlibrc
 import numpy as np
+from matplotlib.figure import Figure
 
 from rrl.cell import default_cell
 from rrl.control.design import PAPER_PI_ZERO, design_force_loop, root_locus
 from rrl.reproduce import fast_mode, output_dir
+from rrl.sim.plot import save_png
 
 PAPER_CRITICAL_RAD_PER_N = 0.132
 PAPER_DESIGN_RAD_PER_N = 0.06
@@ -53,7 +54,8 @@ def main() -> None:
           f"design {PAPER_DESIGN_RAD_PER_N / phys.design_gain_rad_per_n:.1f}x")
 
     n_gains = 150 if fast else 800
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5))
+    fig = Figure(figsize=(15, 5))
+    axes = fig.subplots(1, 3)
     theta = np.linspace(0, 2 * np.pi, 400)
     for ax, (name, kw, d) in zip(axes, designs):
         gains = np.r_[0.0, np.geomspace(d.critical_loop_gain * 1e-3, d.critical_loop_gain * 1.5, n_gains)]
@@ -79,7 +81,7 @@ def main() -> None:
     fig.suptitle("Discrete root locus of the force loop of joint 3 (T = 10 ms, 1 N/mm)")
     fig.tight_layout()
     path = out / "fig2_root_locus.png"
-    fig.savefig(path, dpi=90)
+    save_png(fig, path, dpi=90)
     print(f"wrote {path}")
 
 

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
+matplotlib.rcdefaults()  # the built-in style: the figure does not depend on a matplotlibrc
+from matplotlib.figure import Figure
 
-from rrl.reproduce import PRESS_FORCE_N, designer_gain_mm_per_n, fast_mode, gain_settle_s, output_dir, press
+from rrl.reproduce import BAND, PRESS_FORCE_N, designer_gain_mm_per_n, fast_mode, gain_settle_s, output_dir, press
+from rrl.sim.plot import save_png
 
 STIFFNESS = 4.0  # N/mm, actual; the design is for 1 N/mm (cell force.design_stiffness)
 
@@ -47,30 +47,31 @@ def main() -> None:
           f"within 15 % from {gsettle15 if gsettle15 is None else round(gsettle15, 2)} s, "
           f"within 5 % {'never for good' if gsettle is None else f'from {gsettle:.2f} s'}")
 
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    for adaptive, style, label in ((False, "tab:red", "fixed gain"), (True, "tab:blue", "adaptive")):
+    fig = Figure(figsize=(10.5, 8))
+    axes = fig.subplots(3, 1, sharex=True)
+    for adaptive, style, label in ((False, "tab:red", "fixed gain (designed for 1 N/mm)"), (True, "tab:blue", "adaptive")):
         rows, m = runs[adaptive]
         t = rows["t"] - m.contact_s
         axes[0].plot(t, rows["f_contact"], color=style, lw=1.2, label=label)
         axes[1].plot(t, rows["kf_y"], color=style, lw=1.2, label=label)
         axes[2].plot(t, rows["z"] - rows["z"][0], color=style, lw=1.0, label=label)
-    axes[0].axhspan(0.95 * PRESS_FORCE_N, 1.05 * PRESS_FORCE_N, color="0.85", label="desired ± 5 %")
+    axes[0].axhspan((1 - BAND) * PRESS_FORCE_N, (1 + BAND) * PRESS_FORCE_N, color="0.85", zorder=0,
+                    label=f"desired ± {100 * BAND:g} %")
     axes[0].set_ylabel("contact force (N)")
-    axes[0].legend(fontsize=8, loc="upper right")
     axes[1].axhline(target_gain, color="k", ls="--", lw=0.8, label=f"designer, {STIFFNESS:g} N/mm")
-    axes[1].axhline(designer_gain_mm_per_n(1.0), color="0.5", ls=":", lw=0.8, label="designer, 1 N/mm")
     axes[1].set_yscale("log")
     axes[1].set_ylabel("K_f (mm/N)")
-    axes[1].legend(fontsize=8)
     axes[2].set_ylabel("TCP height change (mm)")
     axes[2].set_xlabel("time from first contact (s)")
+    for ax in axes[:2]:  # beside the axes: the fixed gain's swing fills the force panel
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].set_xlim(-0.4, duration - 0.3)
     fig.suptitle(f"Tuned for 1 N/mm, actual {STIFFNESS:g} N/mm (Fig. 5)")
     fig.tight_layout()
     path = out / "fig5_adaptive_vs_fixed.png"
-    fig.savefig(path, dpi=90)
+    save_png(fig, path, dpi=90)
     print(f"wrote {path}")
 
 

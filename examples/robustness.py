@@ -20,21 +20,24 @@ from __future__ import annotations
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+matplotlib.rcdefaults()  # the built-in style: the figures do not depend on a matplotlibrc
 import numpy as np
+from matplotlib.figure import Figure
 
 import rrl
 from rrl.cell import default_cell
 from rrl.control.design import design_force_loop
 from rrl.reproduce import DEBURR_FORCE_N, PRESS_FORCE_N, deburr, designer_gain_mm_per_n, fast_mode, force_metrics, ftrack_rows, output_dir, press
+from rrl.sim.plot import save_png
 
 CONTOUR_LINE = 9  # FTRACK of programs/stiff_contour.rrl
 CONTOUR_FORCE_N = 40.0
 
 
-def _fmt_s(v: float | None) -> str:
-    return "never" if v is None else f"{v:.2f}"
+def _fmt_s(v: float | None, unit: str = "") -> str:
+    """A settling time for the tables (``unit`` "" under a "(s)" header) and for prose
+    (``unit`` " s"): "never" carries no unit."""
+    return "never" if v is None else f"{v:.2f}{unit}"
 
 
 def verdict(m) -> str:
@@ -69,7 +72,7 @@ def stability_map(stiffnesses, scales, duration: float, out) -> None:
     print(f"\nnon-adaptive press: gain scale s (K = s K_0 / 1 N/mm, via force.design_stiffness = 1/s); "
           f"designer boundary k s = {boundary:.2f} N/mm")
     codes = np.zeros((len(scales), len(stiffnesses)), dtype=int)  # 0 stable, 1 oscillating, 2 bouncing, 3 fault
-    names = ("stable", "not settled", "bouncing", "fault")
+    fault_seen: set[str] = set()
     print("scale \\ N/mm " + " ".join(f"{k:>11g}" for k in stiffnesses))
     for i, s in enumerate(scales):
         cells = []
@@ -77,37 +80,62 @@ def stability_map(stiffnesses, scales, duration: float, out) -> None:
             result, rows, m = press(k, False, duration_s=duration, overrides={"force.design_stiffness": 1.0 / s})
             if result.faults:
                 codes[i, j] = 3
+                fault_seen.update(f.code for f in result.faults)
             elif m.liftoffs_after_settle_mean > 0 or (m.settle_mean_s is None and m.liftoffs > 0):
                 codes[i, j] = 2
             elif m.settle_mean_s is None or m.settle_mean_s > duration - 1.0:
                 codes[i, j] = 1
-            cells.append(f"{names[codes[i, j]]:>11}")
+            cells.append(f"{MAP_NAMES[codes[i, j]]:>11}")
         print(f"{s:12g} " + " ".join(cells), flush=True)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    colors = {0: "tab:green", 1: "tab:orange", 2: "tab:red", 3: "k"}
-    for code, name in enumerate(names):
+    fault_codes = sorted(fault_seen)
+    fig = stability_map_figure(stiffnesses, scales, codes, boundary, fault_codes)
+    path = out / "robustness_stability_map.png"
+    save_png(fig, path, dpi=90)
+    print(f"wrote {path}")
+
+
+MAP_NAMES = ("stable", "not settled", "bouncing", "fault")
+MAP_COLORS = ("tab:green", "tab:orange", "tab:red", "k")
+
+
+def stability_map_figure(stiffnesses, scales, codes: np.ndarray, boundary: float, fault_codes=()) -> "Figure":
+    """The map: one square per press, coloured by its outcome (``codes``, rows = scales).
+    The legend sits outside the axes, so it covers no square, and names every outcome
+    (an outcome no press had is marked so)."""
+    fig = Figure(figsize=(9.5, 5))
+    ax = fig.subplots()
+    for code, (name, color) in enumerate(zip(MAP_NAMES, MAP_COLORS)):
         ii, jj = np.nonzero(codes == code)
-        if ii.size:
-            ax.scatter(np.asarray(stiffnesses)[jj], np.asarray(scales)[ii], s=90, color=colors[code], label=name, marker="s")
+        label = name
+        if code == 3 and fault_codes:
+            label = f"fault ({', '.join(fault_codes)})"
+        if not ii.size:
+            label += " (none)"
+        ax.scatter(np.asarray(stiffnesses)[jj], np.asarray(scales)[ii], s=90, color=color, label=label, marker="s",
+                   gid=f"map-{code}")
     kk = np.geomspace(min(stiffnesses) * 0.8, max(stiffnesses) * 1.2, 100)
-    ax.plot(kk, boundary / kk, "k--", lw=1, label=f"designer: L = L_crit (k s = {boundary:.2f} N/mm)")
+    ax.plot(kk, boundary / kk, "k--", lw=1, label=f"designer: L = L_crit\n(k s = {boundary:.2f} N/mm)")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.set_xlim(min(stiffnesses) * 0.7, max(stiffnesses) * 1.4)
     ax.set_ylim(min(scales) * 0.7, max(scales) * 1.4)
+    # ticks at the simulated values, written as numbers (not powers of ten)
+    ax.set_xticks(list(stiffnesses), [f"{k:g}" for k in stiffnesses])
+    ax.set_yticks(list(scales), [f"{s:g}" for s in scales])
+    ax.minorticks_off()
     ax.set_xlabel("workpiece stiffness (N/mm)")
     ax.set_ylabel("gain scale (K / K_designed for 1 N/mm)")
-    ax.set_title("Non-adaptive press, 50 N: simulated stability against the root-locus boundary")
+    ax.set_title("Non-adaptive press, 50 N: simulated stability against the root-locus boundary", fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
-    path = out / "robustness_stability_map.png"
-    fig.savefig(path, dpi=90)
-    print(f"wrote {path}")
+    return fig
 
 
 def gradient(gradients, out) -> None:
     print(f"\nstiffness growing while in contact: programs/stiff_contour.rrl, {CONTOUR_FORCE_N:g} N, 1 N/mm at the start")
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    fig = Figure(figsize=(11, 6.5))
+    axes = fig.subplots(2, 1, sharex=True)
     for g, ls in zip(gradients, ("-", "--")):
         for adaptive, color in ((False, "tab:red"), (True, "tab:blue")):
             result = rrl.run("programs/stiff_contour.rrl", overrides={"workpiece.stiffness_gradient": g, "force.adaptive": adaptive})
@@ -118,7 +146,7 @@ def gradient(gradients, out) -> None:
             faults = " ".join(f.code for f in result.faults)
             print(f"  gradient {g:g} N/mm per mm (to {k_end:.1f} N/mm), {'adaptive' if adaptive else 'fixed   '}: "
                   f"lift-offs {m.liftoffs:3d}, after settling {m.liftoffs_after_settle_mean:3d}, "
-                  f"settled (0.1 s mean) {_fmt_s(m.settle_mean_s)} s, rms {m.rms_after_1s:6.2f} N, "
+                  f"settled (0.1 s mean) {_fmt_s(m.settle_mean_s, ' s')}, rms {m.rms_after_1s:6.2f} N, "
                   f"K_f at the end {m.kf_final:.4f} mm/N (designer for {k_end:.1f} N/mm: {designer_gain_mm_per_n(k_end):.4f}) {faults}")
             t = rows["t"] - rows["t"][0]
             label = f"{'adaptive' if adaptive else 'fixed'}, +{g:g} N/mm per mm"
@@ -129,17 +157,17 @@ def gradient(gradients, out) -> None:
                 axes[1].plot(t, [designer_gain_mm_per_n(1.0 + g * v) for v in x], color="k", ls=ls, lw=0.7,
                              label=f"designer for the local stiffness, +{g:g}")
     axes[0].set_ylabel("contact force (N)")
-    axes[0].legend(fontsize=7, loc="upper left")
+    axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     axes[1].set_yscale("log")
     axes[1].set_ylabel("K_f (mm/N)")
     axes[1].set_xlabel("time from the start of FTRACK (s)")
-    axes[1].legend(fontsize=7)
+    axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle("Stiffness changing in contact: adaptive re-identifies, fixed gain bounces")
     fig.tight_layout()
     path = out / "robustness_gradient.png"
-    fig.savefig(path, dpi=90)
+    save_png(fig, path, dpi=90)
     print(f"wrote {path}")
 
 
