@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from rrl.errors import Source, SourceError, Span
 from rrl.lang import ast
-from rrl.lang.parser import MAX_DEPTH, _parse, parse, parse_line
+from rrl.lang import parser
+from rrl.lang.parser import MAX_DEPTH, MAX_LINE_LENGTH, parse, parse_line
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -243,168 +245,258 @@ def test_messages(text: str, message: str) -> None:
     assert message in errors(text)
 
 
-def test_deep_nesting_is_a_clean_error() -> None:
-    for text in ("x = " + "(" * 10_000 + "1" + ")" * 10_000,
-                 "x = " + "-" * 10_000 + "1",
-                 "x = " + "+".join(["1"] * 5_000),
-                 "DELAY " + "-(" * 3_000 + "1" + ")" * 3_000):
-        assert errors(text) == [f"expression nested too deeply (more than {MAX_DEPTH} levels)"]
+# ---------------------------------------------------------------- nesting depth and line length
+
+TOO_DEEP = f"expression nested too deeply (more than {MAX_DEPTH} levels)"
+
+
+def test_depth_counts_parentheses_signs_and_operator_levels_not_terms() -> None:
+    # a flat sum or product is one level however many terms it has (issue 9, item 16)
+    for op in "+-*/":
+        s = one("x = " + f" {op} ".join(["a"] * 101))
+        assert isinstance(s, ast.Assign) and isinstance(s.value, ast.Binary)
+    assert isinstance(one("x = " + "+".join(["1"] * 498)), ast.Assign)  # a line of 999 characters
+    # parentheses and signs are levels: 100 are accepted, 101 are not
     assert isinstance(one("x = " + "(" * MAX_DEPTH + "1" + ")" * MAX_DEPTH), ast.Assign)
+    assert errors("x = " + "(" * (MAX_DEPTH + 1) + "1" + ")" * (MAX_DEPTH + 1)) == [TOO_DEEP]
+    assert isinstance(one("x = " + "- " * MAX_DEPTH + "1"), ast.Assign)
+    assert errors("x = " + "- " * (MAX_DEPTH + 1) + "1") == [TOO_DEEP]
+    assert isinstance(one("x = " + "-" * MAX_DEPTH + "a"), ast.Assign)  # the last sign is -a's
+    assert errors("x = " + "-" * (MAX_DEPTH + 1) + "a") == [TOO_DEEP]
+    # alternating precedence levels nest: a * (b + c * (d + ...)) is two levels per pair
+    nested = "a"
+    for _ in range(MAX_DEPTH // 3):
+        nested = f"a * (b + {nested})"
+    assert isinstance(one("x = " + nested), ast.Assign)  # 33 x 3 = 99 levels
+    assert errors("x = a * (b + " + nested + ")") == [TOO_DEEP]
+    assert errors("DELAY " + "-(" * 51 + "1" + ")" * 51) == [TOO_DEEP]  # a sign and a parenthesis each
 
 
-# ---------------------------------------------------------------- the fast path agrees with lark
-
-_WORDS = ["MAXSP", "SPEED", "TCP", "POINT", "HERE", "MOVE", "MOVES", "TO", "APPRO", "FOR", "DEPART", "HOME",
-          "CALIBRATE", "FS", "FSEL", "FTRACK", "UNTIL", "SIG", "TIME", "DELAY", "SIGNAL", "WAIT", "GOTO",
-          "IF", "THEN", "END", "=", "1", "-10", "0", "2.5", "+3", "1e3", ".5", "1.", "a", "-b", "+c", "p1",
-          "(", ")", "-", "*", "10", "x_2", "Move", "to1", "<>", "\t", "007"]
-
-
-def _outcome(text: str, fast: bool) -> object:
-    try:
-        return _parse(Source("t", text), fast=fast)
-    except SourceError as exc:
-        return list(exc.diagnostics())
+def test_too_deep_is_reported_on_the_statement() -> None:
+    with pytest.raises(SourceError) as info:
+        parse(Source("t", "HOME\n10 x = " + "(" * 101 + "1" + ")" * 101 + "   "))
+    (d,) = info.value.diagnostics()
+    assert d.message == TOO_DEEP and d.span == Span(2, 4, 2, 4 + 4 + 203)
 
 
-@settings(max_examples=400, deadline=None)
-@given(st.lists(st.lists(st.sampled_from(_WORDS), max_size=10).map(" ".join), max_size=4).map("\n".join))
-def test_fast_path_agrees_with_lark(text: str) -> None:
-    assert _outcome(text, True) == _outcome(text, False)
+def test_huge_expressions_are_clean_errors_not_recursion() -> None:
+    """10 000 terms or 10 000 parentheses: a line too long, reported at its column."""
+    for text in ("x = " + "(" * 10_000 + "1" + ")" * 10_000,
+                 "x = " + "+".join(["1"] * 10_000),
+                 "x = " + "-" * 10_000 + "1",
+                 "DELAY " + "-(" * 3_000 + "1" + ")" * 3_000):
+        with pytest.raises(SourceError) as info:
+            parse(Source("t", text))
+        (d,) = info.value.diagnostics()
+        assert d.message == f"line too long: {len(text)} characters, at most {MAX_LINE_LENGTH}"
+        assert d.span == Span.point(1, MAX_LINE_LENGTH + 1)
+        assert d.hint is not None and "split the statement" in d.hint
 
 
-def test_fast_path_agrees_on_shipped_programs() -> None:
-    for path in sorted(ROOT.glob("programs/*.rrl")) + sorted(ROOT.glob("tests/check/*.rrl")):
+def test_line_length_limit_leaves_trailing_blanks_and_comments_alone() -> None:
+    statement = "x = " + "1 + " * 248 + "1"  # 997 characters
+    assert isinstance(one(statement + " " * 10_000 + "\t"), ast.Assign)
+    assert isinstance(one(statement + " +2"), ast.Assign)  # 1000 characters
+    assert errors(statement + " + 22") == [f"line too long: 1002 characters, at most {MAX_LINE_LENGTH}"]
+    assert parse(Source("t", "* " + "c" * 5000 + "\nHOME")).lines[0].line == 2
+
+
+def _best_time(text: str, repeat: int = 3) -> float:
+    source = Source("t", text)
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
         try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            continue
-        assert _outcome(text, True) == _outcome(text, False), path
+            parse(source)
+        except SourceError:
+            pass
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
-# Statements of every kind, built from the grammar's pieces with random spelling: signs,
-# case, blanks and tabs (or none) between tokens, labels, expressions; some of them are
-# wrong (value counts, missing words, adjacent values) so that both paths' errors meet.
-_BLANK = st.sampled_from(["", " ", " ", " ", "  ", "\t", " \t "])
-_NAMES = st.sampled_from(["a", "N", "back", "p1", "x_2", "To1", "_q", "Movez", "TO", "for", "é"])
-_NUMBERS = st.sampled_from(["0", "1", "10", "007", "2.5", "1.", ".5", "1e3", "2E-2", "1e", "1.2.3",
-                            "99999999999", "1234567890", "-0", "+0"])
-_SIGN = st.sampled_from(["", "", "-", "+"])
-_OPS = st.sampled_from(["+", "-", "*", "/"])
+def test_trailing_blanks_cost_linear_time() -> None:
+    """HOME + N blanks against 4N (issue 9, item 7: the old tokenizer was quadratic,
+    5.7 s for 10 000 blanks). Linear is a ratio of 4 (less: fixed costs); 16 would be
+    quadratic; the bound of 10 leaves room for a loaded machine."""
+    parse(Source("warm", "HOME"))
+    n = 250_000  # both beyond the processor's caches, whose edge alone looks quadratic
+    one_n = _best_time("HOME" + " " * n)
+    four_n = _best_time("HOME" + " " * (4 * n))  # 1 MB of blanks: the old parser never finished
+    assert four_n < 10 * one_n + 0.002, (one_n, four_n)
+    assert four_n < 2.0
 
 
-def _case(text: str, flips: list[bool]) -> str:
-    return "".join(c.lower() if f else c for c, f in zip(text, flips + [False] * len(text)))
+def test_padded_program_costs_about_the_unpadded_one() -> None:
+    """A program padded to 132 columns (old: 13.7 s against 0.26 s for 20 000 lines)."""
+    lines = ["MOVE TO 1", "APPRO TO 1 FOR 0 -10 0", "FTRACK 10.0 70.0 0 0 0 0 UNTIL SIG 0", "N = N + 1",
+             "DEPART FOR 0 (BACK - 5) 0", "* comment", ""] * 150
+    plain = "\n".join(lines)
+    padded = "\n".join(line.ljust(132) for line in lines)
+    parse(Source("warm", plain))
+    assert _best_time(padded) < 3 * _best_time(plain) + 0.01
 
 
-@st.composite
-def _expr(draw: st.DrawFn, depth: int = 0) -> str:
-    kind = draw(st.integers(0, 5 if depth < 3 else 1))
-    if kind == 0:
-        return draw(_SIGN) + draw(_NUMBERS)
-    if kind == 1:
-        return draw(_SIGN) + draw(_NAMES)
-    if kind in (2, 3):
-        return draw(_expr(depth + 1)) + draw(_BLANK) + draw(_OPS) + draw(_BLANK) + draw(_expr(depth + 1))
-    if kind == 4:
-        return draw(_SIGN) + "(" + draw(_BLANK) + draw(_expr(depth + 1)) + draw(_BLANK) + ")"
-    return draw(st.sampled_from(["-", "+", "- ", "-\t"])) + draw(_expr(depth + 1))
+# ---------------------------------------------------------------- spans and messages (issue 9, item 16)
 
 
-@st.composite
-def _value(draw: st.DrawFn) -> str:
-    kind = draw(st.integers(0, 3))
-    if kind == 0:
-        return draw(_SIGN) + draw(_NUMBERS)
-    if kind == 1:
-        return draw(_SIGN) + draw(_NAMES)
-    return draw(_SIGN) + "(" + draw(_BLANK) + draw(_expr()) + draw(_BLANK) + ")"
+def test_closing_parenthesis_belongs_to_the_statement_and_the_operation() -> None:
+    s = one("x = (1 + 2)")
+    assert s.span == Span(1, 1, 1, 12)  # the trace quotes the span: all of "x = (1 + 2)"
+    assert isinstance(s, ast.Assign) and s.value.span == Span(1, 6, 1, 11)  # the sum itself: "1 + 2"
+    d = one("y = 1 / (2 - 2)")
+    assert isinstance(d, ast.Assign) and d.value.span == Span(1, 5, 1, 16) and d.span == Span(1, 1, 1, 16)
+    n = one("z = 2 * -(a)")
+    assert isinstance(n, ast.Assign) and n.value.span == Span(1, 5, 1, 13)
+    i = one("IF (a) > (b + 1) THEN GOTO 10")
+    assert isinstance(i, ast.IfGoto) and i.right.span == Span(1, 11, 1, 16)
 
 
-_GOOD_ATOMS = st.sampled_from(["0", "1", "10", "007", "2.5", "1.", ".5", "300", "a", "N", "back", "p1", "x_2", "_q"])
-_SIMPLE_VALUE = st.builds(lambda s, v: s + v, _SIGN, st.one_of(_GOOD_ATOMS, _GOOD_ATOMS, _GOOD_ATOMS, _NUMBERS, _NAMES))
+def test_spans_are_on_their_own_line() -> None:
+    p = parse(Source("t", "HOME\n\n* c\n  x = (a + b) * -c / (2)\nDEPART FOR 0 (back - 5) -x"))
+    spans: list[Span] = []
+    stack: list[object] = [line.statement for line in p.lines[1:]]
+    while stack:
+        node = stack.pop()
+        for name in getattr(node, "__dataclass_fields__", {}):
+            value = getattr(node, name)
+            for v in value if isinstance(value, tuple) and not isinstance(value, Span) else (value,):
+                if isinstance(v, Span):
+                    spans.append(v)
+                elif hasattr(v, "__dataclass_fields__"):
+                    stack.append(v)
+    assert len(spans) > 12
+    assert {(s.line, s.end_line) for s in spans} <= {(4, 4), (5, 5)}
+    assert p.lines[1].statement.span == Span(4, 3, 4, 25)
 
 
-def _values(n: int, value: st.SearchStrategy[str]) -> st.SearchStrategy[list[str]]:
-    return st.one_of(st.lists(value, min_size=n, max_size=n), st.lists(value, min_size=max(n - 1, 0), max_size=n + 1))
+@pytest.mark.parametrize("text, column, shown", [
+    ("MOVE TO \u0410point", 9, "'\u0410' (U+0410 CYRILLIC CAPITAL LETTER A)"),
+    ("H\u041eME", 2, "'\u041e' (U+041E CYRILLIC CAPITAL LETTER O)"),  # not "unknown statement 'H'"
+    ("DELAY \uff11", 7, "'\uff11' (U+FF11 FULLWIDTH DIGIT ONE)"),
+    ("HOME\u00a0", 5, "U+00A0 NO-BREAK SPACE"),
+    ("x = 1 \u2212 2", 7, "'\u2212' (U+2212 MINUS SIGN)"),
+])
+def test_look_alike_characters_are_named_by_code_point(text: str, column: int, shown: str) -> None:
+    with pytest.raises(SourceError) as info:
+        parse(Source("t", text))
+    (d,) = info.value.diagnostics()
+    assert d.message == f"unexpected character {shown}"
+    assert d.span == Span.point(1, column)
+    assert d.hint == "RRL statements are written in ASCII; retype the character"
 
 
-def _ints() -> st.SearchStrategy[str]:
-    return st.builds(lambda s, n: s + n, _SIGN, st.sampled_from(["0", "1", "3", "20", "007", "2", "1.5", "a", "1234567890"]))
+def test_ascii_characters_keep_their_message() -> None:
+    assert errors("x = 1 ; 2") == ["unexpected character ';'"]
+    assert errors("HOME \x00") == ["unexpected character U+0000"]
 
 
-_LOCATION = st.one_of(_NAMES, st.sampled_from(["1", "01", "20", "p", "P12", "1.5", "-1", "1234567890", "(1)"]))
+def test_expected_lists_are_what_the_parser_accepts() -> None:
+    # lark's LALR state also lists look-aheads of other contexts (FOR, UNTIL, '='); the
+    # parser's `accepts` does not, so the message can say what may follow
+    assert errors("SPEED = 0  * note") == ["unexpected '* note', expected end of line or a value"]
 
 
-def _statements(value: st.SearchStrategy[str], expr: st.SearchStrategy[str]) -> st.SearchStrategy[list[str]]:
-    return st.one_of(
-        st.builds(lambda v: ["MAXSP", "=", *v], _values(2, value)),
-        st.builds(lambda v: ["SPEED", "=", *v], _values(1, value)),
-        st.builds(lambda t, v: ["TCP", t, "=", *v], _ints(), _values(6, value)),
-        st.builds(lambda p, v: ["POINT", p, "=", *v], _LOCATION, _values(6, value)),
-        st.builds(lambda p, q: ["POINT", p, "=", q], _LOCATION, _LOCATION),
-        st.builds(lambda p: ["HERE", p], _LOCATION),
-        st.builds(lambda k, p: [k, "TO", p], st.sampled_from(["MOVE", "MOVES"]), _LOCATION),
-        st.builds(lambda p, v: ["APPRO", "TO", p, "FOR", *v], _LOCATION, st.one_of(_values(3, value), _values(6, value))),
-        st.builds(lambda v: ["DEPART", "FOR", *v], st.one_of(_values(3, value), _values(6, value))),
-        st.sampled_from([["HOME"], ["END"], ["CALIBRATE", "FS"], ["CALIBRATE"], ["HOME", "1"]]),
-        st.builds(lambda v: ["FSEL", *v], st.lists(_ints(), min_size=5, max_size=7)),
-        st.builds(lambda v, u: ["FTRACK", *v, *u], _values(6, value),
-                  st.one_of(st.just([]), st.builds(lambda n: ["UNTIL", "SIG", n], _ints()),
-                            st.builds(lambda v: ["UNTIL", "TIME", *v], _values(1, value)), st.just(["UNTIL"]))),
-        st.builds(lambda v: ["DELAY", *v], _values(1, value)),
-        st.builds(lambda n: ["SIGNAL", n], _ints()),
-        st.builds(lambda n: ["WAIT", "SIG", n], _ints()),
-        st.builds(lambda n: ["GOTO", n], _ints()),
-        st.builds(lambda a, op, b, n: ["IF", a, op, b, "THEN", "GOTO", n], expr,
-                  st.sampled_from(["=", "<>", "<", ">", "<=", ">=", "=="]), expr, _ints()),
-        st.builds(lambda name, e: [name, "=", e], _NAMES, expr),
-    )
+# ---------------------------------------------------------------- one parser, from the grammar
 
 
-@st.composite
-def _line(draw: st.DrawFn, simple: bool = False) -> str:
-    """A line; ``simple``: single blanks and no parentheses or operators (the common case,
-    which the parser builds straight from the words) unless a mutation adds some."""
-    words = draw(_statements(_SIMPLE_VALUE, _SIMPLE_VALUE) if simple else _statements(_value(), _expr()))
-    if draw(st.integers(0, 9)) == 7 and words:  # drop or repeat a word (7: not the value hypothesis starts from)
-        k = draw(st.integers(0, len(words) - 1))
-        words = words[:k] + words[k + 1 :] if draw(st.booleans()) else words[: k + 1] + words[k:]
-    blanks = st.just(" ") if simple and draw(st.integers(0, 4)) != 3 else st.sampled_from([" ", " ", " ", "  ", "\t", ""])
-    text = draw(st.sampled_from(["", "", " ", "  "])) if simple else draw(_BLANK)
-    for w in words:
-        text += w + draw(blanks)
-    text = text[:-1] if simple and text.endswith(" ") and draw(st.integers(0, 4)) != 3 else text
-    text = _case(text, draw(st.lists(st.booleans(), max_size=len(text))))
-    label = draw(st.sampled_from(["", "", "", "10 ", "0020\t", "7", "1234567890 ", "12 "]))
-    comment = draw(st.sampled_from(["", "", "", "", " * note", "*"]))
-    return label + (comment.lstrip() if comment and not words else text + comment)
+def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None:
+    assert parser.KEYWORDS == set(parser.STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"}
+    assert parser.STATEMENT_KEYWORDS == ("MAXSP", "SPEED", "TCP", "POINT", "HERE", "MOVE", "MOVES", "APPRO",
+                                         "DEPART", "HOME", "CALIBRATE", "FSEL", "FTRACK", "DELAY", "SIGNAL",
+                                         "WAIT", "GOTO", "IF", "END")
+    assert parser.USAGE["APPRO"] == "APPRO TO p FOR dx dy dz [droll dpitch dyaw]"
 
 
-# 150 examples keep the suite fast; for a deeper run raise
-# max_examples locally (4 000 examples were run when the fast paths were written).
-@settings(max_examples=150, deadline=None)
-@given(st.lists(_line(), min_size=1, max_size=5).map("\n".join))
-def test_fast_path_agrees_with_lark_on_statements(text: str) -> None:
-    assert _outcome(text, True) == _outcome(text, False)
+def test_parsing_from_threads_needs_no_lock() -> None:
+    texts = [(ROOT / "programs/deburr.rrl").read_text()] + [
+        "\n" * k + f"x = (a + {k}) * -b\nAPPRO TO 1 FOR 0 -{k} 0\nFSEL 0 1 0 0 2 3" for k in range(7)]
+    expected = [parse(Source("t", t)) for t in texts]
+    results: dict[int, list[object]] = {}
+
+    def work(k: int) -> None:
+        results[k] = [parse(Source("t", t)) for t in texts * 20]
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(results[k] == expected * 20 for k in range(4))
 
 
-@settings(max_examples=150, deadline=None)
-@given(st.lists(_line(simple=True), min_size=1, max_size=5).map("\n".join))
-def test_fast_path_agrees_with_lark_on_simple_lines(text: str) -> None:
-    assert _outcome(text, True) == _outcome(text, False)
+# ---------------------------------------------------------------- the parser tables' cache
 
 
-def test_fast_path_agrees_on_expressions_and_edge_lines() -> None:
-    lines = ["N = N + 1", "N = N +1", "n = n -1", "N = N-1", "N = -N", "N = - N", "N = +N", "N = + 5", "N = -5",
-             "N = --5", "N = a * -b", "N = a*-(b)", "N = a -(b)", "N = -(a)", "N = (a)", "N = +(a)", "x = (a -5)",
-             "IF N < 3 THEN GOTO 10", "IF n<3 THEN GOTO 10", "IF N <-3 THEN GOTO 10", "if a<>b then goto 1",
-             "IF a = b THEN GOTO 1", "IF a == b THEN GOTO 1", "IF a -TO THEN GOTO 1", "N = A -TO",
-             "DEPART FOR 0 (BACK - 5) 0", "DEPART FOR 0 -(BACK) +(x) 0 0 0", "DEPART FOR 0 (a)(b) 0",
-             "DEPART FOR 0 1-5 0", "DEPART FOR 0 - 5 0", "DEPART FOR 0 -TO 0", "APPRO TO 1FOR 0 0 0",
-             "10HOME", "10*x", "10 * café", "10", "1.5 HOME", "MOVE TO é", "N = " + "(" * 60 + "1" + ")" * 60,
-             "N = " + "1 + " * 60 + "1", "N = " + "-" * 60 + "1", "DELAY " + "-(" * 45 + "1" + ")" * 45,
-             "FTRACK 1 2 3 4 5 6 UNTIL SIG -0", "FTRACK 1 2 3 4 5 6 UNTIL SIG +3", "SIGNAL +0", "WAIT SIG -0",
-             "POINT 1 = 1234567890", "POINT 1 = 02", "POINT 1 = -2", "TCP +1 = 1 2 3 4 5 6", "FSEL 0 1 0 0 2 +3"]
-    for line in lines:
-        assert _outcome(line, True) == _outcome(line, False), line
+@pytest.fixture
+def fresh_parser(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
+    """Each use builds or loads the parser anew; the normal one is restored afterwards."""
+    parser._parser.cache_clear()
+    yield monkeypatch
+    monkeypatch.undo()
+    parser._parser.cache_clear()
+
+
+def _deburr_ok() -> None:
+    p = parse(Source("deburr.rrl", (ROOT / "programs/deburr.rrl").read_text()))
+    assert len(p.lines) == 9
+
+
+def test_cache_is_written_then_loaded(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
+    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path / "cache"))
+    _deburr_ok()
+    (cached,) = (tmp_path / "cache").glob("parser-*.lark")
+    assert cached.stat().st_size > 1000
+    parser._parser.cache_clear()
+    import lark.lark
+
+    built = []
+    real = lark.lark.load_grammar
+    fresh_parser.setattr(lark.lark, "load_grammar", lambda *a, **k: built.append(1) or real(*a, **k))
+    _deburr_ok()
+    assert built == []  # loaded, not built from the grammar
+    assert not list((tmp_path / "cache").glob(".*.tmp"))
+    assert errors("FTRAK 1") == ["unknown statement 'FTRAK' (did you mean FTRACK?)"]
+
+
+def test_damaged_cache_is_rebuilt(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
+    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path))
+    path = parser._cache_path()
+    assert path is not None
+    path.write_bytes(b"\x80\x05not a pickle at all")
+    _deburr_ok()
+    assert path.read_bytes()[:2] != b"\x80\x05n" and path.stat().st_size > 1000  # replaced by good tables
+
+
+def test_unwritable_cache_directory_is_no_error(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    fresh_parser.setenv("RRL_PARSER_CACHE", str(blocker / "cache"))  # cannot be made: a file is in the way
+    _deburr_ok()
+    fresh_parser.setenv("RRL_PARSER_CACHE", "off")
+    parser._parser.cache_clear()
+    _deburr_ok()
+    assert parser._cache_path() is None
+
+
+def test_cache_of_another_user_is_not_loaded(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
+    if not hasattr(os, "getuid") or os.getuid() != 0:
+        pytest.skip("needs to give a file to another user (root)")
+    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path))
+    _deburr_ok()
+    path = parser._cache_path()
+    assert path is not None
+    os.chown(path, 12345, -1)
+    before = path.read_bytes()
+    parser._parser.cache_clear()
+    assert not parser._owned(path)
+    _deburr_ok()
+    assert path.read_bytes() == before and path.stat().st_uid == 12345
+
+
+def test_an_edited_grammar_gets_its_own_cache_file(fresh_parser: pytest.MonkeyPatch) -> None:
+    fresh_parser.setenv("RRL_PARSER_CACHE", "/some/dir")
+    before = parser._cache_path()
+    fresh_parser.setattr(parser, "_GRAMMAR", parser._GRAMMAR + "\n// an edit\n")
+    after = parser._cache_path()
+    assert before is not None and after is not None and before != after
+    assert before.parent == after.parent == Path("/some/dir")

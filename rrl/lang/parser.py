@@ -1,242 +1,262 @@
 """Parser of RRL: program text -> :mod:`rrl.lang.ast`.
 
-The grammar (``grammar.lark``, one RRL line) is run by lark's LALR parser with the
-contextual lexer; a transformer builds the AST nodes while parsing (no parse tree).
-This is the only module of rrl that imports lark.
+One parser: the grammar (``grammar.lark``, one RRL line) run by lark's LALR parser with
+the contextual lexer, and a transformer (:class:`_Build`) that builds the AST nodes
+while lark parses (no parse tree). This is the only module of rrl that imports lark.
+Adding a statement is a rule in the grammar and one method here, registered with its
+usage by :func:`_statement`.
 
-Lexical rules applied here, before lark sees the text:
+Each line is parsed on its own (lines are independent, so every error of every line is
+reported). Lexical rules applied before lark sees a line:
 
-- RRL is case-insensitive: the ASCII letters of the text are upper-cased (this keeps
-  every column where it was, so spans point into the user's text; messages quote the
-  user's own spelling).
+- RRL is case-insensitive: the ASCII letters are upper-cased (this keeps every column
+  where it was, so spans point into the user's text; messages quote the user's own
+  spelling).
+- Trailing blanks are cut off (they never reach the lexer), and a line longer than
+  :data:`MAX_LINE_LENGTH` characters without them is refused at that column.
 - Lines are split as :class:`rrl.errors.Source` splits them, so line numbers agree with
   the renderer.
 
-Each line is parsed on its own (lines are independent, so every error of every line
-is reported). Speed: lark is the reference, but a valid line is normally built without
-it. A simple line (single blanks between keywords, plain numbers, names and "=") is
-built straight from its words (:func:`_simple_line`); any other line is tokenised with
-one regular expression and parsed by a small recursive-descent parser of the same
-grammar (:func:`_general_line`). Both build the nodes and spans the lark callbacks
-build, and leave every unusual line, every line with an error among them, to lark, so
-messages come from one place. tests/test_parser.py checks all three agree.
+The transformer holds no state: its spans are relative to the line (line 1) and are
+moved to the line's number afterwards (:func:`_moved`), and its errors (:class:`_Bad`)
+quote the user's text only when the line is finished, so one parser serves every
+thread. Semantic rules of a single statement (value counts, integer width, nesting
+depth) live in the transformer; rules across statements live in the checker.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
-import gc
+import hashlib
+import os
 import re
 import string
-import threading
+import sys
+import unicodedata
+from contextlib import contextmanager
 from functools import lru_cache
 from importlib import resources
-from typing import Any, Sequence
+from pathlib import Path
+from typing import Any, Callable, Iterator, NamedTuple, Sequence, TypeVar
 
+import lark as lark_module
 from lark import Lark, Token, Transformer, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, v_args
 
-from rrl.errors import Diagnostic, Source, SourceError, Span
+from rrl.errors import Diagnostic, RRLError, Source, SourceError, Span
 from rrl.lang import ast
 
-__all__ = ["parse", "parse_line", "MAX_DEPTH", "STATEMENT_KEYWORDS", "USAGE"]
+__all__ = ["parse", "parse_line", "MAX_DEPTH", "MAX_LINE_LENGTH", "STATEMENT_KEYWORDS", "USAGE"]
 
-#: Deepest expression accepted (levels of parentheses / operators).
+#: Deepest expression accepted: each pair of parentheses, each unary sign and each
+#: operator level (a chain of + and -, or of * and /, is one level) counts one.
 MAX_DEPTH = 100
-#: Longest integer literal (labels, channels, signals, tools), in digits.
+#: Longest statement line accepted, in characters, not counting trailing blanks (comment
+#: lines are not limited: they are never parsed). It also bounds
+#: the length of an operator chain (500 terms), so nothing downstream that walks an
+#: expression recursively (checker, interpreter) can reach Python's recursion limit.
+MAX_LINE_LENGTH = 1000
+#: Longest integer literal (labels, channels, signals, tools, numbered locations), in
+#: significant digits.
 _MAX_INT_DIGITS = 9
 
+_GRAMMAR = resources.files("rrl.lang").joinpath("grammar.lark").read_text(encoding="utf-8")
+#: The keywords are the grammar's priority-2 terminals (``MOVE.2: /MOVE\b/``).
+KEYWORDS: frozenset[str] = frozenset(re.findall(r"^([A-Z]+)\.2:", _GRAMMAR, re.MULTILINE))
+
 _UPPER = str.maketrans(string.ascii_lowercase, string.ascii_uppercase)
-
-#: How each statement is written, for messages and the teach session's help.
-USAGE: dict[str, str] = {
-    "MAXSP": "MAXSP = v_lin v_rot",
-    "SPEED": "SPEED = pct",
-    "TCP": "TCP n = x y z roll pitch yaw",
-    "POINT": "POINT p = x y z roll pitch yaw  (or POINT p = q)",
-    "HERE": "HERE p",
-    "MOVE": "MOVE TO p",
-    "MOVES": "MOVES TO p",
-    "APPRO": "APPRO TO p FOR dx dy dz [droll dpitch dyaw]",
-    "DEPART": "DEPART FOR dx dy dz [droll dpitch dyaw]",
-    "HOME": "HOME",
-    "CALIBRATE": "CALIBRATE FS",
-    "FSEL": "FSEL s1 s2 s3 s4 s5 s6",
-    "FTRACK": "FTRACK c1 c2 c3 c4 c5 c6 [UNTIL SIG n | UNTIL TIME t]",
-    "DELAY": "DELAY t",
-    "SIGNAL": "SIGNAL n  (or SIGNAL -n)",
-    "WAIT": "WAIT SIG n  (or WAIT SIG -n)",
-    "GOTO": "GOTO label",
-    "IF": "IF expr op expr THEN GOTO label",
-    "END": "END",
-}
-STATEMENT_KEYWORDS: tuple[str, ...] = tuple(USAGE)
-KEYWORDS: frozenset[str] = frozenset(STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"}
-
 _INT_RE = re.compile(r"[+-]?[0-9]+\Z")
 _FIRST_WORD = re.compile(r"[ \t]*(?:[0-9]+[ \t]+)?([A-Z_][A-Z0-9_]*)[ \t]*(=?)")
+_STATEMENT_START = re.compile(r"[ \t]*(?:[0-9]+[ \t]+)?")
+
+#: How each statement is written, for messages and the teach session's help; filled by
+#: :func:`_statement` in the order the transformer defines the statements.
+USAGE: dict[str, str] = {}
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _statement(*usages: str) -> Callable[[_F], _F]:
+    """Register the usage of the statement a transformer method builds (one per keyword)."""
+    def register(method: _F) -> _F:
+        for usage in usages:
+            USAGE[usage.split()[0]] = usage
+        return method
+    return register
 
 
 _Label = tuple[str, int, int]  # a listing label: its digits, column and end column
 
 
+def _small_integer(digits: str) -> int | None:
+    """The value of the unsigned digits of an integer literal, or None when it has more
+    than _MAX_INT_DIGITS significant digits (the one place of the width rule)."""
+    significant = digits.lstrip("0") or "0"
+    return int(significant) if len(significant) <= _MAX_INT_DIGITS else None
+
+
 class _Bad:
-    """A line that parsed but does not make a statement; carries its diagnostics."""
+    """A line that parsed but does not make a statement: its errors, each a message and
+    hint that may quote the user's text: ``{0}``, ``{1}`` ... stand for the text under
+    ``quotes[0]``, ``quotes[1]`` ..., filled in when the line is finished (the
+    transformer sees only the upper-cased text)."""
 
-    __slots__ = ("diagnostics",)
+    __slots__ = ("message", "span", "hint", "quotes")
 
-    def __init__(self, *diagnostics: Diagnostic) -> None:
-        self.diagnostics = diagnostics
+    def __init__(self, message: str, span: Span, hint: str | None = None, quotes: tuple[Span, ...] = ()) -> None:
+        self.message, self.span, self.hint, self.quotes = message, span, hint, quotes
+
+    def diagnostic(self, original: str, line: int) -> Diagnostic:
+        quoted = [original[s.column - 1 : s.end_column - 1] for s in self.quotes]
+        hint = self.hint.format(*quoted) if self.hint is not None else None
+        return Diagnostic("error", self.message.format(*quoted), _moved(self.span, line), hint=hint)
+
+
+class _TooDeep(Exception):
+    """An expression nests deeper than MAX_DEPTH (raised as soon as it does, so the
+    nodes never grow deeper)."""
+
+
+class _Expr(NamedTuple):
+    """An expression while it is built: the node, the span it covers with the
+    parentheses around it (the node's own span leaves them out), its nesting depth, and
+    which operator chain it is ("+" for + and -, "*" for * and /, "" for none) when it is
+    one not closed by parentheses."""
+
+    node: ast.Expr
+    outer: Span
+    depth: int
+    chain: str
 
 
 def _plural(n: int, word: str = "value") -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
-class _Build(Transformer):  # type: ignore[type-arg]
-    """Lark callbacks: tokens -> AST nodes. Never raises: a bad line becomes a _Bad.
+def _span(tok: Token) -> Span:
+    """The span of a token, on line 1 (the transformer's spans are relative to the line)."""
+    return Span(1, tok.column, 1, tok.end_column)  # type: ignore[arg-type]
 
-    Lark calls them through :class:`_LarkBuild` (children as arguments); the fast path
-    calls these plain functions directly (``_Build.fsel(build, ...)``), which avoids
-    the per-call wrapping of ``v_args``.
-    """
 
-    def __init__(self) -> None:
-        super().__init__()
-        self.offset = 0  # physical line of the first line of the text being parsed, minus 1
-        self.original: Sequence[str] = ()  # the user's lines, for quoting
+def _nested(node: ast.Expr, outer: Span, depth: int, chain: str = "") -> _Expr:
+    if depth > MAX_DEPTH:
+        raise _TooDeep
+    return _Expr(node, outer, depth, chain)
 
-    # ------------------------------------------------------------ helpers
 
-    def _span(self, tok: Token) -> Span:
-        off = self.offset
-        return Span(tok.line + off, tok.column, tok.end_line + off, tok.end_column)  # type: ignore[operator]
+def _item_span(item: Any) -> Span:
+    return _span(item) if isinstance(item, Token) else item.outer
 
-    def _item_span(self, item: Any) -> Span:
-        return self._span(item) if isinstance(item, Token) else item.span
 
-    def _quote(self, span: Span) -> str:
-        if 1 <= span.line <= len(self.original):
-            return self.original[span.line - 1][span.column - 1 : span.end_column - 1]
-        return ""
+def _expr(item: Any) -> ast.Expr:
+    """The expression of an argument-list item (a token or a parenthesised value)."""
+    if not isinstance(item, Token):
+        return item.node
+    if item.type == "NUMBER":
+        return ast.Number(float(item), _span(item))
+    if item.type == "NAME":
+        return ast.Variable(str(item), _span(item))
+    return _signed_name(item)
 
-    def _error(self, message: str, span: Span, hint: str | None = None) -> _Bad:
-        return _Bad(Diagnostic("error", message, span, hint=hint))
 
-    def _expr(self, item: Any) -> ast.Expr:
-        if not isinstance(item, Token):
-            return item
-        if item.type == "NUMBER":
-            return ast.Number(float(item), self._span(item))
+def _signed_name(tok: Token) -> ast.Expr:
+    span = _span(tok)
+    var = ast.Variable(str(tok)[1:], Span(1, span.column + 1, 1, span.end_column))
+    return ast.Negate(var, span) if tok[0] == "-" else var
+
+
+def _separation(items: Sequence[Any]) -> _Bad | None:
+    """Values of an argument list must be separated by blanks."""
+    for a, b in zip(items, items[1:]):
+        sa, sb = _item_span(a), _item_span(b)
+        if sa.end_column >= sb.column:
+            both = sa.to(sb)
+            return _Bad("'{0}': separate values with blanks; write arithmetic in parentheses", both,
+                        hint="e.g. ({0}) for one value", quotes=(both,))
+    return None
+
+
+def _list_span(items: Sequence[Any], after: Token) -> Span:
+    if items:
+        return _item_span(items[0]).to(_item_span(items[-1]))
+    s = _span(after)
+    return Span.point(1, s.end_column)
+
+
+def _end_span(start: Token, items: Sequence[Any], after: Token) -> Span:
+    return _span(start).to(_item_span(items[-1]) if items else _span(after))
+
+
+def _values(what: str, items: Sequence[Any], counts: tuple[int, ...], after: Token) -> tuple[ast.Expr, ...] | _Bad:
+    """The values of an argument list, checked for separation and count."""
+    bad = _separation(items)
+    if bad is not None:
+        return bad
+    if len(items) not in counts:
+        want = " or ".join(str(c) for c in counts)
+        noun = "value" if counts == (1,) else "values"
+        usage = USAGE.get(what.split()[0])
+        return _Bad(f"{what} takes {want} {noun}, got {len(items)}", _list_span(items, after),
+                    hint=f"write {usage}" if usage else None)
+    return tuple(_expr(i) for i in items)
+
+
+def _integer_literal(item: Any) -> bool:
+    return isinstance(item, Token) and item.type == "NUMBER" and _INT_RE.match(item) is not None
+
+
+def _int(what: str, items: Sequence[Any], after: Token, *, signed: bool) -> tuple[int, Span, bool] | _Bad:
+    """Exactly one integer literal: (value, span, negative)."""
+    if len(items) != 1:
+        return _Bad(f"{what} takes one {'' if signed else 'unsigned '}integer, got {_plural(len(items))}",
+                    _list_span(items, after))
+    item = items[0]
+    span = _item_span(item)
+    if not _integer_literal(item):
+        return _Bad(f"{what} takes an integer literal, got '{{0}}'", span, quotes=(span,))
+    text = str(item)
+    if not signed and text[0] in "+-":
+        return _Bad(f"{what} takes an unsigned integer, got '{{0}}'", span, quotes=(span,))
+    value = _small_integer(text.lstrip("+-"))
+    if value is None:
+        return _Bad(f"{what}: integer too large, got '{{0}}'", span, quotes=(span,))
+    negative = text[0] == "-"
+    return (-value if negative else value), span, negative
+
+
+def _location(what: str, items: Sequence[Any], after: Token) -> ast.LocationRef | _Bad:
+    if len(items) != 1:
+        return _Bad(f"{what} takes one location, got {_plural(len(items))}", _list_span(items, after),
+                    hint="a location is named by a number or a name")
+    return _location_item(what, items[0])
+
+
+def _location_item(what: str, item: Any) -> ast.LocationRef | _Bad:
+    span = _item_span(item)
+    if isinstance(item, Token):
         if item.type == "NAME":
-            return ast.Variable(str(item), self._span(item))
-        return _Build.signed_variable(self, item)
+            return ast.LocationRef(str(item), span)
+        if item.type == "NUMBER" and item.isdigit():
+            number = _small_integer(item)
+            if number is not None:
+                return ast.LocationRef(str(number), span)
+    return _Bad(f"{what}: a location is named by a number or a name, got '{{0}}'", span, quotes=(span,))
 
-    def _values(
-        self, what: str, items: list[Any], counts: tuple[int, ...], after: Token
-    ) -> tuple[ast.Expr, ...] | _Bad:
-        """Check the count and separation of an argument list; the values as Exprs."""
-        bad = self._separation(items)
-        if bad is not None:
-            return bad
-        if len(items) not in counts:
-            want = " or ".join(str(c) for c in counts)
-            span = self._list_span(items, after)
-            noun = "value" if counts == (1,) else "values"
-            usage = USAGE.get(what.split()[0])
-            return self._error(f"{what} takes {want} {noun}, got {len(items)}", span,
-                               hint=f"write {usage}" if usage else None)
-        return tuple(self._expr(i) for i in items)
 
-    def _separation(self, items: list[Any]) -> _Bad | None:
-        for a, b in zip(items, items[1:]):
-            sa, sb = self._item_span(a), self._item_span(b)
-            if sa.end_line == sb.line and sa.end_column >= sb.column:
-                text = self._quote(sa.to(sb))
-                return self._error(
-                    f"'{text}': separate values with blanks; write arithmetic in parentheses",
-                    sa.to(sb), hint=f"e.g. ({text}) for one value",
-                )
-        return None
+def _is_location(item: Any) -> bool:
+    return isinstance(item, Token) and (item.type == "NAME" or (item.type == "NUMBER" and item.isdigit()))
 
-    def _list_span(self, items: list[Any], after: Token) -> Span:
-        if items:
-            return self._item_span(items[0]).to(self._item_span(items[-1]))
-        s = self._span(after)
-        return Span.point(s.end_line, s.end_column)
 
-    def _end_span(self, start: Token, items: list[Any], after: Token) -> Span:
-        last = self._item_span(items[-1]) if items else self._span(after)
-        return self._span(start).to(last)
+#: APPRO and DEPART take a translation, or a translation and a rotation.
+_OFFSET_COUNTS = (3, 6)
 
-    def _int(self, what: str, items: list[Any], after: Token, *, signed: bool) -> tuple[int, Span, bool] | _Bad:
-        """Exactly one integer literal: (value, span, negative)."""
-        if len(items) != 1:
-            return self._error(f"{what} takes one {'' if signed else 'unsigned '}integer, got {_plural(len(items))}",
-                               self._list_span(items, after))
-        item = items[0]
-        span = self._item_span(item)
-        if not (isinstance(item, Token) and item.type == "NUMBER" and _INT_RE.match(item)):
-            return self._error(f"{what} takes an integer literal, got '{self._quote(span)}'", span)
-        text = str(item)
-        negative = text.startswith("-")
-        if not signed and text[0] in "+-":
-            return self._error(f"{what} takes an unsigned integer, got '{self._quote(span)}'", span)
-        digits = text.lstrip("+-")
-        if len(digits.lstrip("0")) > _MAX_INT_DIGITS:
-            return self._error(f"{what}: integer too large, got '{self._quote(span)}'", span)
-        return int(text), span, negative
 
-    def _location(self, what: str, items: list[Any], after: Token) -> ast.LocationRef | _Bad:
-        if len(items) != 1:
-            return self._error(f"{what} takes one location, got {_plural(len(items))}", self._list_span(items, after),
-                               hint="a location is named by a number or a name")
-        return self._location_item(what, items[0])
+@v_args(inline=True)
+class _Build(Transformer):  # type: ignore[type-arg]
+    """Lark callbacks: tokens -> AST nodes, spans on line 1. A bad statement becomes a
+    _Bad (never an exception, except _TooDeep, which stops the line at once)."""
 
-    def _location_item(self, what: str, item: Any) -> ast.LocationRef | _Bad:
-        span = self._item_span(item)
-        if isinstance(item, Token):
-            if item.type == "NAME":
-                return ast.LocationRef(str(item), span)
-            if item.type == "NUMBER" and item.isdigit():
-                digits = item.lstrip("0") or "0"
-                if len(digits) <= _MAX_INT_DIGITS:
-                    return ast.LocationRef(digits, span)
-        return self._error(f"{what}: a location is named by a number or a name, got '{self._quote(span)}'", span)
-
-    @staticmethod
-    def _is_location(item: Any) -> bool:
-        return isinstance(item, Token) and (item.type == "NAME" or (item.type == "NUMBER" and item.isdigit()))
-
-    def _depth_checked(self, stmt: Any, exprs: Sequence[ast.Expr]) -> Any:
-        """The statement, or a _Bad if an expression nests deeper than MAX_DEPTH."""
-        if stmt.span.end_column <= MAX_DEPTH:  # too short to be that deep
-            return stmt
-        depth = deepest = 0
-        for ch in self._quote(stmt.span):
-            if ch == "(":
-                depth += 1
-                deepest = max(deepest, depth)
-            elif ch == ")":
-                depth -= 1
-        if deepest > MAX_DEPTH:
-            return self._error(f"expression nested too deeply (more than {MAX_DEPTH} levels)", stmt.span)
-        stack = [(e, 1) for e in exprs]
-        while stack:
-            e, d = stack.pop()
-            if d > MAX_DEPTH:
-                return self._error(f"expression nested too deeply (more than {MAX_DEPTH} levels)", stmt.span)
-            if isinstance(e, ast.Binary):
-                stack.append((e.left, d + 1))
-                stack.append((e.right, d + 1))
-            elif isinstance(e, ast.Negate):
-                stack.append((e.operand, d + 1))
-        return stmt
-
-    # ------------------------------------------------------------ program and line
-
-    def program(self, *lines: Any) -> list[Any]:
-        return list(lines)
+    # ------------------------------------------------------------ line
 
     def line(self, *children: Any) -> tuple[Token | None, Any]:
         if not children:
@@ -248,36 +268,45 @@ class _Build(Transformer):  # type: ignore[type-arg]
 
     # ------------------------------------------------------------ expressions
 
-    def number(self, tok: Token) -> ast.Number:
-        return ast.Number(float(tok), self._span(tok))
+    def number(self, tok: Token) -> _Expr:
+        span = _span(tok)
+        return _Expr(ast.Number(float(tok), span), span, 0, "")
 
-    def variable(self, tok: Token) -> ast.Variable:
-        return ast.Variable(str(tok), self._span(tok))
+    def variable(self, tok: Token) -> _Expr:
+        span = _span(tok)
+        return _Expr(ast.Variable(str(tok), span), span, 0, "")
 
-    def signed_variable(self, tok: Token) -> ast.Expr:
-        span = self._span(tok)
-        var = ast.Variable(str(tok)[1:], Span(span.line, span.column + 1, span.end_line, span.end_column))
-        return ast.Negate(var, span) if tok[0] == "-" else var
+    def signed_variable(self, tok: Token) -> _Expr:
+        node = _signed_name(tok)
+        return _Expr(node, node.span, 1 if isinstance(node, ast.Negate) else 0, "")
 
-    def negate(self, minus: Token, operand: ast.Expr) -> ast.Negate:
-        return ast.Negate(operand, self._span(minus).to(operand.span))
+    def negate(self, minus: Token, operand: _Expr) -> _Expr:
+        span = _span(minus).to(operand.outer)
+        return _nested(ast.Negate(operand.node, span), span, operand.depth + 1)
 
-    def plus(self, _plus: Token, operand: ast.Expr) -> ast.Expr:
-        return operand
+    def plus(self, plus: Token, operand: _Expr) -> _Expr:
+        return _nested(operand.node, _span(plus).to(operand.outer), operand.depth + 1)
 
-    def binary(self, left: ast.Expr, op: Token, right: ast.Expr) -> ast.Binary:
-        return ast.Binary(str(op), left, right, left.span.to(right.span))  # type: ignore[arg-type]
+    def binary(self, left: _Expr, op: Token, right: _Expr) -> _Expr:
+        chain = "+" if op in "+-" else "*"
+        # an operand of a chain is one level down; the chain itself grows flat
+        depth = max(left.depth if left.chain == chain else left.depth + 1, right.depth + 1)
+        span = left.outer.to(right.outer)
+        return _nested(ast.Binary(str(op), left.node, right.node, span), span, depth, chain)  # type: ignore[arg-type]
 
-    def paren(self, lpar: Token, inner: ast.Expr, rpar: Token) -> ast.Expr:
+    def paren(self, lpar: Token, inner: _Expr, rpar: Token) -> _Expr:
+        span = _span(lpar).to(_span(rpar))
+        if lpar[0] == "-":  # "-(" is a sign and a parenthesis
+            return _nested(ast.Negate(inner.node, span), span, inner.depth + 2)
+        return _nested(inner.node, span, inner.depth + 1)
+
+    def arg_paren(self, lpar: Token, inner: _Expr, rpar: Token) -> _Expr:
+        """A parenthesised value of an argument list: the node's span takes in the
+        parentheses (messages about the value point at all of it)."""
+        span = _span(lpar).to(_span(rpar))
         if lpar[0] == "-":
-            return ast.Negate(inner, self._span(lpar).to(self._span(rpar)))
-        return inner
-
-    def arg_paren(self, lpar: Token, inner: ast.Expr, rpar: Token) -> ast.Expr:
-        span = self._span(lpar).to(self._span(rpar))
-        if lpar[0] == "-":
-            return ast.Negate(inner, span)
-        return dataclasses.replace(inner, span=span)
+            return _nested(ast.Negate(inner.node, span), span, inner.depth + 2)
+        return _nested(dataclasses.replace(inner.node, span=span), span, inner.depth + 1)
 
     def args(self, *items: Any) -> list[Any]:
         return list(items)
@@ -287,178 +316,215 @@ class _Build(Transformer):  # type: ignore[type-arg]
 
     # ------------------------------------------------------------ statements
 
+    @_statement("MAXSP = v_lin v_rot")
     def maxsp(self, kw: Token, items: list[Any]) -> Any:
-        values = self._values("MAXSP", items, (2,), kw)
+        values = _values("MAXSP", items, (2,), kw)
         if isinstance(values, _Bad):
             return values
-        return self._depth_checked(ast.Maxsp(values[0], values[1], self._end_span(kw, items, kw)), values)
+        return ast.Maxsp(values[0], values[1], _end_span(kw, items, kw))
 
+    @_statement("SPEED = pct")
     def speed(self, kw: Token, items: list[Any]) -> Any:
-        values = self._values("SPEED", items, (1,), kw)
+        values = _values("SPEED", items, (1,), kw)
         if isinstance(values, _Bad):
             return values
-        return self._depth_checked(ast.Speed(values[0], self._end_span(kw, items, kw)), values)
+        return ast.Speed(values[0], _end_span(kw, items, kw))
 
+    @_statement("TCP n = x y z roll pitch yaw")
     def tcp(self, kw: Token, tool_items: list[Any], items: list[Any]) -> Any:
-        tool = self._int("TCP tool number", tool_items, kw, signed=False)
+        tool = _int("TCP tool number", tool_items, kw, signed=False)
         if isinstance(tool, _Bad):
             return tool
-        values = self._values("TCP", items, (6,), kw if not tool_items else tool_items[-1])
+        values = _values("TCP", items, (6,), kw if not tool_items else tool_items[-1])
         if isinstance(values, _Bad):
             return values
-        return self._depth_checked(ast.Tcp(tool[0], tool[1], values, self._end_span(kw, items, kw)), values)
+        return ast.Tcp(tool[0], tool[1], values, _end_span(kw, items, kw))
 
+    @_statement("POINT p = x y z roll pitch yaw  (or POINT p = q)")
     def point(self, kw: Token, loc_items: list[Any], items: list[Any]) -> Any:
-        loc = self._location("POINT", loc_items, kw)
+        loc = _location("POINT", loc_items, kw)
         if isinstance(loc, _Bad):
             return loc
-        if len(items) == 1 and self._is_location(items[0]):
-            copy = self._location_item("POINT", items[0])
+        if len(items) == 1 and _is_location(items[0]):
+            copy = _location_item("POINT", items[0])
             if isinstance(copy, _Bad):
                 return copy
-            return ast.Point(loc, None, copy, self._span(kw).to(copy.span))
-        bad = self._separation(items)
+            return ast.Point(loc, None, copy, _span(kw).to(copy.span))
+        bad = _separation(items)
         if bad is not None:
             return bad
         if len(items) != 6:
-            return self._error(f"POINT takes 6 values or a location to copy, got {len(items)}",
-                               self._list_span(items, kw), hint=f"write {USAGE['POINT']}")
-        values = tuple(self._expr(i) for i in items)
-        return self._depth_checked(ast.Point(loc, values, None, self._end_span(kw, items, kw)), values)
+            return _Bad(f"POINT takes 6 values or a location to copy, got {len(items)}", _list_span(items, kw),
+                        hint=f"write {USAGE['POINT']}")
+        return ast.Point(loc, tuple(_expr(i) for i in items), None, _end_span(kw, items, kw))
 
+    @_statement("HERE p")
     def here(self, kw: Token, items: list[Any]) -> Any:
-        loc = self._location("HERE", items, kw)
+        loc = _location("HERE", items, kw)
         if isinstance(loc, _Bad):
             return loc
-        return ast.Here(loc, self._span(kw).to(loc.span))
+        return ast.Here(loc, _span(kw).to(loc.span))
 
+    @_statement("MOVE TO p", "MOVES TO p")
     def move(self, kw: Token, to: Token, items: list[Any]) -> Any:
-        what = f"{kw} TO"
-        loc = self._location(what, items, to)
+        loc = _location(f"{kw} TO", items, to)
         if isinstance(loc, _Bad):
             return loc
-        return ast.Move(loc, kw == "MOVES", self._span(kw).to(loc.span))
+        return ast.Move(loc, kw == "MOVES", _span(kw).to(loc.span))
 
+    @_statement("APPRO TO p FOR dx dy dz [droll dpitch dyaw]")
     def appro(self, kw: Token, to: Token, loc_items: list[Any], for_: Token, items: list[Any]) -> Any:
-        loc = self._location("APPRO TO", loc_items, to)
+        loc = _location("APPRO TO", loc_items, to)
         if isinstance(loc, _Bad):
             return loc
-        values = self._values("APPRO ... FOR", items, (3, 6), for_)
+        values = _values("APPRO ... FOR", items, _OFFSET_COUNTS, for_)
         if isinstance(values, _Bad):
             return values
-        return self._depth_checked(ast.Appro(loc, values, self._end_span(kw, items, for_)), values)
+        return ast.Appro(loc, values, _end_span(kw, items, for_))
 
+    @_statement("DEPART FOR dx dy dz [droll dpitch dyaw]")
     def depart(self, kw: Token, for_: Token, items: list[Any]) -> Any:
-        values = self._values("DEPART FOR", items, (3, 6), for_)
+        values = _values("DEPART FOR", items, _OFFSET_COUNTS, for_)
         if isinstance(values, _Bad):
             return values
-        return self._depth_checked(ast.Depart(values, self._end_span(kw, items, for_)), values)
+        return ast.Depart(values, _end_span(kw, items, for_))
 
+    @_statement("HOME")
     def home(self, kw: Token) -> ast.Home:
-        return ast.Home(self._span(kw))
+        return ast.Home(_span(kw))
 
+    @_statement("CALIBRATE FS")
     def calibrate(self, kw: Token, fs: Token) -> ast.Calibrate:
-        return ast.Calibrate(self._span(kw).to(self._span(fs)))
+        return ast.Calibrate(_span(kw).to(_span(fs)))
 
-    def end(self, kw: Token) -> ast.End:
-        return ast.End(self._span(kw))
-
+    @_statement("FSEL s1 s2 s3 s4 s5 s6")
     def fsel(self, kw: Token, items: list[Any]) -> Any:
-        bad = self._separation(items)
+        bad = _separation(items)
         if bad is not None:
             return bad
         if len(items) != 6:
-            return self._error(f"FSEL takes 6 values, got {len(items)}", self._list_span(items, kw),
-                               hint="one per direction x y z roll pitch yaw: 0 = position control, n = A/D channel n")
+            return _Bad(f"FSEL takes 6 values, got {len(items)}", _list_span(items, kw),
+                        hint="one per direction x y z roll pitch yaw: 0 = position control, n = A/D channel n")
         selection: list[int] = []
         spans: list[Span] = []
         for item in items:
-            span = self._item_span(item)
-            if not (isinstance(item, Token) and item.type == "NUMBER" and _INT_RE.match(item)) or \
-                    len(item.lstrip("+-").lstrip("0")) > _MAX_INT_DIGITS:
-                return self._error(f"FSEL values are integer literals (A/D channel numbers), got '{self._quote(span)}'",
-                                   span, hint="0 = position control, n = force control on channel n, -n = reversed sign")
-            selection.append(int(item))
+            span = _item_span(item)
+            channel = _small_integer(item.lstrip("+-")) if _integer_literal(item) else None
+            if channel is None:
+                return _Bad("FSEL values are integer literals (A/D channel numbers), got '{0}'", span,
+                            hint="0 = position control, n = force control on channel n, -n = reversed sign",
+                            quotes=(span,))
+            selection.append(-channel if item[0] == "-" else channel)
             spans.append(span)
-        return ast.Fsel(tuple(selection), tuple(spans), self._end_span(kw, items, kw))
+        return ast.Fsel(tuple(selection), tuple(spans), _end_span(kw, items, kw))
 
-    def until_sig(self, kw: Token, items: list[Any]) -> Any:
-        n = self._int("UNTIL SIG", items, kw, signed=True)
-        if isinstance(n, _Bad):
-            return n
-        value, span, negative = n
-        if negative:
-            return self._error("UNTIL SIG waits for an input to turn on; the input number cannot be negative", span)
-        return ast.UntilSignal(value, self._span(kw).to(span))
-
-    def until_time(self, kw: Token, items: list[Any]) -> Any:
-        values = self._values("UNTIL TIME", items, (1,), kw)
-        if isinstance(values, _Bad):
-            return values
-        return ast.UntilTime(values[0], self._end_span(kw, items, kw))
-
+    @_statement("FTRACK c1 c2 c3 c4 c5 c6 [UNTIL SIG n | UNTIL TIME t]")
     def ftrack(self, kw: Token, items: list[Any], until_kw: Token | None = None, until: Any = None) -> Any:
-        values = self._values("FTRACK", items, (6,), kw)
+        values = _values("FTRACK", items, (6,), kw)
         if isinstance(values, _Bad):
             return values
         if isinstance(until, _Bad):
             return until
-        if until is None:
-            span = self._end_span(kw, items, kw)
-            exprs = values
-        else:
-            span = self._span(kw).to(until.span)
-            exprs = values + ((until.seconds,) if isinstance(until, ast.UntilTime) else ())
-        return self._depth_checked(ast.Ftrack(values, until, span), exprs)
+        span = _end_span(kw, items, kw) if until is None else _span(kw).to(until.span)
+        return ast.Ftrack(values, until, span)
 
-    def delay(self, kw: Token, items: list[Any]) -> Any:
-        values = self._values("DELAY", items, (1,), kw)
+    def until_sig(self, kw: Token, items: list[Any]) -> Any:
+        n = _int("UNTIL SIG", items, kw, signed=True)
+        if isinstance(n, _Bad):
+            return n
+        value, span, negative = n
+        if negative:
+            return _Bad("UNTIL SIG waits for an input to turn on; the input number cannot be negative", span)
+        return ast.UntilSignal(value, _span(kw).to(span))
+
+    def until_time(self, kw: Token, items: list[Any]) -> Any:
+        values = _values("UNTIL TIME", items, (1,), kw)
         if isinstance(values, _Bad):
             return values
-        return self._depth_checked(ast.Delay(values[0], self._end_span(kw, items, kw)), values)
+        return ast.UntilTime(values[0], _end_span(kw, items, kw))
 
+    @_statement("DELAY t")
+    def delay(self, kw: Token, items: list[Any]) -> Any:
+        values = _values("DELAY", items, (1,), kw)
+        if isinstance(values, _Bad):
+            return values
+        return ast.Delay(values[0], _end_span(kw, items, kw))
+
+    @_statement("SIGNAL n  (or SIGNAL -n)")
     def signal(self, kw: Token, items: list[Any]) -> Any:
-        n = self._int("SIGNAL", items, kw, signed=True)
+        n = _int("SIGNAL", items, kw, signed=True)
         if isinstance(n, _Bad):
             return n
         value, span, negative = n
         if negative and value == 0:
-            return self._error("SIGNAL -0 cannot switch an output off: outputs are numbered from 1", span)
-        return ast.Signal(abs(value), not negative, self._span(kw).to(span))
+            return _Bad("SIGNAL -0 cannot switch an output off: outputs are numbered from 1", span)
+        return ast.Signal(abs(value), not negative, _span(kw).to(span))
 
+    @_statement("WAIT SIG n  (or WAIT SIG -n)")
     def wait(self, kw: Token, sig: Token, items: list[Any]) -> Any:
-        n = self._int("WAIT SIG", items, sig, signed=True)
+        n = _int("WAIT SIG", items, sig, signed=True)
         if isinstance(n, _Bad):
             return n
         value, span, negative = n
-        return ast.WaitSignal(abs(value), not negative, self._span(kw).to(span))
+        return ast.WaitSignal(abs(value), not negative, _span(kw).to(span))
 
+    @_statement("GOTO label")
     def goto(self, kw: Token, items: list[Any]) -> Any:
-        n = self._int("GOTO", items, kw, signed=False)
+        n = _int("GOTO", items, kw, signed=False)
         if isinstance(n, _Bad):
             return n
-        return ast.Goto(n[0], n[1], self._span(kw).to(n[1]))
+        return ast.Goto(n[0], n[1], _span(kw).to(n[1]))
 
-    def ifgoto(self, kw: Token, left: ast.Expr, op: str, right: ast.Expr, _then: Token, goto: Token,
+    @_statement("IF expr op expr THEN GOTO label")
+    def ifgoto(self, kw: Token, left: _Expr, op: str, right: _Expr, _then: Token, goto: Token,
                items: list[Any]) -> Any:
-        n = self._int("GOTO", items, goto, signed=False)
+        n = _int("GOTO", items, goto, signed=False)
         if isinstance(n, _Bad):
             return n
-        stmt = ast.IfGoto(left, op, right, n[0], n[1], self._span(kw).to(n[1]))  # type: ignore[arg-type]
-        return self._depth_checked(stmt, (left, right))
+        return ast.IfGoto(left.node, op, right.node, n[0], n[1], _span(kw).to(n[1]))  # type: ignore[arg-type]
 
-    def assign(self, name: Token, value: ast.Expr) -> Any:
-        return self._depth_checked(ast.Assign(str(name), value, self._span(name).to(value.span)), (value,))
+    def assign(self, name: Token, value: _Expr) -> Any:
+        return ast.Assign(str(name), value.node, _span(name).to(value.outer))
+
+    @_statement("END")
+    def end(self, kw: Token) -> ast.End:
+        return ast.End(_span(kw))
+
+
+STATEMENT_KEYWORDS: tuple[str, ...] = tuple(USAGE)
+
+
+# ---------------------------------------------------------------- spans moved to their line
+
+
+def _moved(value: Any, line: int) -> Any:
+    """``value`` (a node, a span, a tuple of them, or a plain field) with its spans on
+    ``line``. Recursive, one frame per level of an expression: MAX_LINE_LENGTH bounds
+    the levels to 500."""
+    if isinstance(value, Span):
+        return Span(line, value.column, line, value.end_column)
+    if isinstance(value, tuple):
+        moved = []
+        for item in value:
+            moved.append(_moved(item, line))
+        return tuple(moved)
+    fields = _FIELDS.get(type(value))
+    if fields is None:
+        return value  # str, int, float, bool, None
+    args = []
+    for name in fields:
+        args.append(_moved(getattr(value, name), line))
+    return type(value)(*args)
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {
+    cls: tuple(f.name for f in dataclasses.fields(cls))
+    for cls in vars(ast).values() if isinstance(cls, type) and dataclasses.is_dataclass(cls)
+}
 
 
 # ---------------------------------------------------------------- the lark parser
 
-
-# The callbacks as lark calls them (children as arguments). v_args only wraps methods a
-# class defines itself, so the subclass gets its own copies of the callbacks.
-_LarkBuild = v_args(inline=True)(type("_LarkBuild", (_Build,), {
-    name: f for name, f in vars(_Build).items() if not name.startswith("_") and callable(f)
-}))
 
 class _KeywordsEverywhere:
     """A no-op post-lexer whose only job is ``always_accept``: every state's lexer knows
@@ -471,17 +537,88 @@ class _KeywordsEverywhere:
         return stream
 
 
-_lock = threading.Lock()  # the transformer holds per-call state (offset, original lines)
+_OPTIONS: dict[str, Any] = {"parser": "lalr", "lexer": "contextual", "start": "line", "maybe_placeholders": False}
+
+
+def _cache_path() -> Path | None:
+    """Where the parser tables are cached, or None (``RRL_PARSER_CACHE=off``).
+
+    ``RRL_PARSER_CACHE`` names the directory; by default ``$XDG_CACHE_HOME/rrl`` or
+    ``~/.cache/rrl``, private to the user: a cache file is a pickle, and loading a
+    pickle someone else wrote runs their code (lark's own ``cache=True`` uses the shared
+    temporary directory). The file name holds a digest of everything the tables are made
+    from (grammar, keywords, options, lark and Python versions), so an edited grammar
+    never meets stale tables.
+    """
+    setting = os.environ.get("RRL_PARSER_CACHE", "")
+    if setting.lower() in ("off", "0", "no", "false"):
+        return None
+    if setting:
+        directory = Path(setting)
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        directory = Path(base) / "rrl"
+    made_of = "\n".join([_GRAMMAR, repr(sorted(KEYWORDS)), repr(sorted(_OPTIONS.items())),
+                         lark_module.__version__, repr(tuple(sys.version_info[:2]))])
+    digest = hashlib.sha256(made_of.encode("utf-8")).hexdigest()[:20]
+    return directory / f"parser-{digest}.lark"
+
+
+def _owned(path: Path) -> bool:
+    """Whether the cache file ``path`` exists and is the user's own (a file of another
+    user is neither loaded nor replaced)."""
+    try:
+        info = path.stat()
+    except OSError:
+        return False
+    return not hasattr(os, "getuid") or info.st_uid == os.getuid()
+
+
+def _build(cache: str | bool) -> Lark:
+    return Lark(_GRAMMAR, transformer=_Build(), postlex=_KeywordsEverywhere(), cache=cache, **_OPTIONS)
+
+
+@contextmanager
+def _exclusive(path: Path) -> Iterator[None]:
+    """Hold an advisory lock beside the cache file ``path`` (best effort: without
+    ``fcntl`` or a writable directory there is no lock). lark writes its cache file in
+    place; the lock keeps a concurrent start-up from reading half of one."""
+    try:
+        import fcntl
+
+        fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+    except (ImportError, OSError):
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 @lru_cache(maxsize=1)
-def _parser() -> tuple[Lark, _Build]:
-    grammar = resources.files("rrl.lang").joinpath("grammar.lark").read_text(encoding="utf-8")
-    build = _LarkBuild()
-    lark = Lark(grammar, parser="lalr", lexer="contextual", start=["program", "line"], transformer=build,
-                maybe_placeholders=False, postlex=_KeywordsEverywhere())
-    return lark, build
+def _parser() -> Lark:
+    """The parser, its tables from lark's cache (``cache=``) in :func:`_cache_path`.
 
+    lark loads a cache file it can read and silently rebuilds from the grammar when it
+    cannot (missing, damaged, written by another lark), and ignores a failed write
+    (a read-only directory).
+    """
+    path = _cache_path()
+    if path is None:
+        return _build(False)
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError:
+        return _build(False)
+    if path.exists() and not _owned(path):  # someone else's: neither loaded nor replaced
+        return _build(False)
+    with _exclusive(path):
+        return _build(str(path))
+
+
+# ---------------------------------------------------------------- syntax errors
 
 # Names of terminals as a user reads them in "expected ..." lists.
 _SHOWN = {
@@ -515,9 +652,24 @@ def _usage_hint(upper: str) -> str | None:
     return None
 
 
+def _character(ch: str) -> str:
+    """A character as a message names it: itself if it is printable ASCII, else its code
+    point and, where Unicode has one, its name (a Cyrillic 'А' looks like an 'A')."""
+    if ch.isascii() and ch.isprintable() and not ch.isspace():
+        return f"'{ch}'"
+    name = unicodedata.name(ch, "")
+    code = f"U+{ord(ch):04X}" + (f" {name}" if name else "")
+    return f"'{ch}' ({code})" if ch.isprintable() and not ch.isspace() else code
+
+
 def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) -> Diagnostic:
     """A friendly diagnostic for a line lark rejected."""
     m = _FIRST_WORD.match(upper)
+    col = getattr(exc, "column", 0)
+    if isinstance(exc, UnexpectedCharacters) and 0 < col <= len(original) and not original[col - 1].isascii():
+        # a look-alike of an ASCII character: name it, even inside the first word
+        return Diagnostic("error", f"unexpected character {_character(original[col - 1])}", Span.point(lineno, col),
+                          hint="RRL statements are written in ASCII; retype the character")
     if m and m.group(1) not in KEYWORDS and not m.group(2):
         word_span = Span(lineno, m.start(1) + 1, lineno, m.end(1) + 1)
         word = original[m.start(1) : m.end(1)]
@@ -531,21 +683,14 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
         return Diagnostic("error", f"'{original[m.start(1) : m.end(1)]}' cannot start a statement", word_span,
                           hint=f"{m.group(1)} is a keyword; statements are {', '.join(STATEMENT_KEYWORDS)}")
     if isinstance(exc, UnexpectedCharacters):
-        col = exc.column
         ch = original[col - 1] if 0 < col <= len(original) else ""
-        shown = f"'{ch}'" if ch.isprintable() and not ch.isspace() else f"U+{ord(ch):04X}" if ch else "character"
+        shown = _character(ch) if ch else "character"
         return Diagnostic("error", f"unexpected character {shown}", Span.point(lineno, col), hint=hint)
     if isinstance(exc, UnexpectedToken):
         tok = exc.token
-        expected = set(exc.expected)
-        try:  # what the parser (not the lexer, which knows every keyword) accepts here
-            state = exc.state
-            expected = {t for t in state.parse_conf.states[state.position] if t.isupper()}  # type: ignore[union-attr]
-        except (AttributeError, KeyError, TypeError):
-            pass
+        expected = set(exc.accepts or exc.expected)  # what the parser, not the lexer, accepts here
         if tok.type in ("$END", "_NL"):
-            col = len(original.rstrip()) + 1
-            span = Span.point(lineno, col)
+            span = Span.point(lineno, len(original.rstrip()) + 1)
             got = "end of line"
         else:
             span = Span(lineno, tok.column, lineno, tok.end_column)  # type: ignore[arg-type]
@@ -566,795 +711,78 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
         if 0 < len(names) <= 4:
             message += ", expected " + " or ".join(names)
         return Diagnostic("error", message, span, hint=hint)
-    return Diagnostic("error", "syntax error", Span.point(lineno, max(getattr(exc, "column", 1), 1)), hint=hint)
+    return Diagnostic("error", "syntax error", Span.point(lineno, max(col, 1)), hint=hint)
 
 
-# ---------------------------------------------------------------- the direct builder
-
-# Building the nodes is a large part of parsing, so the direct builder skips the
-# per-field object.__setattr__ of the frozen dataclasses' __init__ (and the Python-level
-# __new__ of the Span named tuple): the objects are the same (tests/test_parser.py
-# compares them with the lark path's).
-_new = tuple.__new__  # _new(Span, (line, column, end_line, end_column)) is Span(...)
+# ---------------------------------------------------------------- lines and programs
 
 
-def _constructor(cls: Any) -> Any:
-    """A faster ``cls(*fields)`` for a frozen slots dataclass without __post_init__
-    (``cls`` itself for any other class): a new object whose slots are set directly."""
-    names = [f.name for f in dataclasses.fields(cls)]
-    if getattr(cls, "__slots__", None) != tuple(names) or hasattr(cls, "__post_init__") or len(names) > 4:
-        return cls
-    new = object.__new__
-    setters = [getattr(cls, name).__set__ for name in names]
-    if len(names) == 1:
-        (s0,) = setters
-
-        def make1(a: Any) -> Any:
-            obj = new(cls)
-            s0(obj, a)
-            return obj
-        return make1
-    if len(names) == 2:
-        s0, s1 = setters
-
-        def make2(a: Any, b: Any) -> Any:
-            obj = new(cls)
-            s0(obj, a)
-            s1(obj, b)
-            return obj
-        return make2
-    if len(names) == 3:
-        s0, s1, s2 = setters
-
-        def make3(a: Any, b: Any, c: Any) -> Any:
-            obj = new(cls)
-            s0(obj, a)
-            s1(obj, b)
-            s2(obj, c)
-            return obj
-        return make3
-    s0, s1, s2, s3 = setters
-
-    def make4(a: Any, b: Any, c: Any, d: Any) -> Any:
-        obj = new(cls)
-        s0(obj, a)
-        s1(obj, b)
-        s2(obj, c)
-        s3(obj, d)
-        return obj
-    return make4
-
-
-_Appro = _constructor(ast.Appro)
-_Assign = _constructor(ast.Assign)
-_Binary = _constructor(ast.Binary)
-_Calibrate = _constructor(ast.Calibrate)
-_Delay = _constructor(ast.Delay)
-_Depart = _constructor(ast.Depart)
-_End = _constructor(ast.End)
-_Fsel = _constructor(ast.Fsel)
-_Ftrack = _constructor(ast.Ftrack)
-_Goto = _constructor(ast.Goto)
-_Here = _constructor(ast.Here)
-_Home = _constructor(ast.Home)
-_IfGoto = _constructor(ast.IfGoto)
-_LocationRef = _constructor(ast.LocationRef)
-_Maxsp = _constructor(ast.Maxsp)
-_Move = _constructor(ast.Move)
-_Negate = _constructor(ast.Negate)
-_Number = _constructor(ast.Number)
-_Point = _constructor(ast.Point)
-_Signal = _constructor(ast.Signal)
-_Speed = _constructor(ast.Speed)
-_Tcp = _constructor(ast.Tcp)
-_UntilSignal = _constructor(ast.UntilSignal)
-_UntilTime = _constructor(ast.UntilTime)
-_Variable = _constructor(ast.Variable)
-_WaitSignal = _constructor(ast.WaitSignal)
-_Line = _constructor(ast.Line)
-
-
-# One token of a line: (kind, text, column, end_column). Kinds: "NUM" (a number, signed
-# or not), "NAME", "SNAME" (a signed name), "LPAR", "SLPAR" (a signed "("), "RPAR",
-# "+", "-", "*", "/", "=", "CMP", a keyword (its own text), "$END" (after the last one).
-_Tok = tuple[str, str, int, int]
-
-# Blanks, then one token: a number, a (signed) word, a (signed) "(", a two-character
-# comparison or any other single character. Every character of a line is in a match.
-_TOKEN = re.compile(
-    r"([ \t]*)([+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:E[+-]?[0-9]+)?|[+-]?[A-Z_][A-Z0-9_]*|[+-]?\(|<>|<=|>=|[^ \t])"
-)
-_CLASS: dict[str, str] = {c: "NUM" for c in string.digits}
-_CLASS.update({c: "W" for c in string.ascii_uppercase + "_"})
-_CLASS.update({"+": "S", "-": "S", ".": ".", "(": "LPAR", ")": "RPAR", "*": "*", "/": "/", "=": "=",
-               "<": "CMP", ">": "CMP"})
-_WORD_START = frozenset(string.ascii_uppercase + "_")
-_NOT_FAST = object()
-_PAREN_LIMIT = 40  # deeper nesting is left to lark (and its MAX_DEPTH check)
-_DEPTH_CHECKED_FROM = MAX_DEPTH  # a statement ending before this column cannot nest too deeply
-
-
-class _Decline(Exception):
-    """The direct builder leaves this line to lark."""
-
-
-# A line of only plain numbers (digits and a point, perhaps signed), (signed) names and
-# "=", separated by single blanks, is simple (the common case): its words are its
-# tokens. _NOT_SIMPLE finds a character that rules a line out: the others are the ASCII
-# ones such words are made of.
-_NOT_SIMPLE = re.compile(r"[^0-9A-Z_.+=\- ]")
-_DIGIT_OR_POINT = frozenset(string.digits + ".")
-_KEYWORD_KIND: dict[str, str] = {k: k for k in KEYWORDS}
-
-
-def _tokens(upper: str) -> list[_Tok] | None:
-    """The tokens of any line as lark's contextual lexer makes them in an argument list
-    or where an operand may start; None for a character RRL has no token for."""
-    out: list[_Tok] = []
-    pos = 0
-    classes = _CLASS
-    keywords = KEYWORDS
-    for blanks, text in _TOKEN.findall(upper):
-        pos += len(blanks)
-        kind = classes.get(text[0])
-        if kind is None:
-            return None
-        if kind == "*" and (not out or (len(out) == 1 and out[0][0] == "NUM")):
-            return out  # a comment, or a comment after a label: the rest does not matter
-        n = len(text)
-        if kind == "W":
-            if text in keywords:
-                kind = text
-            else:
-                kind = "NAME"
-        elif kind == "S":
-            if n == 1:
-                kind = text
-            else:
-                second = text[1]
-                kind = "SLPAR" if second == "(" else "SNAME" if second in _WORD_START else "NUM"
-        elif kind == ".":
-            if n == 1:
-                return None
-            kind = "NUM"
-        out.append((kind, text, pos + 1, pos + 1 + n))
-        pos += n
-    return out
-
-
-def _operand(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
-    """``unary`` of the grammar, at an operand position."""
-    t = toks[i]
-    kind = t[0]
-    if kind == "NUM":
-        return _Number(float(t[1]), _new(Span, (line, t[2], line, t[3]))), i + 1
-    if kind == "NAME":
-        return _Variable(t[1], _new(Span, (line, t[2], line, t[3]))), i + 1
-    if kind == "SNAME":
-        var = _Variable(t[1][1:], _new(Span, (line, t[2] + 1, line, t[3])))
-        return (_Negate(var, _new(Span, (line, t[2], line, t[3]))) if t[1][0] == "-" else var), i + 1
-    if depth > _PAREN_LIMIT:
-        raise _Decline
-    if kind == "LPAR" or kind == "SLPAR":
-        inner, i = _sum(toks, i + 1, line, depth + 1)
-        r = toks[i]
-        if r[0] != "RPAR":
-            raise _Decline
-        if t[1][0] == "-":
-            return _Negate(inner, _new(Span, (line, t[2], line, r[3]))), i + 1
-        return inner, i + 1
-    if kind == "-":
-        operand, i = _operand(toks, i + 1, line, depth + 1)
-        return _Negate(operand, _new(Span, (line, t[2], line, operand.span.end_column))), i
-    if kind == "+":
-        return _operand(toks, i + 1, line, depth + 1)
-    raise _Decline
-
-
-def _product(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
-    left, i = _operand(toks, i, line, depth)
-    while True:
-        op = toks[i][0]
-        if op != "*" and op != "/":
-            return left, i
-        right, i = _operand(toks, i + 1, line, depth)
-        left = _Binary(op, left, right, _new(Span, (line, left.span.column, line, right.span.end_column)))
-
-
-def _sum(toks: list[_Tok], i: int, line: int, depth: int) -> tuple[ast.Expr, int]:
-    """``expr`` of the grammar. After an operand only operators are acceptable, so lark
-    lexes a sign written before a number, a name or "(" as a binary + or -."""
-    left, i = _product(toks, i, line, depth)
-    while True:
-        t = toks[i]
-        kind = t[0]
-        if kind == "+" or kind == "-":
-            i += 1
-        elif (kind == "NUM" or kind == "SNAME" or kind == "SLPAR") and t[1][0] in "+-":
-            rest = t[1][1:]
-            if kind == "SNAME":
-                if rest in KEYWORDS:
-                    raise _Decline
-                kind_rest = "NAME"
-            else:
-                kind_rest = "NUM" if kind == "NUM" else "LPAR"
-            toks[i] = (kind_rest, rest, t[2] + 1, t[3])
-            kind = t[1][0]
-        else:
-            return left, i
-        right, i = _product(toks, i, line, depth)
-        span = _new(Span, (line, left.span.column, line, right.span.end_column))
-        left = _Binary(kind, left, right, span)
-
-
-def _arg_values(toks: list[_Tok], i: int, line: int) -> tuple[list[ast.Expr], int]:
-    """An argument list (``args``) of values separated by blanks, up to the next other token."""
-    out: list[ast.Expr] = []
-    prev_end = -1
-    while True:
-        t = toks[i]
-        kind = t[0]
-        if t[2] == prev_end:  # values must be separated (lark would report it)
-            if kind in ("NUM", "NAME", "SNAME", "LPAR", "SLPAR"):
-                raise _Decline
-        if kind == "NUM":
-            out.append(_Number(float(t[1]), _new(Span, (line, t[2], line, t[3]))))
-            prev_end = t[3]
-            i += 1
-        elif kind == "NAME":
-            out.append(_Variable(t[1], _new(Span, (line, t[2], line, t[3]))))
-            prev_end = t[3]
-            i += 1
-        elif kind == "SNAME":
-            var = _Variable(t[1][1:], _new(Span, (line, t[2] + 1, line, t[3])))
-            out.append(_Negate(var, _new(Span, (line, t[2], line, t[3]))) if t[1][0] == "-" else var)
-            prev_end = t[3]
-            i += 1
-        elif kind == "LPAR" or kind == "SLPAR":
-            inner, i = _sum(toks, i + 1, line, 1)
-            r = toks[i]
-            if r[0] != "RPAR":
-                raise _Decline
-            span = _new(Span, (line, t[2], line, r[3]))
-            out.append(_Negate(inner, span) if t[1][0] == "-" else dataclasses.replace(inner, span=span))
-            prev_end = r[3]
-            i += 1
-        else:
-            return out, i
-
-
-def _int_literal(t: _Tok, line: int, *, signed: bool) -> tuple[int, Span]:
-    text = t[1]
-    digits = text[1:] if text[0] in "+-" else text  # a NUM token holds only ASCII characters
-    if t[0] != "NUM" or not digits.isdigit() or (not signed and digits is not text):
-        raise _Decline
-    if len(digits) > _MAX_INT_DIGITS and len(digits.lstrip("0")) > _MAX_INT_DIGITS:
-        raise _Decline
-    return int(text), _new(Span, (line, t[2], line, t[3]))
-
-
-def _location(t: _Tok, line: int) -> ast.LocationRef:
-    if t[0] == "NAME":
-        return _LocationRef(t[1], _new(Span, (line, t[2], line, t[3])))
-    if t[0] == "NUM" and t[1].isdigit():
-        digits = t[1].lstrip("0") or "0"
-        if len(digits) <= _MAX_INT_DIGITS:
-            return _LocationRef(digits, _new(Span, (line, t[2], line, t[3])))
-    raise _Decline
-
-
-def _expect(toks: list[_Tok], i: int, kind: str) -> int:
-    if toks[i][0] != kind:
-        raise _Decline
-    return i + 1
-
-
-def _count(values: list[ast.Expr], *counts: int) -> tuple[ast.Expr, ...]:
-    if len(values) not in counts:
-        raise _Decline
-    return tuple(values)
-
-
-def _statement(toks: list[_Tok], s: int, line: int) -> tuple[Any, tuple[ast.Expr, ...]]:
-    """The statement starting at toks[s] and the expressions to depth-check."""
-    kw = toks[s]
-    kind = kw[0]
-    col = kw[2]
-    i = s + 1
-    if kind in ("MOVE", "MOVES"):
-        i = _expect(toks, i, "TO")
-        loc = _location(toks[i], line)
-        _expect(toks, i + 1, "$END")
-        return _Move(loc, kind == "MOVES", _new(Span, (line, col, line, loc.span.end_column))), ()
-    if kind == "APPRO":
-        i = _expect(toks, i, "TO")
-        loc = _location(toks[i], line)
-        i = _expect(toks, i + 1, "FOR")
-        values, i = _arg_values(toks, i, line)
-        _expect(toks, i, "$END")
-        offset = _count(values, 3, 6)
-        return _Appro(loc, offset, _new(Span, (line, col, line, offset[-1].span.end_column))), offset
-    if kind == "DEPART":
-        i = _expect(toks, i, "FOR")
-        values, i = _arg_values(toks, i, line)
-        _expect(toks, i, "$END")
-        offset = _count(values, 3, 6)
-        return _Depart(offset, _new(Span, (line, col, line, offset[-1].span.end_column))), offset
-    if kind == "FTRACK":
-        values, i = _arg_values(toks, i, line)
-        ftrack = _count(values, 6)
-        t = toks[i]
-        if t[0] == "$END":
-            return _Ftrack(ftrack, None, _new(Span, (line, col, line, ftrack[-1].span.end_column))), ftrack
-        i = _expect(toks, i, "UNTIL")
-        cond = toks[i]
-        if cond[0] == "SIG":
-            n = toks[i + 1]
-            _expect(toks, i + 2, "$END")
-            value, span = _int_literal(n, line, signed=True)
-            if n[1][0] == "-":
-                raise _Decline
-            until: Any = _UntilSignal(value, _new(Span, (line, cond[2], line, span.end_column)))
-            exprs = ftrack
-        elif cond[0] == "TIME":
-            values, i = _arg_values(toks, i + 1, line)
-            _expect(toks, i, "$END")
-            (seconds,) = _count(values, 1)
-            until = _UntilTime(seconds, _new(Span, (line, cond[2], line, seconds.span.end_column)))
-            exprs = ftrack + (seconds,)
-        else:
-            raise _Decline
-        return _Ftrack(ftrack, until, _new(Span, (line, col, line, until.span.end_column))), exprs
-    if kind == "FSEL":
-        selection: list[int] = []
-        spans: list[Span] = []
-        prev_end = -1
-        t = toks[i]
-        while t[0] != "$END":
-            if t[2] == prev_end:
-                raise _Decline
-            value, span = _int_literal(t, line, signed=True)
-            selection.append(value)
-            spans.append(span)
-            prev_end = t[3]
-            i += 1
-            t = toks[i]
-        if len(selection) != 6:
-            raise _Decline
-        return _Fsel(tuple(selection), tuple(spans), _new(Span, (line, col, line, prev_end))), ()
-    if kind == "POINT":
-        loc = _location(toks[i], line)
-        i = _expect(toks, i + 1, "=")
-        t = toks[i]
-        if toks[i + 1][0] == "$END" and (t[0] == "NAME" or (t[0] == "NUM" and t[1].isdigit())):
-            copy = _location(t, line)
-            return _Point(loc, None, copy, _new(Span, (line, col, line, copy.span.end_column))), ()
-        values, i = _arg_values(toks, i, line)
-        _expect(toks, i, "$END")
-        pose = _count(values, 6)
-        return _Point(loc, pose, None, _new(Span, (line, col, line, pose[-1].span.end_column))), pose
-    if kind == "NAME":
-        i = _expect(toks, i, "=")
-        value, i = _sum(toks, i, line, 1)
-        _expect(toks, i, "$END")
-        return _Assign(kw[1], value, _new(Span, (line, col, line, value.span.end_column))), (value,)
-    if kind in ("HOME", "END"):
-        _expect(toks, i, "$END")
-        span = _new(Span, (line, col, line, kw[3]))
-        return (_Home(span) if kind == "HOME" else _End(span)), ()
-    if kind == "CALIBRATE":
-        fs = toks[i]
-        _expect(toks, _expect(toks, i, "FS"), "$END")
-        return _Calibrate(_new(Span, (line, col, line, fs[3]))), ()
-    if kind in ("MAXSP", "SPEED", "DELAY"):
-        if kind != "DELAY":
-            i = _expect(toks, i, "=")
-        values, i = _arg_values(toks, i, line)
-        _expect(toks, i, "$END")
-        if kind == "MAXSP":
-            v = _count(values, 2)
-            return _Maxsp(v[0], v[1], _new(Span, (line, col, line, v[1].span.end_column))), v
-        (v1,) = _count(values, 1)
-        span = _new(Span, (line, col, line, v1.span.end_column))
-        return (_Speed(v1, span) if kind == "SPEED" else _Delay(v1, span)), (v1,)
-    if kind == "TCP":
-        tool, tool_span = _int_literal(toks[i], line, signed=False)
-        i = _expect(toks, i + 1, "=")
-        values, i = _arg_values(toks, i, line)
-        _expect(toks, i, "$END")
-        pose = _count(values, 6)
-        return _Tcp(tool, tool_span, pose, _new(Span, (line, col, line, pose[-1].span.end_column))), pose
-    if kind == "HERE":
-        loc = _location(toks[i], line)
-        _expect(toks, i + 1, "$END")
-        return _Here(loc, _new(Span, (line, col, line, loc.span.end_column))), ()
-    if kind in ("SIGNAL", "WAIT"):
-        if kind == "WAIT":
-            i = _expect(toks, i, "SIG")
-        t = toks[i]
-        _expect(toks, i + 1, "$END")
-        value, span = _int_literal(t, line, signed=True)
-        negative = t[1][0] == "-"
-        if kind == "SIGNAL":
-            if negative and value == 0:
-                raise _Decline
-            return _Signal(abs(value), not negative, _new(Span, (line, col, line, span.end_column))), ()
-        return _WaitSignal(abs(value), not negative, _new(Span, (line, col, line, span.end_column))), ()
-    if kind == "GOTO":
-        t = toks[i]
-        _expect(toks, i + 1, "$END")
-        label, span = _int_literal(t, line, signed=False)
-        return _Goto(label, span, _new(Span, (line, col, line, span.end_column))), ()
-    if kind == "IF":
-        left, i = _sum(toks, i, line, 1)
-        t = toks[i]
-        if t[0] == "=":
-            op = "="
-        elif t[0] == "CMP":
-            op = t[1]
-        else:
-            raise _Decline
-        right, i = _sum(toks, i + 1, line, 1)
-        i = _expect(toks, _expect(toks, i, "THEN"), "GOTO")
-        t = toks[i]
-        _expect(toks, i + 1, "$END")
-        label, span = _int_literal(t, line, signed=False)
-        stmt = _IfGoto(left, op, right, label, span, _new(Span, (line, col, line, span.end_column)))
-        return stmt, (left, right)
-    raise _Decline
-
-
-# ---------------------------------------------------------------- simple lines
-
-# Most lines are simple (see _NOT_SIMPLE): their words are their tokens, so the nodes are
-# built straight from the words, each word's column following from the lengths of the
-# words before it. Anything the functions below do not expect sends the line to the
-# general tokeniser and _statement (which decline what lark would reject).
-
-
-def _simple_values(words: list[str], k: int, col: int, line: int) -> tuple[list[ast.Expr], int, int] | None:
-    """The values words[k], words[k+1], ... up to a keyword, "=" or the end (column of
-    words[k] is col): (values, index of the word after them, its column); None for a
-    word that is not a value's token."""
-    out: list[ast.Expr] = []
-    append = out.append
-    n = len(words)
-    keyword = _KEYWORD_KIND
-    while k < n:
-        w = words[k]
-        end = col + len(w)
-        c = w[0]
-        if c in _DIGIT_OR_POINT:
-            if not (w.isdigit() or w.replace(".", "", 1).isdigit()):
-                return None
-            append(_Number(float(w), _new(Span, (line, col, line, end))))
-        elif c in _WORD_START:
-            if w in keyword:
-                break
-            if not w.isidentifier():
-                return None
-            append(_Variable(w, _new(Span, (line, col, line, end))))
-        elif c == "=":
-            break
-        else:  # a sign
-            rest = w[1:]
-            if rest.isdigit() or rest.replace(".", "", 1).isdigit():
-                append(_Number(float(w), _new(Span, (line, col, line, end))))
-            elif rest.isidentifier():
-                var = _Variable(rest, _new(Span, (line, col + 1, line, end)))
-                append(_Negate(var, _new(Span, (line, col, line, end))) if c == "-" else var)
-            else:
-                return None
-        col = end + 1
-        k += 1
-    return out, k, col
-
-
-def _simple_location(w: str, col: int, line: int) -> ast.LocationRef | None:
-    if w[0] in _WORD_START:
-        if w.isidentifier() and w not in _KEYWORD_KIND:
-            return _LocationRef(w, _new(Span, (line, col, line, col + len(w))))
-    elif w.isdigit():
-        digits = w.lstrip("0") or "0"
-        if len(digits) <= _MAX_INT_DIGITS:
-            return _LocationRef(digits, _new(Span, (line, col, line, col + len(w))))
-    return None
-
-
-def _simple_int(w: str, *, signed: bool) -> int | None:
-    digits = w[1:] if w[0] in "+-" else w
-    if not digits.isdigit() or (not signed and digits is not w):
+def _parse_line(original: str, lineno: int) -> tuple[_Label | None, Any] | Diagnostic | None:
+    """One line: (label, statement or _Bad or None) with spans on ``lineno``, a
+    Diagnostic for a line lark rejects, or None for a blank or comment line."""
+    upper = original.rstrip(" \t").translate(_UPPER)
+    stripped = upper.lstrip(" \t")
+    if not stripped or stripped[0] == "*":
         return None
-    if len(digits) > _MAX_INT_DIGITS and len(digits.lstrip("0")) > _MAX_INT_DIGITS:
-        return None
-    return int(w)
-
-
-def _simple_line(upper: str, line: int) -> tuple[_Label | None, Any] | None:
-    """(label, statement) of a simple line, or None (any other line, or one to leave to
-    the general path)."""
-    if _NOT_SIMPLE.search(upper) is not None or "  " in upper or upper[-1] == " ":
-        return None
-    stripped = upper.lstrip(" ")
-    col = len(upper) - len(stripped) + 1
-    words = stripped.split(" ")
-    n = len(words)
-    label: _Label | None = None
-    k = 0
-    first = words[0]
-    if first[0] in _DIGIT_OR_POINT:
-        if not first.isdigit():
-            return None
-        label = (first, col, col + len(first))
-        col += len(first) + 1
-        k = 1
-        if n == 1:
-            return (label, None)
-        first = words[1]
-    kw = first
-    at = col + len(kw) + 1  # column of the next word
-    rest = n - k - 1  # words after the keyword
-    if kw == "MOVE" or kw == "MOVES" or kw == "HERE":
-        if kw == "HERE":
-            if rest != 1:
-                return None
-            loc = _simple_location(words[k + 1], at, line)
-            if loc is None:
-                return None
-            return (label, _Here(loc, _new(Span, (line, col, line, loc.span.end_column))))
-        if rest != 2 or words[k + 1] != "TO":
-            return None
-        loc = _simple_location(words[k + 2], at + 3, line)
-        if loc is None:
-            return None
-        return (label, _Move(loc, kw == "MOVES", _new(Span, (line, col, line, loc.span.end_column))))
-    if kw == "FTRACK":
-        got = _simple_values(words, k + 1, at, line)
-        if got is None or len(got[0]) != 6:
-            return None
-        values, j, at = got
-        ftrack = tuple(values)
-        if j == n:
-            return (label, _Ftrack(ftrack, None, _new(Span, (line, col, line, ftrack[5].span.end_column))))
-        if words[j] != "UNTIL" or j + 2 >= n:
-            return None
-        cond = words[j + 1]
-        at += 6  # "UNTIL "
-        if cond == "SIG":
-            if j + 3 != n:
-                return None
-            w = words[j + 2]
-            signal = _simple_int(w, signed=True)
-            if signal is None or w[0] == "-":
-                return None
-            until: Any = _UntilSignal(signal, _new(Span, (line, at, line, at + 4 + len(w))))
-        elif cond == "TIME":
-            got = _simple_values(words, j + 2, at + 5, line)
-            if got is None or got[1] != n or len(got[0]) != 1:
-                return None
-            seconds = got[0][0]
-            until = _UntilTime(seconds, _new(Span, (line, at, line, seconds.span.end_column)))
-        else:
-            return None
-        return (label, _Ftrack(ftrack, until, _new(Span, (line, col, line, until.span.end_column))))
-    if kw == "APPRO" or kw == "DEPART":
-        loc = None
-        if kw == "APPRO":
-            if rest < 3 or words[k + 1] != "TO" or words[k + 3] != "FOR":
-                return None
-            loc = _simple_location(words[k + 2], at + 3, line)
-            if loc is None:
-                return None
-            got = _simple_values(words, k + 4, loc.span.end_column + 5, line)
-        else:
-            if rest < 1 or words[k + 1] != "FOR":
-                return None
-            got = _simple_values(words, k + 2, at + 4, line)
-        if got is None or got[1] != n or (len(got[0]) != 3 and len(got[0]) != 6):
-            return None
-        offset = tuple(got[0])
-        span = _new(Span, (line, col, line, offset[-1].span.end_column))
-        return (label, _Appro(loc, offset, span) if kw == "APPRO" else _Depart(offset, span))
-    if kw == "FSEL":
-        if rest != 6:
-            return None
-        selection: list[int] = []
-        spans: list[Span] = []
-        for j in range(k + 1, n):
-            w = words[j]
-            s = _simple_int(w, signed=True)
-            if s is None:
-                return None
-            selection.append(s)
-            end = at + len(w)
-            spans.append(_new(Span, (line, at, line, end)))
-            at = end + 1
-        return (label, _Fsel(tuple(selection), tuple(spans), _new(Span, (line, col, line, end))))
-    if kw == "POINT" or kw == "TCP":
-        if rest < 3 or words[k + 2] != "=":
-            return None
-        w = words[k + 1]
-        at2 = at + len(w) + 3  # column of the first word after "="
-        if kw == "POINT":
-            loc = _simple_location(w, at, line)
-            if loc is None:
-                return None
-            if rest == 3:
-                w2 = words[k + 3]
-                if w2[0] in _WORD_START or w2.isdigit():  # a location: a copy
-                    copy = _simple_location(w2, at2, line)
-                    if copy is None:
-                        return None
-                    return (label, _Point(loc, None, copy, _new(Span, (line, col, line, copy.span.end_column))))
-        else:
-            tool = _simple_int(w, signed=False)
-            if tool is None:
-                return None
-        got = _simple_values(words, k + 3, at2, line)
-        if got is None or got[1] != n or len(got[0]) != 6:
-            return None
-        pose = tuple(got[0])
-        span = _new(Span, (line, col, line, pose[5].span.end_column))
-        if kw == "POINT":
-            return (label, _Point(loc, pose, None, span))
-        return (label, _Tcp(tool, _new(Span, (line, at, line, at + len(w))), pose, span))
-    if kw == "SPEED" or kw == "MAXSP" or kw == "DELAY":
-        if kw == "DELAY":
-            got = _simple_values(words, k + 1, at, line)
-        else:
-            if rest < 1 or words[k + 1] != "=":
-                return None
-            got = _simple_values(words, k + 2, at + 2, line)
-        if got is None or got[1] != n:
-            return None
-        values = got[0]
-        if kw == "MAXSP":
-            if len(values) != 2:
-                return None
-            return (label, _Maxsp(values[0], values[1], _new(Span, (line, col, line, values[1].span.end_column))))
-        if len(values) != 1:
-            return None
-        span = _new(Span, (line, col, line, values[0].span.end_column))
-        return (label, _Speed(values[0], span) if kw == "SPEED" else _Delay(values[0], span))
-    if kw == "SIGNAL" or kw == "GOTO" or kw == "WAIT":
-        if kw == "WAIT":
-            if rest != 2 or words[k + 1] != "SIG":
-                return None
-            w = words[k + 2]
-            at += 4
-        else:
-            if rest != 1:
-                return None
-            w = words[k + 1]
-        value = _simple_int(w, signed=kw != "GOTO")
-        if value is None:
-            return None
-        end = at + len(w)
-        span = _new(Span, (line, col, line, end))
-        if kw == "GOTO":
-            return (label, _Goto(value, _new(Span, (line, at, line, end)), span))
-        negative = w[0] == "-"
-        if kw == "WAIT":
-            return (label, _WaitSignal(abs(value), not negative, span))
-        if negative and value == 0:
-            return None
-        return (label, _Signal(abs(value), not negative, span))
-    if kw == "HOME" or kw == "END":
-        if rest != 0:
-            return None
-        span = _new(Span, (line, col, line, col + len(kw)))
-        return (label, _Home(span) if kw == "HOME" else _End(span))
-    if kw == "CALIBRATE":
-        if rest != 1 or words[k + 1] != "FS":
-            return None
-        return (label, _Calibrate(_new(Span, (line, col, line, at + 2))))
-    if rest == 2 and words[k + 1] == "=" and kw[0] in _WORD_START and kw not in _KEYWORD_KIND and kw.isidentifier():
-        got = _simple_values(words, k + 2, at + 2, line)  # one operand: the same nodes as an expr
-        if got is None or got[1] != n or len(got[0]) != 1:
-            return None
-        value = got[0][0]
-        return (label, _Assign(kw, value, _new(Span, (line, col, line, value.span.end_column))))
-    return None
-
-
-def _general_line(build: _Build, upper: str, line: int) -> Any:
-    """The parse of any line (1-based number ``line``) without lark, or _NOT_FAST.
-
-    A hand-written recursive-descent parser for the grammar, building the AST nodes
-    directly from one regular-expression tokenisation of the line. Like _simple_line,
-    it makes the nodes and spans the lark callbacks make, and declines (returns
-    _NOT_FAST) every line with anything unusual — every line lark or the callbacks
-    would reject among them — so every message comes from the lark path.
-    tests/test_parser.py checks that both agree with lark.
-    """
-    toks = _tokens(upper)
-    if toks is None:
-        return _NOT_FAST
-    label: tuple[str, int, int] | None = None
-    s = 0
-    n = len(toks)
-    if n and toks[0][0] == "NUM":
-        first = toks[0]
-        if not first[1].isdigit() or (n > 1 and toks[1][2] == first[3]):
-            return _NOT_FAST
-        label = (first[1], first[2], first[3])
-        s = 1
-    if s == n:  # a lone label, or a (labelled) comment ('*' stopped the tokeniser)
-        return (label, None)
-    end = toks[-1][3]
-    sentinel = ("$END", "", end, end)
-    toks += (sentinel, sentinel, sentinel)  # look-ahead past the end finds end of line
+    if len(upper) > MAX_LINE_LENGTH:
+        return Diagnostic("error", f"line too long: {len(upper)} characters, at most {MAX_LINE_LENGTH}",
+                          Span.point(lineno, MAX_LINE_LENGTH + 1),
+                          hint="split the statement: give parts of a long expression to variables first")
     try:
-        stmt, exprs = _statement(toks, s, line)
-    except (_Decline, IndexError):
-        return _NOT_FAST
-    if exprs and stmt.span.end_column > _DEPTH_CHECKED_FROM:
-        stmt = build._depth_checked(stmt, exprs)
-    return (label, stmt)
+        tok, stmt = _parser().parse(upper, start="line")
+    except UnexpectedInput as exc:
+        return _syntax_error(original, upper, lineno, exc)
+    except _TooDeep:
+        start = _STATEMENT_START.match(upper).end() + 1  # type: ignore[union-attr]
+        return Diagnostic("error", f"expression nested too deeply (more than {MAX_DEPTH} levels)",
+                          Span(lineno, start, lineno, len(upper) + 1),
+                          hint="assign parts of it to variables first")
+    label = None if tok is None else (str(tok), tok.column, tok.end_column)
+    if isinstance(stmt, _Bad):
+        return label, stmt.diagnostic(original, lineno)
+    return label, (stmt if stmt is None or lineno == 1 else _moved(stmt, lineno))
 
 
-def _parse_lines(original: Sequence[str], upper: Sequence[str], first: int, count: int,
-                 out: list[tuple[int, _Label | None, Any]], errors: list[Diagnostic], *, fast: bool = True) -> None:
-    """Parse lines first..first+count-1 (0-based), each on its own; append the results."""
-    lark, build = _parser()
-    build.original = original
-    simple_line = _simple_line
-    for i in range(first, first + count):
-        text = upper[i]
-        stripped = text.lstrip(" \t")
-        if not stripped or stripped[0] == "*":
-            continue
-        if fast:
-            result = simple_line(text, i + 1)
-            if result is None:
-                result = _general_line(build, text, i + 1)
-        else:
-            result = _NOT_FAST
-        if result is _NOT_FAST:
-            build.offset = i
-            try:
-                tok, stmt = lark.parse(text, start="line")
-            except UnexpectedInput as exc:
-                errors.append(_syntax_error(original[i], text, i + 1, exc))
-                continue
-            label = None if tok is None else (str(tok), tok.column, tok.end_column)
-        else:
-            label, stmt = result
-        if label is not None or stmt is not None:
-            out.append((i + 1, label, stmt))
-
-
-def _assemble(source: Source, results: list[tuple[int, _Label | None, Any]],
-              errors: list[Diagnostic]) -> ast.Program:
-    lines: list[ast.Line] = []
+def _assemble(source: Source, lines: Sequence[str], first: int) -> ast.Program:
+    """Parse ``lines`` (the first is line ``first``) and build the program, or raise
+    SourceError with every error, in line order."""
+    program: list[ast.Line] = []
     labels: dict[int, int] = {}
     first_seen: dict[int, int] = {}
-    for lineno, label_tok, stmt in results:
+    errors: list[Diagnostic] = []
+    for lineno, original in enumerate(lines, first):
+        result = _parse_line(original, lineno)
+        if result is None:
+            continue
+        if isinstance(result, Diagnostic):
+            errors.append(result)
+            continue
+        label_tok, stmt = result
         label: int | None = None
         if label_tok is not None:
             label_text, label_column, label_end = label_tok
             span = Span(lineno, label_column, lineno, label_end)
-            digits = label_text.lstrip("0") or "0"
-            if len(digits) > _MAX_INT_DIGITS:
+            number = _small_integer(label_text)
+            if number is None:
                 errors.append(Diagnostic("error", f"label too large, got '{label_text}'", span))
             else:
-                label = int(digits)
+                label = number
                 if label in labels:
                     errors.append(Diagnostic("error", f"label {label} is used twice (first on line {first_seen[label]})",
                                              span, hint="labels must be unique"))
                 else:
-                    labels[label] = len(lines)
+                    labels[label] = len(program)
                     first_seen[label] = lineno
-            if stmt is not None and not isinstance(stmt, _Bad) and stmt.span.column <= label_end:
+            if stmt is not None and not isinstance(stmt, Diagnostic) and stmt.span.column <= label_end:
                 errors.append(Diagnostic("error", "put a blank between the label and the statement", span))
-        if isinstance(stmt, _Bad):
-            errors.extend(stmt.diagnostics)
+        if isinstance(stmt, Diagnostic):
+            errors.append(stmt)
         elif stmt is not None:
-            lines.append(_Line(label, stmt))
+            program.append(ast.Line(label, stmt))
     if errors:
         errors.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
         raise SourceError(source, errors)
-    return ast.Program(source, tuple(lines), labels)
+    return ast.Program(source, tuple(program), labels)
 
 
 def parse(source: Source) -> ast.Program:
@@ -1363,27 +791,7 @@ def parse(source: Source) -> ast.Program:
     Raises :class:`rrl.errors.SourceError` carrying every syntax error of every line, in
     line order. An empty text is a valid, empty program.
     """
-    return _parse(source)
-
-
-def _parse(source: Source, *, fast: bool = True) -> ast.Program:
-    """parse(); ``fast=False`` sends every line through lark (tests compare the two)."""
-    original = source.lines
-    upper = source.text.translate(_UPPER).splitlines()
-    results: list[tuple[int, _Label | None, Any]] = []
-    errors: list[Diagnostic] = []
-    # Parsing allocates several objects per line, none in a reference cycle: the cyclic
-    # garbage collector, left on, would traverse them again and again (a third of the
-    # parse time of a long program). It is paused while the nodes are built.
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
-        with _lock:
-            _parse_lines(original, upper, 0, len(upper), results, errors, fast=fast)
-        return _assemble(source, results, errors)
-    finally:
-        if collecting:
-            gc.enable()
+    return _assemble(source, source.lines, 1)
 
 
 def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | None:
@@ -1399,11 +807,5 @@ def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | No
         raise SourceError(source, [Diagnostic("error", "one statement per line", Span.point(line, 1))])
     if not physical:
         return None
-    original = source.lines
-    upper = source.text.translate(_UPPER).splitlines()
-    out: list[tuple[int, _Label | None, Any]] = []
-    errors: list[Diagnostic] = []
-    with _lock:
-        _parse_lines(original, upper, line - 1, 1, out, errors)
-    program = _assemble(source, out, errors)
+    program = _assemble(source, physical, line)
     return program.lines[0] if program.lines else None
