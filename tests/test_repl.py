@@ -280,3 +280,17 @@ def test_missing_program_is_a_new_program(workdir: Path) -> None:
     assert "new program new.rrl" in session.start()
     session.execute("10 HOME")
     assert session.execute("SAVE") == "saved new.rrl (1 line) and new.cell.toml (1 location, 1 tool)"
+
+
+def test_rrl_run_and_the_session_number_the_trace_alike_after_save(workdir: Path) -> None:
+    # Issue 10.13: after SAVE (lines 10, 20, ...) rrl run printed physical lines 1, 2, ...
+    # and the session's RUN the monitor numbers. Both print the program's step numbers.
+    session = _session()
+    for line in ("10 SPEED = 50", "20 POINT a = 450 0 350 -90 0 0", "30 MOVE TO a", "40 HOME"):
+        session.execute(line)
+    run_in_session = session.execute("RUN")
+    session.execute("SAVE steps.rrl")
+    trace = rrl.run(str(workdir / "steps.rrl")).trace
+    steps_run = [row.split("line")[1].split()[0] for row in trace]
+    steps_session = [row.split("line")[1].split()[0] for row in run_in_session.splitlines() if " s  line " in row]
+    assert steps_run == steps_session == ["10", "20", "30", "40"]

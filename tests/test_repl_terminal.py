@@ -71,6 +71,39 @@ def test_completion_offers_file_names_after_load(tmp_path: Path) -> None:
     assert _complete(session, "save cy") == ["cle.rrl"]
 
 
+def test_completion_offers_what_can_follow_the_words_typed() -> None:
+    # Issue 10.10: after 'MOVE TO 1 ' it offered TO FOR UNTIL ...; nothing can follow.
+    session = _started()
+    session.execute("10 HOME")
+    session.execute("20 HOME")
+    assert _complete(session, "MOVE TO 1 ") == []
+    assert _complete(session, "MOVE ") == ["TO"]
+    assert _complete(session, "MOVE TO ") == ["1"]
+    assert _complete(session, "APPRO TO 1 ") == ["FOR"]
+    assert _complete(session, "APPRO TO 1 FOR ") == []
+    assert _complete(session, "DEPART ") == ["FOR"]
+    assert _complete(session, "CALIBRATE ") == ["FS"]
+    assert _complete(session, "FTRACK 1 2 3 4 5 ") == []
+    assert _complete(session, "FTRACK 1 2 3 4 5 6 ") == ["UNTIL"]
+    assert _complete(session, "FTRACK 1 2 3 4 5 6 UNTIL ") == ["SIG", "TIME"]
+    assert _complete(session, "WAIT ") == ["SIG"]
+    assert _complete(session, "IF n < 2 ") == ["THEN"]
+    assert _complete(session, "IF n < 2 THEN ") == ["GOTO"]
+    assert _complete(session, "30 GOTO ") == ["10", "20"]  # the program's line numbers
+    assert _complete(session, "POINT p ") == ["="]
+    assert _complete(session, "HOME ") == []
+    assert "MOVE" in _complete(session, "HELP MO")
+
+
+def test_load_completes_programs_and_directories_not_cells(tmp_path: Path) -> None:
+    (tmp_path / "test.rrl").write_text("HOME\n")
+    (tmp_path / "test.cell.toml").write_text("")
+    (tmp_path / "tests").mkdir()
+    session = _started()
+    assert sorted(_complete(session, "LOAD te")) == ["st.rrl", "sts"]
+    assert sorted(_complete(session, "SAVE te")) == ["st.rrl", "sts"]
+
+
 def test_tab_completes_a_location_name_in_the_prompt(monkeypatch: pytest.MonkeyPatch) -> None:
     from rrl.repl import terminal
 

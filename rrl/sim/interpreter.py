@@ -103,12 +103,21 @@ class Interpreter:
         self.ftracks: list[FtrackSummary] = []
         self.state = ExecutionState()
         self._source_line: Callable[[int], str] = lambda n: ""
+        # The number a trace line shows for a source line: its step number (label) when
+        # every line of the program has one (VAL's listing numbers; what the teach
+        # session's LIST shows and SAVE writes), else the line number (docs/repl.md).
+        self._step: Callable[[int], int] = lambda n: n
 
     # ------------------------------------------------------------ program
 
     def run_program(self, program: ast.Program) -> None:
         """Run from the first line to END or the end; a fault propagates, located."""
         self._source_line = program.source.line_text
+        if program.lines and all(line.label is not None for line in program.lines):
+            steps = {line.statement.span.line: line.label for line in program.lines}
+            self._step = lambda n: steps.get(n, n)  # type: ignore[return-value]
+        else:
+            self._step = lambda n: n
         state = self.state
         state.index = 0
         state.executed = 0
@@ -138,7 +147,7 @@ class Interpreter:
         text = self._source_line(statement.span.line)[statement.span.column - 1 : statement.span.end_column - 1]
         if statement.span.end_line != statement.span.line:
             text = self._source_line(statement.span.line)[statement.span.column - 1 :]
-        row = f"{self.c.time_s:9.3f} s  line {statement.span.line:>4}  {text.strip()}"
+        row = f"{self.c.time_s:9.3f} s  line {self._step(statement.span.line):>4}  {text.strip()}"
         self.trace.append(row)
         if self.on_trace is not None:
             self.on_trace(row)
@@ -241,7 +250,7 @@ class Interpreter:
         try:
             c.run(motion)
         finally:
-            summary = summarise_ftrack(s.span.line, motion, start, c.time_s)
+            summary = summarise_ftrack(self._step(s.span.line), motion, start, c.time_s)
             if summary is not None:
                 self.ftracks.append(summary)
 
