@@ -20,7 +20,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Collection, NoReturn, Sequence
+from typing import IO, Callable, Collection, NoReturn, Sequence
 
 from rrl import __version__
 from rrl.errors import EXIT_OK, EXIT_USAGE, EXIT_USER_ERROR, RRLError, UsageError, render, render_diagnostic
@@ -44,6 +44,11 @@ class _ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see '{self.prog} --help')")
+
+    def _print_message(self, message: str, file: IO[str] | None = None) -> None:
+        # argparse drops an OSError here: `rrl --help > /dev/full` would exit 0 with no help.
+        if message:
+            (file or sys.stderr).write(message)
 
 
 def report(error: RRLError) -> None:
@@ -236,11 +241,15 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 args = parser.parse_args(words)
             except SystemExit as exit_:  # --help, --version
-                return exit_.code if isinstance(exit_.code, int) else EXIT_OK
-            if getattr(args, "run", None) is None:
+                args = None
+                status = exit_.code if isinstance(exit_.code, int) else EXIT_OK
+            if args is None:
+                pass
+            elif getattr(args, "run", None) is None:
                 parser.print_usage(sys.stderr)
-                return EXIT_USAGE
-            status = int(args.run(args))
+                status = EXIT_USAGE
+            else:
+                status = int(args.run(args))
         except RRLError as error:
             report(error)
             status = error.exit_code

@@ -294,6 +294,10 @@ def test_stdout_on_a_full_device(tmp_path: Path) -> None:
     assert done.returncode == 2
     assert done.stderr == "rrl: error: cannot write the output: No space left on device\n"
     assert (tmp_path / "p.csv").read_text().startswith("t,line,")  # the run's work is kept
+    with open("/dev/full", "w") as full:  # argparse used to drop the error: exit 0, no help
+        done = _rrl("--help", cwd=tmp_path, stdout=full)
+    assert done.returncode == 2
+    assert done.stderr == "rrl: error: cannot write the output: No space left on device\n"
 
 
 def test_stdout_closed(tmp_path: Path) -> None:
