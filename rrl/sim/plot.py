@@ -105,6 +105,16 @@ def _summary_for(span: StatementSpan, summaries: Sequence["FtrackSummary"]) -> "
     return None
 
 
+def tcp_in_workpiece_mm(result: "RunResult") -> np.ndarray:
+    """Per log row, the TCP's position in the workpiece frame W (mm), shape (n, 3): x
+    along the profile, z along the normal of its flat reference."""
+    from rrl.robot.pose import pose_to_matrix
+
+    W = pose_to_matrix(result.cell.workpiece.pose)
+    p = np.stack([result.log["x"], result.log["y"], result.log["z"]], axis=1)  # mm, base frame
+    return (p - W[:3, 3] * 1e3) @ W[:3, :3]
+
+
 def heights_in_workpiece(result: "RunResult") -> tuple[np.ndarray, np.ndarray]:
     """Per log row: the TCP's height along the workpiece normal (W z, mm) and the
     surface height under the tool face (mean of h over the face's sample points, mm;
@@ -115,25 +125,22 @@ def heights_in_workpiece(result: "RunResult") -> tuple[np.ndarray, np.ndarray]:
 
     log = result.log
     workpiece = build_workpiece(result.cell, result.cell.tools[1])
-    n = len(log["t"])
-    if n == 0:
+    if len(log["t"]) == 0:
         return np.zeros(0), np.zeros(0)
     R = np.moveaxis(rpy_to_matrix(*np.radians([log["roll"], log["pitch"], log["yaw"]])), -1, 0)  # (n, 3, 3)
     p = np.stack([log["x"], log["y"], log["z"]], axis=1)  # mm, base frame
     face = workpiece.face.points_mm()  # (m, 3), tool frame
     points = p[:, None, :] + np.einsum("nij,mj->nmi", R, face)  # (n, m, 3), base frame
     W = workpiece.params.pose
-    R_wb = W[:3, :3].T
     o = W[:3, 3] * 1e3  # mm
-    tcp_w = (p - o) @ R_wb.T
-    pts_w = (points - o) @ R_wb.T
+    tcp_w = tcp_in_workpiece_mm(result)
+    pts_w = (points - o) @ W[:3, :3]
     profile = workpiece.params.profile
     x = pts_w[:, :, 0]
     over = (x >= profile.x_min_mm) & (x <= profile.x_max_mm)
-    h = np.where(over, profile.height_mm(x), np.nan)
-    with np.errstate(invalid="ignore"):
-        counts = over.sum(axis=1)
-        surface = np.where(counts > 0, np.nansum(h, axis=1) / np.maximum(counts, 1), np.nan)
+    h = np.where(over, profile.height_mm(x), 0.0)
+    counts = over.sum(axis=1)
+    surface = np.where(counts > 0, h.sum(axis=1) / np.maximum(counts, 1), np.nan)
     return tcp_w[:, 2], surface
 
 
