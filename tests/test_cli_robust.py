@@ -264,6 +264,7 @@ def test_design_plot_targets(cell_dir: Path, capsys: pytest.CaptureFixture[str])
     (["--stiffness", "nan"], "--stiffness must be a positive number"),
     (["--zeta", "nan"], "--zeta must lie strictly between 0 and 1"),
     (["--pi-zero=-inf"], "--pi-zero must lie in [0, 1)"),
+    (["--zeta", "1e-12"], "gives dominant damping 1e-12: with this loop choose another --zeta (the default is 0.5)"),
 ])  # fmt: skip
 def test_design_arguments_are_bounded(capsys: pytest.CaptureFixture[str], argv: list[str], words: str) -> None:
     assert main(["design", *argv]) == 2
