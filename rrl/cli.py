@@ -8,8 +8,9 @@ its module lazily inside ``run`` so ``rrl check`` stays fast).
 Errors: subcommands raise :class:`rrl.errors.RRLError`; :func:`main` renders it to
 stderr once (:func:`report`) and returns ``error.exit_code``. Exit codes: 0 success,
 1 user error (a program that fails checking, a bad cell file), 2 usage or I/O error
-(bad command line, missing or unreadable file) or a robot fault, 130 interrupted
-(Ctrl-C), 141 broken pipe (the reader of stdout went away).
+(bad command line, missing or unreadable file, an output that cannot be written, stdout
+or stderr full or closed) or a robot fault, 130 interrupted (Ctrl-C), 141 broken pipe
+(the reader of stdout went away; no message, as other Unix tools). docs/reliability.md.
 """
 
 from __future__ import annotations

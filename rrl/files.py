@@ -8,6 +8,11 @@ Writing: :func:`atomic_write` writes a file so that a crash (kill -9, a full dis
 leaves the old content or the new, never part of one: a temporary file in the same
 directory, fsync, ``os.replace``, then fsync of the directory. The temporary file is
 removed on every failure that Python sees.
+
+Outputs (a log, a plot): :func:`output_target` checks a name before the work that
+fills it (never a program or cell, never a pipe or device, a writable directory);
+:func:`replacing` writes through a temporary path for writers that want one.
+docs/reliability.md says what is guaranteed.
 """
 
 from __future__ import annotations
