@@ -116,7 +116,8 @@ BOUNDS: dict[str, Bound] = {
     "sensor.cross_coupling": Bound(0, 0.5),
     "sensor.filter_pole": Bound(1, 100_000, "rad/s"),
     "force.design_stiffness": Bound(0.001, 100_000, "N/mm"),
-    "force.damping": Bound(0.01, 0.99),
+    # above 0.9 the root locus may hold no design gain: at 0.99, none for pi_zero 0.53125 or 0.6
+    "force.damping": Bound(0.01, 0.9),
     "force.pi_zero": Bound(0, 0.999),
     "force.forgetting": Bound(0.01, 1),
     "force.speed_limit": Bound(0.1, 5000, "mm/s"),

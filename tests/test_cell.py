@@ -61,7 +61,7 @@ def test_file_layers_over_the_default(tmp_path: Path) -> None:
         ("[locations]\np = [1, 2]\n", "locations.p", "6 numbers"),
         ("[workpiece]\nstiffness = -1\n", "workpiece.stiffness", "0.001 .. 100000 N/mm, got -1"),
         ("[[signals.input]]\nsignal = 1\n", "signals.input[0]", "exactly one of"),
-        ("[force]\ndamping = 1.5\n", "force.damping", "0.01 .. 0.99, got 1.5"),
+        ("[force]\ndamping = 1.5\n", "force.damping", "0.01 .. 0.9, got 1.5"),
         ("[tools.2]\npose = [0, 0, 0, 0, 400, 0]\n", "tools.2.pose", "pitch must be in -360 .. 360 deg, got 400"),
     ],
 )

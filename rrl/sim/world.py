@@ -1,13 +1,33 @@
-"""The cell's world as simulation objects: the force sensor and the workpiece."""
+"""The cell's world as simulation objects: the force sensor and the workpiece.
+
+rrl.cell validates every value against its range (rrl.cell.BOUNDS), so the world's
+constructors accept every cell load_cell returns (tests/test_cell_fuzz.py checks it).
+Should one still refuse a value, that is reported as the cell's error, naming the cell
+and the section, rather than as a traceback.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
 from rrl.cell import Cell, Tool
+from rrl.errors import ConfigError
 from rrl.robot.pose import pose_to_matrix
 from rrl.world.sensor import ForceSensor, SensorParams
 from rrl.world.workpiece import SurfaceProfile, ToolFace, Workpiece, WorkpieceParams, paper_profile
+
+
+T = TypeVar("T")
+
+
+def _built(cell: Cell, section: str, make: Callable[[], T]) -> T:
+    try:
+        return make()
+    except ValueError as exc:  # a value rrl.cell let through: its ranges need tightening
+        raise ConfigError(f"the simulated {section} refuses this cell: {exc}", file=cell.source, key=section) from None
 
 
 def tool_face(tool: Tool) -> ToolFace:
@@ -27,6 +47,10 @@ def rotational_stiffness_per_n_per_m(face: ToolFace) -> float:
 
 
 def build_workpiece(cell: Cell, tool: Tool) -> Workpiece:
+    return _built(cell, "workpiece", lambda: _workpiece(cell, tool))
+
+
+def _workpiece(cell: Cell, tool: Tool) -> Workpiece:
     w = cell.workpiece
     profile = paper_profile() if w.profile == "paper" else SurfaceProfile.from_points(w.profile)
     params = WorkpieceParams(
@@ -41,6 +65,10 @@ def build_workpiece(cell: Cell, tool: Tool) -> Workpiece:
 
 
 def build_sensor(cell: Cell, tool: Tool, rng: np.random.Generator) -> ForceSensor:
+    return _built(cell, "sensor", lambda: _sensor(cell, tool, rng))
+
+
+def _sensor(cell: Cell, tool: Tool, rng: np.random.Generator) -> ForceSensor:
     s = cell.sensor
     params = SensorParams(
         channels=s.channels,
