@@ -281,6 +281,8 @@ def output_target(
         fmt = ext
     directory = real.parent
     if not directory.is_dir():
+        if os.path.islink(name):  # a dangling link into a directory that is not there
+            raise UsageError(f"{name}: links to {real}, in no such directory; create {str(directory)!r} first")
         raise UsageError(f"{name}: no such directory {str(Path(name).parent)!r}; create it first")
     try:  # the one sure test that the file can be created there (read-only mounts, permissions)
         fd, probe = tempfile.mkstemp(dir=directory, prefix=f".{real.name}.", suffix=".probe")

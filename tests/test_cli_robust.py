@@ -363,3 +363,11 @@ def test_readme_starts_with_the_two_commands_and_says_how_to_call_rrl() -> None:
     )
     before_other_commands = readme.split("```sh\n", 2)[1]
     assert ". .venv/bin/activate" in before_other_commands and ".venv/bin/rrl" in before_other_commands
+
+
+def test_a_dangling_link_into_no_directory_names_the_link_and_its_target(
+        cell_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    os.symlink("gone/run.csv", "last.csv")
+    assert main(["run", "p.rrl", "--log", "last.csv"]) == 2
+    err = capsys.readouterr().err
+    assert f"last.csv: links to {cell_dir.resolve() / 'gone' / 'run.csv'}, in no such directory" in err
