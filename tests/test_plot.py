@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -164,3 +165,27 @@ def test_unwritable_plot_is_a_usage_error(press, tmp_path: Path) -> None:
     target = tmp_path / "missing" / "run.png"
     with pytest.raises(UsageError, match="cannot write"):
         plot_forces(press, target)
+
+
+def test_runs_without_calibrate_contact_or_rows_plot_without_warnings() -> None:
+    """No CALIBRATE: every sample scales the axes, nothing is shaded. An FTRACK at home,
+    the face off the workpiece: the height panel says so. An empty log: empty panels.
+    None of them makes matplotlib warn (a warning would reach the user's terminal)."""
+    programs = [
+        "APPRO TO 1 FOR 0 -10 0\nFSEL 0 1 0 0 0 0\nFTRACK 0 30 0 0 0 0 UNTIL TIME 0.5\n",
+        "FSEL 0 1 0 0 0 0\nFTRACK 0 30 0 0 0 0 UNTIL TIME 0.3\n",
+        "SPEED = 50\n",
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        figs = [forces_figure(rrl.run(p)) for p in programs]
+        for fig in figs:
+            png_bytes(fig)
+    no_calibrate, off_work, empty = figs
+    assert not [a for a in no_calibrate.findobj() if a.get_gid() == "uncalibrated"]
+    log = rrl.run(programs[0]).log
+    lo, hi = _panel(no_calibrate, "mx (Nm)").get_ylim()
+    assert lo <= log["mx"].min() and hi >= log["mx"].max()
+    height = next(a for a in off_work.axes if a.get_gid() == "height-over-surface")
+    assert "not over the workpiece" in " ".join(t.get_text() for t in height.texts)
+    assert "height-over-surface" not in [a.get_gid() for a in empty.axes]

@@ -229,7 +229,8 @@ def forces_figure(result: "RunResult") -> "Figure":
         for i, ax in enumerate(axes):
             _mark_statements(ax, spans, legend=i == 0)
             ax.grid(True, lw=0.3)
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+            if ax.get_legend_handles_labels()[0]:  # matplotlib warns on an empty legend
+                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
         axes[-1].set_xlabel("robot time (s)")
         fig.suptitle(f"{result.source.name}: force, wrist torques and TCP height", fontsize=10)
         fig.tight_layout()
@@ -270,6 +271,9 @@ def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSp
             i = int(np.argmax(shown))
             ax.text(float(t[i]), float(tcp[i] - over), f" TCP {-over:+.1f} mm", fontsize=7, color="tab:blue")
         scale += [surface[shown], tcp[shown] - over]
+    if not scale:
+        ax.text(0.5, 0.5, "the tool face was not over the workpiece during FTRACK", transform=ax.transAxes,
+                ha="center", va="center", fontsize=8, color="0.3")
     lo, hi = _limits(scale, "mm")
     ax.set_ylim(lo, hi)
     ax.set_ylabel("height in the\nworkpiece frame (mm)")
