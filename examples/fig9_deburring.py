@@ -46,6 +46,12 @@ def main() -> None:
     print(f"  shape change: surface under the tool spans {span:.2f} mm; TCP height follows it with slope {slope:.3f} "
           f"(1 = 1:1), correlation {corr:.3f}")
 
+    tcp, surface = heights_in_workpiece(result)
+    held = (result.log["line"] == DEBURR_FTRACK_LINE) & (result.log["t"] >= settled)
+    over = tcp[held] - surface[held]
+    print(f"  TCP height over the surface under the tool face after settling: mean {over.mean():.1f} mm, "
+          f"std {over.std():.2f} mm (the contact's compression, {DEBURR_FORCE_N:g} N / 1 N/mm = {DEBURR_FORCE_N:g} mm)")
+
     fig = figure(result, rows, settled)
     path = out / "fig9_deburring.png"
     save_png(fig, path, dpi=90)
