@@ -202,6 +202,40 @@ def oscillation_after_contact(rows: Mapping[str, np.ndarray], window_s: float = 
     return float(np.ptp(f[m] - trend))
 
 
+# An ideal sensor: the decay of a fixed-gain press is then the loop's alone.
+QUIET_SENSOR = {"sensor.noise": 0.0, "sensor.resolution": 0.0, "sensor.noise_torque": 0.0, "sensor.resolution_torque": 0.0}
+
+
+def press_decay_rate(stiffness: float, fine_contact: bool, *, window_s: tuple[float, float] = (0.5, 3.5)) -> float:
+    """Growth rate (1/s; < 0: decaying) of the force error of a noise-free fixed-gain
+    press on ``stiffness`` N/mm: a log-linear fit of the error's largest magnitude per
+    0.25 s over ``window_s`` after the first contact (before the contact speed limit
+    bounds a growing oscillation)."""
+    overrides = dict(QUIET_SENSOR, **{"controller.fine_contact": bool(fine_contact)})
+    _, rows, m = press(stiffness, adaptive=False, duration_s=window_s[1] + 1.0, overrides=overrides)
+    if m.contact_s is None:
+        return math.nan
+    t, e = rows["t"] - m.contact_s, rows["f_contact"] - PRESS_FORCE_N
+    starts = np.arange(window_s[0], window_s[1], 0.25)
+    envelope = [float(np.max(np.abs(e[(t >= a) & (t < a + 0.25)]))) for a in starts]
+    return float(np.polyfit(starts + 0.125, np.log(envelope), 1)[0])
+
+
+def fixed_gain_boundary(fine_contact: bool, bracket: tuple[float, float] = (3.2, 3.5), steps: int = 4) -> float:
+    """Stiffness (N/mm) at which the fixed-gain loop designed for 1 N/mm stops decaying,
+    from simulated presses: false position on :func:`press_decay_rate`."""
+    lo, hi = bracket
+    r_lo, r_hi = press_decay_rate(lo, fine_contact), press_decay_rate(hi, fine_contact)
+    for _ in range(steps):
+        mid = lo - r_lo * (hi - lo) / (r_hi - r_lo)
+        r_mid = press_decay_rate(mid, fine_contact)
+        if r_mid < 0.0:
+            lo, r_lo = mid, r_mid
+        else:
+            hi, r_hi = mid, r_mid
+    return lo - r_lo * (hi - lo) / (r_hi - r_lo)
+
+
 def fast_mode(argv: list[str] | None = None) -> bool:
     """Example scripts' fast flag: ``--fast`` or the environment ``RRL_EXAMPLES_FAST=1``."""
     import os

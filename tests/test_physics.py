@@ -155,3 +155,116 @@ def test_zero_torque_loops_are_stable_without_their_rate_limit() -> None:
         # what is left is the tool following the surface's slope through the shape change
         assert np.sqrt(np.mean(step**2)) < 0.05, name
     assert np.abs(rows["mx"]).max() < 0.01 and np.abs(rows["mz"]).max() < 0.02
+
+
+# ------------------------------------------------------------------ exact stability boundary
+
+
+def _press_lever_m2(stiffness_n_per_mm: float, force_n: float = 50.0) -> float:
+    """|J^T n|^2 (m^2) at the pose the press holds, n the tool's approach axis: the
+    six identical joint servos seen along that axis are one servo whose contact torque
+    is -|J^T n|^2 k y."""
+    from rrl.robot.kinematics import Arm
+    from rrl.robot.pose import MM, move_in_tool, pose_to_matrix
+
+    cell = default_cell()
+    arm = Arm()
+    tool = pose_to_matrix(cell.tools[1].pose)
+    depth = np.array([0.0, force_n / stiffness_n_per_mm * MM, 0.0, 0.0, 0.0, 0.0])
+    q = arm.ik(move_in_tool(pose_to_matrix(cell.locations["1"]), depth), tool, np.radians(cell.home_deg)).q
+    T, J = arm.tcp_and_jacobian(q, tool)
+    a = J.T @ np.concatenate([T[:3, 1], np.zeros(3)])
+    return float(a @ a)
+
+
+def _exact_spectral_radius(stiffness_n_per_mm: float) -> float:
+    """Largest Floquet multiplier over 40 ms (the repeat of the 1.6 ms and 10 ms rates)
+    of the fixed-gain press loop, from the continuous model and the two computers'
+    sampling, composed exactly: the servo (rrl.control.servo's motor and velocity loop
+    equations) with the contact torque inside its dynamics, the sensor's first-order
+    filter, the axis computer's held position loop with linear interpolation and
+    velocity feed-forward every 1.6 ms, and the main CPU's PI law every 10 ms with the
+    set point interpolated from m+1 to m+2 (docs/controller.md)."""
+    from scipy.linalg import expm
+
+    from rrl.control.servo import paper_joint3, plant_matrices
+
+    p, cell = paper_joint3(), default_cell()
+    f = cell.force
+    gain = design_force_loop(f.design_stiffness_n_per_mm, f.damping, pi_zero=f.pi_zero).design_loop_gain
+    K = gain / (f.design_stiffness_n_per_mm * 1e3)  # m/N
+    k, n, pole = stiffness_n_per_mm * 1e3, p.gear, cell.sensor.filter_pole_rad_s
+    c = _press_lever_m2(stiffness_n_per_mm)
+    A, B = plant_matrices(p)
+    # continuous state [theta, theta', int e, z = filtered force]; y = n theta
+    Ac = np.zeros((5, 5))
+    Ac[:3, :3] = A
+    Ac[:3, 0] += B[:, 1] * (-c * k * n)
+    Ac[3, 0], Ac[3, 3] = pole * k * n, -pole
+    Ac[:3, 4] = B[:, 0]  # the held position-loop output u is state 4
+    # full state [theta, theta', int e, z, u, y_(m-2), y_(m-1), y_m, e_(m-1)]
+    N, U, YA, YB, YC, EP = 9, 4, 5, 6, 7, 8
+
+    def flow(ticks: int) -> np.ndarray:
+        m = np.eye(N)
+        m[:5, :5] = expm(Ac * ticks * 0.0004)
+        return m
+
+    def axis(phase: float) -> np.ndarray:
+        m = np.eye(N)
+        m[U, :] = 0.0
+        m[U, 0] = -p.k_p * n
+        m[U, YA] = p.k_p * (1.0 - phase) - p.k_u / 0.01
+        m[U, YB] = p.k_p * phase + p.k_u / 0.01
+        return m
+
+    main = np.eye(N)
+    main[YA], main[YB] = np.eye(N)[YB], np.eye(N)[YC]
+    main[YC, 3], main[YC, EP] = -K, -K * f.pi_zero  # y_m = y_(m-1) + K (e_m - zeta e_(m-1)), e = -z, EP holds e
+    main[EP] = 0.0
+    main[EP, 3] = -1.0
+    T, tick = np.eye(N), 0
+    while tick < 100:
+        if tick % 25 == 0:
+            T = main @ T  # the main CPU runs before the axis computer on a shared tick
+        if tick % 4 == 0:
+            T = axis((tick % 25) / 25) @ T
+        nxt = min(tick + 4 - tick % 4, tick + 25 - tick % 25)
+        T = flow(nxt - tick) @ T
+        tick = nxt
+    return float(np.max(np.abs(np.linalg.eigvals(T))))
+
+
+def _exact_boundary() -> float:
+    lo, hi = 2.0, 5.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _exact_spectral_radius(mid) < 1.0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_exact_analysis_reproduces_the_designers_loop_at_the_design_stiffness() -> None:
+    # the slowest closed-loop pole at 1 N/mm is the designer's 0.953 per 10 ms
+    radius_per_10ms = _exact_spectral_radius(1.0) ** 0.25
+    slowest = max(abs(complex(z)) for z in design_force_loop(1.0, 0.5, pi_zero=0.9).design_poles)
+    assert radius_per_10ms == pytest.approx(slowest, abs=2e-3)
+
+
+def test_fine_contact_is_the_exact_mode_at_the_fixed_gain_boundary() -> None:
+    """The fixed-gain loop of the 1 N/mm design at its stability boundary: the fine
+    mode integrates the filter's input exactly and must match the exact sampled-data
+    boundary within 1 %; both modes must decay at 3.33 N/mm (8 s, noise-free)."""
+    from rrl.reproduce import PRESS_FORCE_N, QUIET_SENSOR, press, press_decay_rate
+
+    boundary = _exact_boundary()
+    print(f"exact fixed-gain boundary {boundary:.4f} N/mm")
+    assert 3.0 < boundary < 3.6  # between the stable 3 N/mm and the bouncing 3.6
+    assert press_decay_rate(0.99 * boundary, True) < 0.0
+    assert press_decay_rate(1.01 * boundary, True) > 0.0
+    for fine in (False, True):
+        overrides = dict(QUIET_SENSOR, **{"controller.fine_contact": fine})
+        _, rows, m = press(3.33, adaptive=False, duration_s=8.0, overrides=overrides)
+        assert m.contact_s is not None and m.liftoffs == 0
+        t, error = rows["t"] - m.contact_s, np.abs(rows["f_contact"] - PRESS_FORCE_N)
+        early, late = error[(t > 1.0) & (t < 2.0)].max(), error[t > t[-1] - 1.0].max()
+        assert late < 0.1 * early, (fine, early, late)

@@ -230,6 +230,7 @@ class Controller:
         self.T_act = self._T_ref
         self.contact = self.workpiece.contact(self._T_ref)
         self._tau = self._joint_torque(self.contact, self._T_ref[:3, :3], self._J_ref)
+        self._fine_tau = self._tau  # held over each fine plant step (fine_contact)
         self.sensor.reset(self.contact.wrench, self._T_ref[:3, :3])
         self.channels = np.zeros(self.sensor.n_channels)  # calibrated readings, N / Nm
         self.raw = self.sensor.sample()
@@ -334,17 +335,21 @@ class Controller:
     def _fine_plant(self, ticks: int) -> None:
         """``controller.fine_contact``: contact and sensor filter on every plant step.
 
-        The TCP pose comes from the Jacobian at the last main tick (the arm moves well
-        under a millimetre in 10 ms at force-control speeds); the wrench is held over the
-        step. The default evaluates the contact once per 10 ms instead (see
-        :meth:`_sense_contact`); this mode checks that choice."""
+        The joint torques of the contact at the start of the step are held over it (the
+        stiff servo barely yields to them within 1.6 ms); the contact is evaluated again
+        at the end, at the TCP pose from the Jacobian at the last main tick (the arm
+        moves well under a millimetre in 10 ms at force-control speeds), and the sensor's
+        filter is integrated exactly for the wrench running linearly from the start to
+        the end of the step. The default evaluates the contact once per 10 ms instead
+        (see :meth:`_sense_contact`); this mode, the more exact one, checks that choice."""
+        self.servos.advance(ticks, self._fine_tau)
         twist = self._J_ref @ (self.servos.q - self._q_ref)
         T = self._T_ref.copy()
         T[:3, 3] += twist[:3]
         T[:3, :3] = (np.eye(3) + _skew(twist[3:])) @ self._T_ref[:3, :3]
         contact = self.workpiece.contact(T)
-        self.servos.advance(ticks, self._joint_torque(contact, T[:3, :3], self._J_ref))
-        self.sensor.advance(ticks * TICK_S, contact.wrench, T[:3, :3])
+        self.sensor.advance_ramp_to(ticks * TICK_S, contact.wrench, T[:3, :3])
+        self._fine_tau = self._joint_torque(contact, T[:3, :3], self._J_ref)
         self.contact = contact
 
     def _sense_contact(self, T: np.ndarray, J: np.ndarray) -> None:
@@ -357,6 +362,9 @@ class Controller:
             # from the input of the last tick (self.contact at self._T_ref), kept by the sensor
             self.sensor.advance_ramp_to(MAIN_PERIOD_S, contact.wrench, T[:3, :3])
             self._tau = self._joint_torque(contact, T[:3, :3], J)
+        else:
+            # the fine plant's next step starts from the contact at the actual pose
+            self._fine_tau = self._joint_torque(contact, T[:3, :3], J)
         self.contact = contact
 
     # ------------------------------------------------------------ main CPU
