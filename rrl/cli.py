@@ -60,14 +60,14 @@ def report(error: RRLError) -> None:
 # ---------------------------------------------------------------- rrl check
 
 
-def cell_facts(program: str | Path, cell: str | Path | None) -> tuple[Collection[str], int]:
-    """(location names, A/D channel count) of the cell a program is checked against:
-    the cell ``rrl run`` would use, read the way ``rrl run`` reads it
+def cell_facts(program: str | Path, cell: str | Path | None) -> tuple[Collection[str], int, tuple[float, float]]:
+    """(location names, A/D channel count, sensor range in N and Nm) of the cell a program
+    is checked against: the cell ``rrl run`` would use, read the way ``rrl run`` reads it
     (rrl.cell.cell_for_program, rrl.files.read_user_file), so both give one answer."""
     from rrl.cell import cell_for_program
 
     the_cell = cell_for_program(program, cell)
-    return tuple(the_cell.locations), len(the_cell.sensor.channels)
+    return tuple(the_cell.locations), len(the_cell.sensor.channels), (the_cell.sensor.range_n, the_cell.sensor.range_nm)
 
 
 def _check_one(path: str, cell: str | None) -> int:
@@ -75,8 +75,8 @@ def _check_one(path: str, cell: str | None) -> int:
 
     source = read_source(path)
     program = parse(source)
-    locations, channels = cell_facts(path, cell)
-    diagnostics = check(program, locations=locations, channels=channels)
+    locations, channels, sensor_range = cell_facts(path, cell)
+    diagnostics = check(program, locations=locations, channels=channels, sensor_range=sensor_range)
     for diag in diagnostics:
         print(render_diagnostic(diag, source), file=sys.stderr)
     return EXIT_USER_ERROR if any(d.severity == "error" for d in diagnostics) else EXIT_OK

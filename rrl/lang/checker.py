@@ -8,6 +8,14 @@ Control flow: each statement goes on to the next one, except ``GOTO`` (to its la
 "an FSEL has run", "location P is defined" or "variable N has a value" holds at a
 statement when it holds on *every* path from the start of the program to it (a
 forward must-analysis). Statements no path reaches are not checked for these facts.
+
+Values: every argument the checker can evaluate (no variables in it) is checked by the
+rule of rrl.lang.values that the interpreter applies when it runs; so is constant
+arithmetic (division by zero, overflow). FTRACK's values depend on the FSEL and MAXSP
+in force: the set of those that can reach an FTRACK is computed (a forward
+may-analysis); a constant FTRACK value that breaks its rule under every one of them is
+an error, under some of them a warning, and none is reported where a MAXSP cannot be
+evaluated (the run checks it).
 """
 
 from __future__ import annotations
@@ -16,12 +24,51 @@ import math
 from typing import Callable, Collection, Iterator
 
 from rrl.errors import Diagnostic, Span
-from rrl.lang import ast
+from rrl.lang import ast, values
 
 __all__ = ["check"]
 
 _FSEL = "\0FSEL"  # facts that are not names (names never hold NUL)
 _CALIBRATED = "\0CAL"
+
+# Until tools may approach along another axis, the face presses along tool +y: a force
+# along x or z has no face to push, a torque about y (roll) no stiffness to act on.
+_NOT_PRESSABLE = {0: "force control along x", 2: "force control along z", 3: "torque control about roll (tool y)"}
+# How far a tool's +y may point from the direction the tool reaches from the flange.
+APPROACH_TOLERANCE_DEG = 45.0
+# FSEL/MAXSP combinations an FTRACK is checked under; beyond this many the checker
+# stops tracking them (no FTRACK value is then checked against MAXSP or the sensor).
+_MAX_CONFIGS = 16
+
+_Config = tuple[tuple[int, ...] | None, tuple[float, float] | None]  # FSEL values, MAXSP (None: unknown)
+_UNTRACKED: frozenset[_Config] = frozenset({(None, None)})  # compared by identity
+
+
+def _tool_y_axis(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
+    """Tool +y in the flange frame for fixed-axis angles (deg): Rz(yaw) Ry(pitch) Rx(roll) [0 1 0]."""
+    r, p, w = (math.radians(a) for a in (roll, pitch, yaw))
+    a, b, c = 0.0, math.cos(r), math.sin(r)
+    a, c = a * math.cos(p) + c * math.sin(p), -a * math.sin(p) + c * math.cos(p)
+    return a * math.cos(w) - b * math.sin(w), a * math.sin(w) + b * math.cos(w), c
+
+
+def _direction_text(v: tuple[float, float, float]) -> str:
+    for k, name in enumerate("xyz"):
+        if abs(abs(v[k]) - 1.0) < 1e-9:
+            return f"along flange {'+' if v[k] > 0 else '-'}{name}"
+    return "towards [" + " ".join(f"{round(c, 2) + 0.0:g}" for c in v) + "]"
+
+
+def _approach_suggestion(tool: int, x: float, y: float, z: float) -> str | None:
+    """The TCP that turns tool y onto a tool along a flange axis (None: not along one)."""
+    turns = {(0, 1): "0 0 -90", (0, -1): "0 0 90", (1, 1): "0 0 0", (1, -1): "180 0 0",
+             (2, 1): "90 0 0", (2, -1): "-90 0 0"}  # roll pitch yaw, fmt: skip
+    coords = (x, y, z)
+    for k in range(3):
+        others = [coords[j] for j in range(3) if j != k]
+        if coords[k] != 0 and all(o == 0 for o in others):
+            return f"TCP {tool} = {values.number(x)} {values.number(y)} {values.number(z)} {turns[(k, 1 if coords[k] > 0 else -1)]}"
+    return None
 
 
 def _walk(expr: ast.Expr) -> Iterator[ast.Expr]:
@@ -36,25 +83,26 @@ def _walk(expr: ast.Expr) -> Iterator[ast.Expr]:
             stack.append(e.operand)
 
 
-def _constant(expr: ast.Expr) -> float | None:
-    """The value of an expression without variables (None if it has some, or fails)."""
+def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) -> float | None:
+    """The value of an expression without variables (None if it has some, or fails).
+    Where its arithmetic fails (rrl.lang.values.arithmetic), the message and the
+    operation's span go to ``problems``."""
     if isinstance(expr, ast.Number):
-        return expr.value
+        return expr.value if math.isfinite(expr.value) else None
     if isinstance(expr, ast.Variable):
         return None
     if isinstance(expr, ast.Negate):
-        v = _constant(expr.operand)
+        v = _constant(expr.operand, problems)
         return None if v is None else -v
-    left, right = _constant(expr.left), _constant(expr.right)
+    left, right = _constant(expr.left, problems), _constant(expr.right, problems)
     if left is None or right is None:
         return None
-    if expr.op == "+":
-        return left + right
-    if expr.op == "-":
-        return left - right
-    if expr.op == "*":
-        return left * right
-    return None if right == 0 else left / right
+    result = values.arithmetic(expr.op, left, right)
+    if isinstance(result, str):
+        if problems is not None:
+            problems.append((result, expr.span))
+        return None
+    return result
 
 
 _NO_EXPRESSIONS: tuple[ast.Expr, ...] = ()
@@ -185,11 +233,66 @@ class _Facts:
         return self.facts[i] is not None
 
 
+class _Configs:
+    """For each statement, the FSEL and MAXSP that can be in force when it runs: the set
+    of (FSEL values, MAXSP) pairs over every path to it, a forward may-analysis. A set
+    that would exceed _MAX_CONFIGS becomes _UNTRACKED."""
+
+    def __init__(self, program: ast.Program) -> None:
+        n = len(program.lines)
+        self.sets: list[frozenset[_Config] | None] = [None] * (n + 1)  # None: unreachable
+        if not n:
+            return
+        self.sets[0] = frozenset({(None, values.DEFAULT_MAXSP)})
+        successors = [_successors(program, i) for i in range(n)]
+        changed = True
+        while changed:  # one pass per nesting level of backward GOTOs, as _Facts
+            changed = False
+            for i in range(n):
+                before = self.sets[i]
+                if before is None:
+                    continue
+                after = before if before is _UNTRACKED else self.transfer(program.lines[i].statement, before)
+                for j in successors[i]:
+                    old = self.sets[j]
+                    if old is None:
+                        new = after
+                    elif old is _UNTRACKED or after is _UNTRACKED:
+                        new = _UNTRACKED
+                    else:
+                        new = old | after
+                        if len(new) > _MAX_CONFIGS:
+                            new = _UNTRACKED
+                    if new is not old and new != old:
+                        self.sets[j] = new
+                        if j <= i:
+                            changed = True
+
+    @staticmethod
+    def transfer(stmt: ast.Statement, configs: frozenset[_Config]) -> frozenset[_Config]:
+        if isinstance(stmt, ast.Fsel):
+            return frozenset((tuple(stmt.selection), m) for _, m in configs)
+        if isinstance(stmt, ast.Maxsp):
+            linear, rotational = _constant(stmt.linear), _constant(stmt.rotational)
+            known: tuple[float, float] | None = None
+            if linear is not None and rotational is not None and linear > 0 and rotational > 0:
+                known = (linear, rotational)
+            return frozenset((s, known) for s, _ in configs)
+        return configs
+
+    def at(self, i: int) -> frozenset[_Config] | None:
+        """The pairs that can be in force before statement i (None: not tracked)."""
+        found = self.sets[i]
+        return None if found is _UNTRACKED else found
+
+
 class _Checker:
-    def __init__(self, program: ast.Program, locations: Collection[str], channels: int) -> None:
+    def __init__(self, program: ast.Program, locations: Collection[str], channels: int,
+                 sensor_range: tuple[float, float] | None) -> None:
         self.program = program
         self.cell_locations = frozenset(locations)
         self.channels = channels
+        self.sensor_range = sensor_range
         self.out: list[Diagnostic] = []
 
     def spelling(self, span: Span) -> str:
@@ -210,12 +313,17 @@ class _Checker:
             if fact is not None and fact not in defined_anywhere:
                 defined_anywhere[fact] = line.statement.span
         facts = _Facts(program)
+        configs = _Configs(program) if any(isinstance(line.statement, ast.Ftrack) for line in program.lines) else None
         for i, line in enumerate(program.lines):
             stmt = line.statement
             exprs = _expressions(stmt)
             self.local(stmt, exprs)
             if facts.reachable(i):
                 self.flow(stmt, exprs, lambda fact, i=i: facts.holds(i, fact), defined_anywhere)
+                if isinstance(stmt, ast.Ftrack) and configs is not None:
+                    in_force = configs.at(i)
+                    if in_force is not None:
+                        self.ftrack_values(stmt, in_force)
         self.out.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
         return self.out
 
@@ -229,25 +337,16 @@ class _Checker:
                     self.error("number too large", expr.span)
             elif kind is not ast.Variable:
                 self.expression(expr)
-        if isinstance(stmt, ast.Maxsp):
-            self.positive(stmt.linear, "MAXSP translational speed", "mm/s")
-            self.positive(stmt.rotational, "MAXSP rotational speed", "deg/s")
-        elif isinstance(stmt, ast.Speed):
-            v = _constant(stmt.percent)
-            if v is not None and math.isfinite(v) and not 0 < v <= 100:
-                self.error(f"SPEED {v:g} is out of range: 0 < SPEED <= 100 (percent of MAXSP)", stmt.percent.span)
-        elif isinstance(stmt, ast.Tcp):
+        if not isinstance(stmt, ast.Ftrack):  # FTRACK's rules depend on the FSEL and MAXSP in force
+            self.in_range(values.argument_rules(stmt))
+        elif isinstance(stmt.until, ast.UntilTime):
+            self.in_range(values.argument_rules(stmt)[6:])
+        if isinstance(stmt, ast.Tcp):
             if stmt.tool < 1:
                 self.error(f"tool {stmt.tool} does not exist: tools are numbered from 1", stmt.tool_span)
+            self.tool_approach(stmt)
         elif isinstance(stmt, ast.Fsel):
             self.fsel(stmt)
-        elif isinstance(stmt, ast.Ftrack):
-            if isinstance(stmt.until, ast.UntilTime):
-                self.positive(stmt.until.seconds, "UNTIL TIME", "s")
-        elif isinstance(stmt, ast.Delay):
-            v = _constant(stmt.seconds)
-            if v is not None and math.isfinite(v) and v < 0:
-                self.error(f"DELAY {v:g} is out of range: DELAY >= 0 (seconds)", stmt.seconds.span)
         elif isinstance(stmt, ast.Signal):
             if stmt.signal == 0:
                 self.error("output 0 does not exist: outputs are numbered from 1", stmt.span,
@@ -261,13 +360,72 @@ class _Checker:
         for e in _walk(expr):
             if isinstance(e, ast.Number) and not math.isfinite(e.value):
                 self.error("number too large", e.span)
-            elif isinstance(e, ast.Binary) and e.op == "/" and _constant(e.right) == 0:
-                self.error("division by zero", e.span)
+            elif isinstance(e, ast.Binary) and e.op == "/" and _constant(e.right) == 0 and _constant(e.left) is None:
+                self.error(f"division by zero: {self.spelling(e.left.span) or 'a value'} / 0", e.span)
+        problems: list[tuple[str, Span]] = []
+        _constant(expr, problems)
+        for message, span in problems:
+            self.error(message, span)
 
-    def positive(self, expr: ast.Expr, what: str, unit: str) -> None:
-        v = _constant(expr)
-        if v is not None and math.isfinite(v) and v <= 0:
-            self.error(f"{what} {v:g} is out of range: it must be > 0 ({unit})", expr.span)
+    def in_range(self, rules: list[tuple[ast.Expr, values.Rule | None]]) -> None:
+        """Constant arguments against their rules."""
+        for expr, rule in rules:
+            v = _constant(expr)
+            if v is not None and rule is not None:
+                problem = values.out_of_range(v, rule)
+                if problem is not None:
+                    self.error(problem, expr.span)
+
+    def ftrack_values(self, stmt: ast.Ftrack, configs: frozenset[tuple[tuple[int, ...] | None, tuple[float, float] | None]]) -> None:
+        """FTRACK's constant values under every FSEL and MAXSP that can be in force here."""
+        for k, expr in enumerate(stmt.values):
+            v = _constant(expr)
+            if v is None:
+                continue
+            failed: list[tuple[float, str]] = []
+            passes = False
+            for selection, max_speed in configs:
+                if selection is None:
+                    continue  # no FSEL on this path: the FTRACK error says so
+                rule = values.ftrack_rule(k, values.Context(selection, max_speed, self.sensor_range))
+                problem = None if rule is None else values.out_of_range(v, rule)
+                if problem is None:
+                    passes = True
+                else:
+                    failed.append((rule.high if rule is not None and rule.high is not None else math.inf, problem))
+            if not failed:
+                continue
+            failed.sort()
+            if not passes:
+                # the largest limit of any path: the value exceeds even that one
+                self.error(failed[-1][1], expr.span)
+            else:
+                self.warning(failed[0][1] + " on some paths to this line", expr.span,
+                             hint="the FSEL or MAXSP in force differs between the paths that reach this FTRACK; "
+                             "the run checks the one in force")
+
+    def tool_approach(self, stmt: ast.Tcp) -> None:
+        """A tool whose +y axis does not point away from the flange along the tool."""
+        pose = [_constant(e) for e in stmt.pose]
+        if any(v is None for v in pose):
+            return
+        x, y, z, roll, pitch, yaw = (float(v) for v in pose)  # type: ignore[arg-type]
+        length = math.sqrt(x * x + y * y + z * z)
+        if length == 0.0:
+            return  # a tool at the flange has no direction of its own
+        axis = _tool_y_axis(roll, pitch, yaw)
+        along = (axis[0] * x + axis[1] * y + axis[2] * z) / length
+        if along >= math.cos(math.radians(APPROACH_TOLERANCE_DEG)):
+            return
+        span = stmt.pose[0].span.to(stmt.pose[-1].span)
+        suggestion = _approach_suggestion(stmt.tool, x, y, z)
+        self.warning(
+            f"tool {stmt.tool} cannot press on the work: rrl's tools press along tool +y, and this TCP's +y "
+            f"points {_direction_text(axis)} while the tool reaches {_direction_text((x / length, y / length, z / length))}",
+            span,
+            hint="the tool face is a disc normal to tool y (docs/world.md); turn tool y onto the tool's direction"
+            + (f": {suggestion}" if suggestion else " with roll, pitch, yaw"),
+        )
 
     def fsel(self, stmt: ast.Fsel) -> None:
         seen: dict[int, int] = {}
@@ -281,6 +439,10 @@ class _Checker:
             elif channel in seen:
                 self.warning(f"FSEL channel {channel} is selected for two directions", span)
             seen.setdefault(channel, k)
+            if k in _NOT_PRESSABLE:
+                self.warning(f"FSEL {_NOT_PRESSABLE[k]} cannot work: rrl's tools press along tool +y only", span,
+                             hint="the tool face is a disc normal to tool y (docs/world.md): control the force along y "
+                             "and the torques pitch and yaw (FSEL 0 1 0 0 2 3), and make tool y the approach axis in TCP")
 
     # ------------------------------------------------------------ control flow
 
@@ -320,10 +482,15 @@ class _Checker:
                              hint="CALIBRATE FS zeroes the sensor and activates the adaptation")
 
 
-def check(program: ast.Program, *, locations: Collection[str] = (), channels: int = 3) -> list[Diagnostic]:
+def check(
+    program: ast.Program, *, locations: Collection[str] = (), channels: int = 3,
+    sensor_range: tuple[float, float] | None = None,
+) -> list[Diagnostic]:
     """Semantic errors and warnings of a program, sorted by position.
 
     ``locations``: the location names the cell defines (upper-case names or digit
-    strings); ``channels``: the number of A/D channels of the cell's force sensor.
+    strings); ``channels``: the number of A/D channels of the cell's force sensor;
+    ``sensor_range``: its range (N, Nm), against which constant FTRACK forces are
+    checked (None: not checked here; the run checks them).
     """
-    return _Checker(program, locations, channels).run()
+    return _Checker(program, locations, channels, sensor_range).run()

@@ -3,6 +3,14 @@
 One statement at a time, in the main CPU's virtual time: motions run to their end
 (``Controller.run``), other statements take no robot time. Every executed statement
 gives one trace line; every FTRACK leaves a summary of the forces it controlled.
+
+Every value a statement uses is checked where it is used, by the rule of
+rrl.lang.values (the one ``rrl check`` applies to constants): a fault E_PROGRAM at the
+argument. Statements that take no robot time share a budget of STATEMENTS_PER_PERIOD
+between two 10 ms periods of the main CPU; a loop that never lets the robot time
+advance exhausts it and faults (E_TIMEOUT), so it stops within a fraction of a second
+of wall time. The trace keeps its last TRACE_KEPT lines (docs/language.md, "Run-time
+bounds").
 """
 
 from __future__ import annotations
@@ -15,13 +23,22 @@ import numpy as np
 
 from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
 from rrl.errors import RobotFault
-from rrl.lang import ast
+from rrl.lang import ast, values
 from rrl.robot.pose import MM, move_in_tool, pose_to_matrix
 from rrl.sim import motions
 from rrl.sim.controller import Controller
 
-# A program that loops without moving never advances robot time; this bounds it.
-MAX_STATEMENTS = 1_000_000
+# The main CPU's execution time, as rrl models it: statements that take no robot time
+# (assignments, IF, GOTO, POINT, ...) cost none up to this many between two 10 ms
+# periods; one more is a loop that never lets the robot time advance (E_TIMEOUT). No
+# program that stays within it runs a tick longer or shorter than before.
+STATEMENTS_PER_PERIOD = 10_000
+# The trace (RunResult.trace) keeps the last TRACE_KEPT lines after a line that says how
+# many came before them; on_trace still receives every line as it happens.
+TRACE_KEPT = 10_000
+# FTRACK summaries kept (the last ones); ``ftracks_dropped`` counts the others.
+FTRACKS_KEPT = 1_000
+_ANY_VALUE = values.Rule("the value")  # a value with no range of its own: finite
 
 
 @dataclass(frozen=True)
@@ -100,7 +117,10 @@ class Interpreter:
         self.c = controller
         self.on_trace = on_trace
         self.trace: list[str] = []
+        self._trace_dropped = 0
+        self._trace_marker: str | None = None  # trace[0] when earlier lines were dropped
         self.ftracks: list[FtrackSummary] = []
+        self.ftracks_dropped = 0
         self.state = ExecutionState()
         self._source_line: Callable[[int], str] = lambda n: ""
         # The number a trace line shows for a source line: its step number (label) when
@@ -122,24 +142,41 @@ class Interpreter:
         state.index = 0
         state.executed = 0
         lines = program.lines
-        while state.index < len(lines):
-            line = lines[state.index]
-            state.index += 1
-            state.executed += 1
-            if state.executed > MAX_STATEMENTS:
-                raise RobotFault(
-                    "E_TIMEOUT",
-                    f"{MAX_STATEMENTS} statements executed: the program loops without end",
-                    source=program.source, span=line.statement.span, time_s=self.c.time_s,
-                )
-            try:
-                target = self.execute(line.statement)
-            except RobotFault as fault:
-                raise fault.located(program.source, line.statement.span) from None
-            if target == "END":
-                return
-            if isinstance(target, int):
-                state.index = program.labels[target]
+        instant = 0  # statements since the robot time last advanced
+        first_line = last_line = 0  # the lines they came from (for the fault)
+        tick = self.c.tick
+        try:
+            while state.index < len(lines):
+                line = lines[state.index]
+                state.index += 1
+                state.executed += 1
+                if instant >= STATEMENTS_PER_PERIOD:
+                    raise RobotFault(
+                        "E_TIMEOUT",
+                        f"{STATEMENTS_PER_PERIOD} statements ran without the robot time advancing "
+                        f"(lines {first_line} to {last_line}): the main CPU runs at most {STATEMENTS_PER_PERIOD} "
+                        "between two 10 ms periods; a loop needs a motion or a DELAY > 0",
+                        source=program.source, span=line.statement.span, time_s=self.c.time_s,
+                    )
+                try:
+                    target = self.execute(line.statement)
+                except RobotFault as fault:
+                    raise fault.located(program.source, line.statement.span) from None
+                if self.c.tick != tick:
+                    tick, instant = self.c.tick, 0
+                else:
+                    # the lines of the second half of the budget: the loop, not its lead-in
+                    number = line.statement.span.line
+                    fresh = instant == 0 or instant == STATEMENTS_PER_PERIOD // 2
+                    first_line = number if fresh else min(first_line, number)
+                    last_line = number if fresh else max(last_line, number)
+                    instant += 1
+                if target == "END":
+                    return
+                if isinstance(target, int):
+                    state.index = program.labels[target]
+        finally:
+            self._trim_trace(TRACE_KEPT)
 
     # ------------------------------------------------------------ statements
 
@@ -149,33 +186,43 @@ class Interpreter:
             text = self._source_line(statement.span.line)[statement.span.column - 1 :]
         row = f"{self.c.time_s:9.3f} s  line {self._step(statement.span.line):>4}  {text.strip()}"
         self.trace.append(row)
+        if len(self.trace) > 2 * TRACE_KEPT:  # trimmed in halves: amortised O(1) per line
+            self._trim_trace(TRACE_KEPT)
         if self.on_trace is not None:
             self.on_trace(row)
+
+    def _trim_trace(self, keep: int) -> None:
+        """Keep the last ``keep`` lines of the trace, after a line counting the others."""
+        trace = self.trace
+        marked = self._trace_marker is not None and bool(trace) and trace[0] is self._trace_marker
+        lines = len(trace) - marked
+        if lines <= keep:
+            return
+        dropped = (self._trace_dropped if marked else 0) + lines - keep
+        self._trace_dropped = dropped
+        self._trace_marker = f"{'...':>9}    {dropped} earlier lines of the trace are not kept (the last {keep} follow)"
+        trace[:] = [self._trace_marker] + trace[-keep:]
 
     def execute(self, s: ast.Statement) -> int | str | None:
         """Execute one statement. Returns a label to jump to, "END", or None."""
         c = self.c
         c.line = s.span.line
         self._trace(s)
+        if isinstance(s, ast.Ftrack) and c.selection is None:
+            raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
+        args = self.arguments(s)
         match s:
             case ast.Maxsp():
-                linear, rotational = self.value(s.linear), self.value(s.rotational)
-                if linear <= 0 or rotational <= 0:
-                    raise c.fault("E_PROGRAM", f"MAXSP needs positive speeds, got {linear:g} {rotational:g}")
-                c.max_speed_mm_s, c.max_speed_deg_s = linear, rotational
+                c.max_speed_mm_s, c.max_speed_deg_s = args
             case ast.Speed():
-                pct = self.value(s.percent)
-                if not 0 < pct <= 100:
-                    raise c.fault("E_PROGRAM", f"SPEED must be in (0, 100] percent, got {pct:g}")
-                c.speed_percent = pct
+                c.speed_percent = args[0]
             case ast.Tcp():
-                c.set_tool(s.tool, pose_to_matrix(self.values(s.pose)))
+                c.set_tool(s.tool, pose_to_matrix(args))
             case ast.Point():
                 if s.copy_of is not None:
                     c.locations[s.location.name] = self.location(s.copy_of).copy()
                 else:
-                    assert s.pose is not None
-                    c.locations[s.location.name] = pose_to_matrix(self.values(s.pose))
+                    c.locations[s.location.name] = pose_to_matrix(args)
             case ast.Here():
                 c.locations[s.location.name] = c.T_act.copy()
             case ast.Move(straight=False):
@@ -184,9 +231,9 @@ class Interpreter:
             case ast.Move(straight=True):
                 self._straight(self.location(s.target))
             case ast.Appro():
-                self._straight(move_in_tool(self.location(s.target), self._offset(s.offset)))
+                self._straight(move_in_tool(self.location(s.target), self._offset(args)))
             case ast.Depart():
-                self._straight(move_in_tool(c.T_cmd, self._offset(s.offset)))
+                self._straight(move_in_tool(c.T_cmd, self._offset(args)))
             case ast.Home():
                 c.run(motions.JointMove(c.home_q.copy(), c.speed_percent / 100.0))
             case ast.Calibrate():
@@ -200,13 +247,10 @@ class Interpreter:
                         )
                 c.selection = Selection(tuple(s.selection))
             case ast.Ftrack():
-                self._ftrack(s)
+                self._ftrack(s, args)
             case ast.Delay():
-                seconds = self.value(s.seconds)
-                if seconds < 0:
-                    raise c.fault("E_PROGRAM", f"DELAY needs a time >= 0 s, got {seconds:g}")
-                if seconds > 0:
-                    c.run(motions.Hold(seconds))
+                if args[0] > 0:
+                    c.run(motions.Hold(args[0]))
             case ast.Signal():
                 c.outputs[s.signal] = s.on
             case ast.WaitSignal():
@@ -214,10 +258,10 @@ class Interpreter:
             case ast.Goto():
                 return s.label
             case ast.IfGoto():
-                if _compare(self.value(s.left), s.op, self.value(s.right)):
+                if _compare(args[0], s.op, args[1]):
                     return s.label
             case ast.Assign():
-                self.state.variables[s.name] = self.value(s.value)
+                self.state.variables[s.name] = args[0]
             case ast.End():
                 return "END"
         return None
@@ -235,15 +279,14 @@ class Interpreter:
             )
         )
 
-    def _ftrack(self, s: ast.Ftrack) -> None:
+    def _ftrack(self, s: ast.Ftrack, args: list[float]) -> None:
         c = self.c
-        if c.selection is None:
-            raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
+        assert c.selection is not None  # checked before the arguments (E_NO_FSEL)
         until_signal = s.until.signal if isinstance(s.until, ast.UntilSignal) else None
-        until_s = self.value(s.until.seconds) if isinstance(s.until, ast.UntilTime) else None
+        until_s = args[6] if isinstance(s.until, ast.UntilTime) else None
         limits = c.cell.limits
         motion = motions.ForceTrack(
-            c.selection, np.array(self.values(s.values)), until_signal, until_s, limits.ftrack_timeout_s,
+            c.selection, np.array(args[:6]), until_signal, until_s, limits.ftrack_timeout_s,
             limits.contact_lost_time_s,
         )
         start = c.time_s
@@ -253,23 +296,48 @@ class Interpreter:
             summary = summarise_ftrack(self._step(s.span.line), motion, start, c.time_s)
             if summary is not None:
                 self.ftracks.append(summary)
+                if len(self.ftracks) > 2 * FTRACKS_KEPT:
+                    self.ftracks_dropped += len(self.ftracks) - FTRACKS_KEPT
+                    del self.ftracks[:-FTRACKS_KEPT]
 
     # ------------------------------------------------------------ values
 
-    def _offset(self, exprs: tuple[ast.Expr, ...]) -> np.ndarray:
+    def _offset(self, offset: list[float]) -> np.ndarray:
         """An APPRO/DEPART offset (dx dy dz mm [droll dpitch dyaw deg]) as a tool-frame
         twist (m, rad): the translation, then the rotation by the rotation vector whose
         direction components are droll, dpitch, dyaw."""
-        values = self.values(exprs) + [0.0] * (6 - len(exprs))
-        scaled = np.array(values) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
+        full = offset + [0.0] * (6 - len(offset))
+        scaled = np.array(full) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
         return direction_to_twist(scaled)
 
-    def values(self, exprs: tuple[ast.Expr, ...]) -> list[float]:
-        return [self.value(e) for e in exprs]
+    def context(self) -> values.Context:
+        """What the rules of the next statement's values depend on, as the robot is now."""
+        c = self.c
+        return values.Context(
+            selection=None if c.selection is None else tuple(c.selection.values),
+            max_speed=(c.max_speed_mm_s, c.max_speed_deg_s),
+            sensor_range=(c.cell.sensor.range_n, c.cell.sensor.range_nm),
+        )
+
+    def arguments(self, s: ast.Statement) -> list[float]:
+        """The values of a statement's arguments, each checked by its rule: a value out
+        of range is the fault E_PROGRAM at the argument, naming the value."""
+        out = []
+        for expr, rule in values.argument_rules(s, self.context()):
+            v = self.value(expr)
+            problem = values.out_of_range(v, rule if rule is not None else _ANY_VALUE)
+            if problem is not None:
+                raise RobotFault("E_PROGRAM", problem, span=expr.span, time_s=self.c.time_s)
+            out.append(v)
+        return out
 
     def value(self, e: ast.Expr) -> float:
+        """The value of an expression; a division by zero or a result that is not a
+        finite number is the fault E_PROGRAM at the operation."""
         match e:
             case ast.Number():
+                if not math.isfinite(e.value):
+                    raise RobotFault("E_PROGRAM", "number too large", span=e.span, time_s=self.c.time_s)
                 return e.value
             case ast.Variable():
                 if e.name not in self.state.variables:
@@ -278,16 +346,10 @@ class Interpreter:
             case ast.Negate():
                 return -self.value(e.operand)
             case ast.Binary():
-                a, b = self.value(e.left), self.value(e.right)
-                if e.op == "+":
-                    return a + b
-                if e.op == "-":
-                    return a - b
-                if e.op == "*":
-                    return a * b
-                if b == 0:
-                    raise RobotFault("E_PROGRAM", "division by zero", span=e.span, time_s=self.c.time_s)
-                return a / b
+                result = values.arithmetic(e.op, self.value(e.left), self.value(e.right))
+                if isinstance(result, str):
+                    raise RobotFault("E_PROGRAM", result, span=e.span, time_s=self.c.time_s)
+                return result
         raise TypeError(f"not an expression: {e!r}")
 
     def location(self, ref: ast.LocationRef) -> np.ndarray:
@@ -303,4 +365,4 @@ def _compare(a: float, op: str, b: float) -> bool:
     return {"=": a == b, "<>": a != b, "<": a < b, ">": a > b, "<=": a <= b, ">=": a >= b}[op]
 
 
-__all__ = ["Interpreter", "FtrackSummary", "summarise_ftrack", "MAX_STATEMENTS"]
+__all__ = ["Interpreter", "FtrackSummary", "summarise_ftrack", "STATEMENTS_PER_PERIOD", "TRACE_KEPT"]

@@ -47,7 +47,8 @@ class RunResult:
 def load_program(source: Source, cell: Cell) -> ast.Program:
     """Parse and check; raise SourceError with every error (warnings are dropped here)."""
     program = parse(source)
-    diagnostics = check(program, locations=tuple(cell.locations), channels=len(cell.sensor.channels))
+    diagnostics = check(program, locations=tuple(cell.locations), channels=len(cell.sensor.channels),
+                        sensor_range=(cell.sensor.range_n, cell.sensor.range_nm))
     if any(d.severity == "error" for d in diagnostics):
         raise SourceError(source, diagnostics)
     return program

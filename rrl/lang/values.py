@@ -1,0 +1,220 @@
+"""The values RRL statements take: what each one is, its unit and its allowed range.
+
+One rule per argument of every statement, in one place, used twice: ``rrl check``
+applies it to arguments it can evaluate (constants), the interpreter to every value a
+statement uses when it runs (a fault E_PROGRAM at the argument). Arithmetic is checked
+here too: :func:`arithmetic` refuses a division by zero and a result that is no longer
+a finite number (overflow from finite operands), so NaN and infinity never reach a
+statement. Numbers in messages are written by :func:`number` (six significant digits).
+
+Bounds that are not physical limits of the cell are "absurd magnitudes": far beyond
+anything the robot can use, they catch a mistyped exponent before it becomes a pose a
+hundred kilometres away or a force no sensor measures (docs/language.md, "Values").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from rrl.lang import ast
+
+__all__ = [
+    "Rule", "Context", "number", "out_of_range", "arithmetic", "argument_rules",
+    "LENGTH_LIMIT_MM", "ANGLE_LIMIT_DEG", "TIME_LIMIT_S", "MAXSP_LIMIT_MM_S", "MAXSP_LIMIT_DEG_S",
+    "DEFAULT_MAXSP", "DEFAULT_SENSOR_RANGE",
+]  # fmt: skip
+
+# Absurd magnitudes. The arm's wrist centre reaches 0.90 m (rrl.robot.kinematics
+# Arm().reach_m): a coordinate or offset beyond 100 m is a typing error, not a place.
+LENGTH_LIMIT_MM = 100_000.0
+# A pose needs at most +-180 deg; ten turns leave room for any way of writing one.
+ANGLE_LIMIT_DEG = 3600.0
+# About eleven and a half days: beyond any run time a cell allows (limits.run_time).
+TIME_LIMIT_S = 1_000_000.0
+# 100 m/s and 100 turns/s: far beyond the joints' speeds (E_SPEED_LIMIT catches those).
+MAXSP_LIMIT_MM_S = 100_000.0
+MAXSP_LIMIT_DEG_S = 36_000.0
+
+# MAXSP before the program sets one (the controller's start-up values, docs/controller.md).
+DEFAULT_MAXSP = (250.0, 45.0)
+# The built-in cell's sensor range (sensor.range N, sensor.range_torque Nm).
+DEFAULT_SENSOR_RANGE = (300.0, 20.0)
+
+_DIRECTIONS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def number(value: float) -> str:
+    """A number as messages print it: at most six significant digits, short forms for
+    huge and tiny ones (1e+300), ``nan`` and ``inf`` as such."""
+    return f"{value:.6g}"
+
+
+@dataclass(frozen=True)
+class Rule:
+    """What one value is and the range it must lie in.
+
+    ``what``: its name in a message ("MAXSP translational speed"); ``unit``: "mm/s"
+    ("" for plain numbers); ``low``/``high``: bounds (None: none); ``low_open``: the low
+    bound itself is not allowed (> rather than >=); ``symmetric``: -high <= value <=
+    high; ``limit``: what sets the high bound, said when a value exceeds it ("the MAXSP
+    in force here"); ``symbol``: the value's name in the range ("v_rot"; default
+    ``what``); ``note``: said with every message ("percent of MAXSP")."""
+
+    what: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    symmetric: bool = False
+    limit: str | None = None
+    symbol: str | None = None
+    note: str | None = None
+
+
+def _with_unit(value: float, unit: str) -> str:
+    return f"{number(value)} {unit}" if unit else number(value)
+
+
+def out_of_range(value: float, rule: Rule) -> str | None:
+    """The message for a value its rule does not allow, or None when it is allowed."""
+    if not math.isfinite(value):
+        return f"{rule.what} is {number(value)}: not a finite number"
+    magnitude = abs(value) if rule.symmetric else value
+    low_bad = rule.low is not None and (value <= rule.low if rule.low_open else value < rule.low)
+    high_bad = rule.high is not None and magnitude > rule.high
+    if not (low_bad or high_bad):
+        return None
+    unit = f" {rule.unit}" if rule.unit else ""
+    if rule.symmetric and rule.high is not None:
+        bound = f"it must lie between {number(-rule.high)} and {number(rule.high)}{unit}"
+    else:
+        parts = []
+        if rule.low is not None:
+            parts.append(f"{number(rule.low)} {'<' if rule.low_open else '<='}")
+        parts.append(rule.symbol or rule.what)
+        if rule.high is not None:
+            parts.append(f"<= {number(rule.high)}")
+        bound = " ".join(parts) + unit
+    why = [rule.note] if rule.note else []
+    if high_bad and rule.limit:
+        why.append(rule.limit)
+    if why:
+        bound += f" ({'; '.join(why)})"
+    return f"{rule.what} {_with_unit(value, rule.unit)} is out of range: {bound}"
+
+
+def arithmetic(op: str, left: float, right: float) -> float | str:
+    """``left op right``, or the message why it has no value: a division by zero, or a
+    result that is not a finite number (the operands always are)."""
+    if op == "+":
+        result = left + right
+    elif op == "-":
+        result = left - right
+    elif op == "*":
+        result = left * right
+    else:
+        if right == 0:
+            return f"division by zero: {number(left)} / 0"
+        result = left / right
+    if not math.isfinite(result):
+        return f"arithmetic overflow: {number(left)} {op} {number(right)} exceeds the largest number, 1.8e+308"
+    return result
+
+
+@dataclass(frozen=True)
+class Context:
+    """What the rules of a statement depend on: the FSEL and MAXSP in force (None when
+    unknown: no FSEL yet, or a MAXSP the checker cannot evaluate) and the cell's
+    sensor range (N, Nm; None when unknown)."""
+
+    selection: tuple[int, ...] | None = None
+    max_speed: tuple[float, float] | None = DEFAULT_MAXSP
+    sensor_range: tuple[float, float] | None = DEFAULT_SENSOR_RANGE  # None: unknown
+
+
+_ABSURD_LENGTH = "beyond it is absurd: over a hundred times the arm's reach"
+_ABSURD_ANGLE = "beyond it is absurd: ten turns"
+_ABSURD_TIME = "beyond it is absurd: eleven days"
+_ABSURD_SPEED = "beyond it is absurd: far above what the joints can do"
+
+
+def _pose_rules(keyword: str, prefix: str = "") -> tuple[Rule, ...]:
+    lengths = tuple(
+        Rule(f"{keyword} {prefix}{n}", "mm", high=LENGTH_LIMIT_MM, symmetric=True, limit=_ABSURD_LENGTH)
+        for n in ("x", "y", "z")
+    )
+    angles = tuple(
+        Rule(f"{keyword} {prefix}{n}", "deg", high=ANGLE_LIMIT_DEG, symmetric=True, limit=_ABSURD_ANGLE)
+        for n in ("roll", "pitch", "yaw")
+    )
+    return lengths + angles
+
+
+_POINT, _TCP = _pose_rules("POINT"), _pose_rules("TCP")
+_APPRO, _DEPART = _pose_rules("APPRO offset", "d"), _pose_rules("DEPART offset", "d")
+_MAXSP = (
+    Rule("MAXSP translational speed", "mm/s", low=0.0, high=MAXSP_LIMIT_MM_S, low_open=True, symbol="v_lin",
+         limit=_ABSURD_SPEED),
+    Rule("MAXSP rotational speed", "deg/s", low=0.0, high=MAXSP_LIMIT_DEG_S, low_open=True, symbol="v_rot",
+         limit=_ABSURD_SPEED),
+)  # fmt: skip
+_SPEED = Rule("SPEED", "%", low=0.0, high=100.0, low_open=True, note="percent of MAXSP")
+_DELAY = Rule("DELAY", "s", low=0.0, high=TIME_LIMIT_S, limit=_ABSURD_TIME)
+_UNTIL_TIME = Rule("UNTIL TIME", "s", low=0.0, high=TIME_LIMIT_S, low_open=True, limit=_ABSURD_TIME)
+_ANY = Rule("the value")
+
+
+def ftrack_rule(direction: int, ctx: Context) -> Rule | None:
+    """The rule of FTRACK's value for a direction (0..5, x y z roll pitch yaw): a force
+    within the sensor's range where FSEL selects force control, a speed within MAXSP
+    where it does not. None: no rule (no FSEL in force; a MAXSP not known)."""
+    name = _DIRECTIONS[direction]
+    rotation = direction >= 3
+    if ctx.selection is None:
+        return None
+    if ctx.selection[direction] != 0:
+        if ctx.sensor_range is None:
+            return None
+        force_range = ctx.sensor_range[1 if rotation else 0]
+        key = "sensor.range_torque" if rotation else "sensor.range"
+        return Rule(
+            f"FTRACK {'torque about' if rotation else 'force along'} {name}", "Nm" if rotation else "N",
+            high=force_range, symmetric=True, limit=f"the force sensor's range, cell key {key}",
+        )
+    if ctx.max_speed is None:
+        return None
+    limit = ctx.max_speed[1 if rotation else 0]
+    return Rule(
+        f"FTRACK {'speed about' if rotation else 'speed along'} {name}", "deg/s" if rotation else "mm/s",
+        high=limit, symmetric=True,
+        limit=f"the MAXSP {'rotational' if rotation else 'translational'} speed in force here",
+    )
+
+
+def argument_rules(stmt: ast.Statement, ctx: Context = Context()) -> list[tuple[ast.Expr, Rule | None]]:
+    """Every value a statement uses, with its rule (None: none known here), in the order
+    the statement uses them."""
+    if isinstance(stmt, ast.Maxsp):
+        return [(stmt.linear, _MAXSP[0]), (stmt.rotational, _MAXSP[1])]
+    if isinstance(stmt, ast.Speed):
+        return [(stmt.percent, _SPEED)]
+    if isinstance(stmt, ast.Tcp):
+        return list(zip(stmt.pose, _TCP))
+    if isinstance(stmt, ast.Point):
+        return list(zip(stmt.pose, _POINT)) if stmt.pose is not None else []
+    if isinstance(stmt, ast.Appro):
+        return list(zip(stmt.offset, _APPRO))
+    if isinstance(stmt, ast.Depart):
+        return list(zip(stmt.offset, _DEPART))
+    if isinstance(stmt, ast.Ftrack):
+        rules: list[tuple[ast.Expr, Rule | None]] = [(e, ftrack_rule(k, ctx)) for k, e in enumerate(stmt.values)]
+        if isinstance(stmt.until, ast.UntilTime):
+            rules.append((stmt.until.seconds, _UNTIL_TIME))
+        return rules
+    if isinstance(stmt, ast.Delay):
+        return [(stmt.seconds, _DELAY)]
+    if isinstance(stmt, ast.IfGoto):
+        return [(stmt.left, _ANY), (stmt.right, _ANY)]
+    if isinstance(stmt, ast.Assign):
+        return [(stmt.value, Rule(f"the value of {stmt.name}"))]
+    return []
