@@ -202,6 +202,20 @@ def oscillation_after_contact(rows: Mapping[str, np.ndarray], window_s: float = 
     return float(np.ptp(f[m] - trend))
 
 
+def liftoff_durations_s(rows: Mapping[str, np.ndarray]) -> list[float]:
+    """How long (s) each loss of the true contact after the first contact lasted (one
+    FTRACK's rows; a loss still open at the end counts up to the last sample)."""
+    t, contact = rows["t"], rows["contact"] > 0
+    if not contact.any():
+        return []
+    i0 = int(np.argmax(contact))
+    off = ~contact[i0:]
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], off.astype(int), [0]])))
+    starts, ends = edges[0::2], edges[1::2]  # first sample off, first sample on again
+    period = float(t[1] - t[0]) if len(t) > 1 else 0.01
+    return [float((e - b) * period) for b, e in zip(starts, ends)]
+
+
 # An ideal sensor: the decay of a fixed-gain press is then the loop's alone.
 QUIET_SENSOR = {"sensor.noise": 0.0, "sensor.resolution": 0.0, "sensor.noise_torque": 0.0, "sensor.resolution_torque": 0.0}
 
