@@ -18,6 +18,7 @@ layer that set it, not on the one read last.
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import numbers
 import re
@@ -510,7 +511,9 @@ def _merge(base: dict[str, Any], layer_tree: Mapping[str, Any], rank: int, layer
             continue
         if key not in base:
             known = ", ".join(sorted(base))
-            raise ConfigError(f"unknown key (known here: {known})", file=layer, key=dotted)
+            close = difflib.get_close_matches(key, list(base), n=1)
+            hint = f"did you mean '{prefix}{close[0]}'? " if close else ""
+            raise ConfigError(f"unknown key; {hint}(known here: {known})", file=layer, key=dotted)
         default = base[key]
         if isinstance(default, dict):
             if not isinstance(value, dict):

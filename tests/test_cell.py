@@ -54,7 +54,7 @@ def test_file_layers_over_the_default(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "text, key, words",
     [
-        ("[workpiece]\nstifness = 4\n", "workpiece.stifness", "unknown key"),
+        ("[workpiece]\nstifness = 4\n", "workpiece.stifness", "unknown key; did you mean 'workpiece.stiffness'?"),
         ("[workpiece]\nstiffness = true\n", "workpiece.stiffness", "must be a number in 0.001 .. 100000 N/mm"),
         ("seed = 1.5\n", "seed", "must be an integer"),
         ("[sensor]\nchannels = ['fq']\noffset = [0]\n", "sensor.channels", "not one of"),
