@@ -488,3 +488,17 @@ def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> N
     text = "\n".join(printed)
     assert "internal error" not in text and "a defect of rrl" not in text
     assert session.finished and 10 in session.buffer
+
+
+def test_a_defect_at_start_up_or_at_the_end_does_not_lose_the_session(monkeypatch: pytest.MonkeyPatch) -> None:
+    session = TeachSession()
+    monkeypatch.setattr(session, "_offer_journal", lambda out: {}["x"])
+    banner = session.start()
+    assert "a defect of rrl stopped the start-up (KeyError" in banner and "Traceback" not in banner
+    session.execute("10 HOME")
+    assert session.buffer == {10: "HOME"}
+    monkeypatch.setattr(session, "unsaved_description", lambda: [][1])
+    out = session.end_of_input()
+    assert "a defect of rrl stopped the quit (IndexError); the session ends; a copy of the program is in " \
+           "untitled.rescue.rrl" in out
+    assert session.finished and Path("untitled.rescue.rrl").read_text() == "10 HOME\n"

@@ -256,13 +256,22 @@ class TeachSession:
     # ------------------------------------------------------------ public
 
     def start(self) -> str:
-        """Load the program given at construction and offer the journal; the banner."""
-        from rrl.repl import commands
-
+        """Load the program given at construction and offer the journal; the banner.
+        Never raises: a defect of rrl while starting is said, and the session starts."""
         if self._started:
             return ""
         self._started = True
         out = Output()
+        try:
+            self._start(out)
+        except Exception as error:  # the session starts all the same: nothing is lost yet
+            out.add(f"rrl: a defect of rrl stopped the start-up ({type(error).__name__}: "
+                    f"{shorten(str(error), 200)}); please report it. The session starts without it")
+        return out.text()
+
+    def _start(self, out: Output) -> None:
+        from rrl.repl import commands
+
         out.add(f"rrl teach session: virtual RIKO 106, cell {self.cell.source}. HELP lists the commands.")
         if self.start_program is not None:
             from rrl.repl.commands import cell_path_beside, finish_interrupted_save, intent_path
@@ -283,7 +292,6 @@ class TeachSession:
         if rescued.is_file():
             out.add(f"{rescued} holds a program rescued from an earlier session: LOAD {rescued} brings it back")
         self._offer_journal(out)
-        return out.text()
 
     def execute(self, line: str) -> str:
         """Run one line typed at the monitor; its output text. Never raises."""
@@ -307,7 +315,12 @@ class TeachSession:
     def end_of_input(self) -> str:
         """Input ended (Ctrl-D, end of a piped file): quit, asking about unsaved work."""
         out = Output()
-        self.quit(out)
+        try:
+            self.quit(out)
+        except Exception as error:  # quitting must not lose the program either
+            out.add(f"rrl: a defect of rrl stopped the quit ({type(error).__name__}); "
+                    + self.rescue("the session ends"))
+            self.finished = True
         return out.text()
 
     def diagnose(self, text: str) -> tuple[Source, Diagnostic] | None:
