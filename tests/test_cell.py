@@ -419,3 +419,19 @@ def test_a_profile_from_the_cell_is_the_surface_of_the_workpiece() -> None:
         point = work.surface_point(x)
         assert point[2] - W[2] == pytest.approx(h * 1e-3, abs=1e-9)
         assert work.stiffness_n_per_mm(x) == pytest.approx(max(1.0 + 0.25 * x, 0.0), abs=1e-12)
+
+
+def test_tables_and_lists_of_the_cell_have_bounded_counts() -> None:
+    tools = {str(n): {"mass": 1.0} for n in range(1, 101)}  # with the built-in tool 1: 100
+    assert len(load_cell(None, [("tools", tools)]).tools) == 100
+    tools["101"] = {"mass": 1.0}
+    with pytest.raises(ConfigError, match=r"^overrides=: key 'tools': more than 100 tools in the cell"):
+        load_cell(None, [("tools", tools)])
+    places = {f"P{n}": [0.0] * 6 for n in range(10_000)}
+    with pytest.raises(ConfigError, match="more than 10000 locations"):
+        load_cell(None, [("locations", places)])  # with the built-in location 1: 10001
+    inputs = [{"signal": 1, "at_time": 1.0}] * 1001
+    with pytest.raises(ConfigError, match="more than 1000 input signals"):
+        load_cell(None, [("signals.input", inputs)])
+    with pytest.raises(ConfigError, match=r"key 'signals.input\[0\].signal': must be an integer in 0 .. 999999999"):
+        load_cell(None, [("signals.input", [{"signal": True, "at_time": 1.0}])])
