@@ -2,7 +2,7 @@
 
 - :mod:`rrl.repl.session`: the engine, :class:`TeachSession` (no terminal code);
 - :mod:`rrl.repl.commands`: the monitor commands (LIST, RUN, JOG, SAVE, ...);
-- :mod:`rrl.repl.journal`: the autosave journal and atomic writes;
+- :mod:`rrl.repl.journal`: the autosave journal, the rescue copy, leftovers of a killed save;
 - :mod:`rrl.repl.terminal`: the prompt-toolkit front end;
 - :mod:`rrl.repl.cli`: the ``rrl repl`` command, and the reader for piped input.
 """

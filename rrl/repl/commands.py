@@ -2,7 +2,7 @@
 
 Each command is a :class:`MonitorCommand`: its usage and one-line summary (what HELP
 prints), a ``parse`` that checks the arguments without doing anything (the terminal's
-validator uses it too) and a ``run`` that does the command on a
+live check of a typed line uses it too) and a ``run`` that does the command on a
 :class:`~rrl.repl.session.TeachSession`. Command words are whole words: like RRL's
 keywords they are not abbreviated. Arguments that are wrong raise
 :class:`~rrl.repl.session.CommandError` with the column of the culprit.
