@@ -455,7 +455,8 @@ _LINE = st.lists(st.one_of(_ODD, st.text(max_size=6)), max_size=6).map(" ".join)
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(lines=st.lists(_LINE, max_size=6))
 def test_fuzz_random_lines_never_end_a_piped_session(lines: list[str], tmp_path: Path) -> None:
-    safe = [line.replace("\n", " ").replace("\r", " ") for line in lines if not line.strip().upper().startswith(("EXIT", "RUN"))]
+    safe = [line.replace("\n", " ").replace("\r", " ") for line in lines
+            if not line.strip().upper().startswith(("EXIT", "RUN"))]
     session = TeachSession()
     printed: list[str] = []
     run_lines(session, ["10 HOME", *safe, "LIST"], printed.append)

@@ -404,7 +404,8 @@ def save_pair(program: Path, program_text: str, cell_path: Path, cell_text: str)
             raise UsageError(f"{program}: cannot write: {why}; {cell_path} is already the new cell and the old one "
                              f"could not be put back ({again}): SAVE again") from None
         note.unlink(missing_ok=True)
-        raise UsageError(f"{program}: cannot write: {why}; {cell_path} was put back as it was: nothing was changed") from None
+        raise UsageError(f"{program}: cannot write: {why}; {cell_path} was put back as it was: "
+                         "nothing was changed") from None
     note.unlink(missing_ok=True)
 
 
