@@ -351,6 +351,15 @@ def test_closing_parenthesis_belongs_to_the_statement_and_the_operation() -> Non
     assert isinstance(i, ast.IfGoto) and i.right.span == Span(1, 11, 1, 16)
 
 
+def test_trace_shows_the_closing_parenthesis() -> None:
+    """The trace quotes the statement's span (rrl/sim/interpreter.py): issue 9, item 16
+    saw `x = (1 + 2)` traced as `x = (1 + 2`."""
+    from rrl.sim.run import run
+
+    trace = run(Source("t.rrl", "x = (1 + 2)\ny = 2 * (x - 1)\n")).trace
+    assert [row.split("  ")[-1] for row in trace] == ["x = (1 + 2)", "y = 2 * (x - 1)"]
+
+
 def test_spans_are_on_their_own_line() -> None:
     p = parse(Source("t", "HOME\n\n* c\n  x = (a + b) * -c / (2)\nDEPART FOR 0 (back - 5) -x"))
     spans: list[Span] = []
