@@ -87,9 +87,10 @@ def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) ->
     """The value of an expression without variables (None if it has some, or fails).
     Where its arithmetic fails (rrl.lang.values.arithmetic), the message and the
     operation's span go to ``problems``."""
-    if isinstance(expr, ast.Number):
-        return expr.value if math.isfinite(expr.value) else None
-    if isinstance(expr, ast.Variable):
+    kind = type(expr)
+    if kind is ast.Number:
+        return expr.value if math.isfinite(expr.value) else None  # type: ignore[union-attr]
+    if kind is ast.Variable:
         return None
     if isinstance(expr, ast.Negate):
         v = _constant(expr.operand, problems)
@@ -202,7 +203,7 @@ class _Facts:
             fact = _defined(line.statement)
             if fact is not None:
                 gen[i] = 1 << self.bit.setdefault(fact, len(self.bit))
-        successors = [_successors(program, i) for i in range(n)]
+        successors = self.successors = [_successors(program, i) for i in range(n)]
         facts: list[int | None] = [None] * (n + 1)
         if n:
             facts[0] = 0
@@ -238,13 +239,12 @@ class _Configs:
     of (FSEL values, MAXSP) pairs over every path to it, a forward may-analysis. A set
     that would exceed _MAX_CONFIGS becomes _UNTRACKED."""
 
-    def __init__(self, program: ast.Program) -> None:
+    def __init__(self, program: ast.Program, successors: list[tuple[int, ...]]) -> None:
         n = len(program.lines)
         self.sets: list[frozenset[_Config] | None] = [None] * (n + 1)  # None: unreachable
         if not n:
             return
         self.sets[0] = frozenset({(None, values.DEFAULT_MAXSP)})
-        successors = [_successors(program, i) for i in range(n)]
         changed = True
         while changed:  # one pass per nesting level of backward GOTOs, as _Facts
             changed = False
@@ -293,6 +293,7 @@ class _Checker:
         self.cell_locations = frozenset(locations)
         self.channels = channels
         self.sensor_range = sensor_range
+        self._ftrack_rules: dict[_Config, list[values.Rule | None]] = {}
         self.out: list[Diagnostic] = []
 
     def spelling(self, span: Span) -> str:
@@ -313,7 +314,9 @@ class _Checker:
             if fact is not None and fact not in defined_anywhere:
                 defined_anywhere[fact] = line.statement.span
         facts = _Facts(program)
-        configs = _Configs(program) if any(isinstance(line.statement, ast.Ftrack) for line in program.lines) else None
+        configs = None
+        if any(isinstance(line.statement, ast.Ftrack) for line in program.lines):
+            configs = _Configs(program, facts.successors)
         for i, line in enumerate(program.lines):
             stmt = line.statement
             exprs = _expressions(stmt)
@@ -370,8 +373,10 @@ class _Checker:
     def in_range(self, rules: list[tuple[ast.Expr, values.Rule | None]]) -> None:
         """Constant arguments against their rules."""
         for expr, rule in rules:
+            if rule is None:
+                continue
             v = _constant(expr)
-            if v is not None and rule is not None:
+            if v is not None:
                 problem = values.out_of_range(v, rule)
                 if problem is not None:
                     self.error(problem, expr.span)
@@ -384,10 +389,10 @@ class _Checker:
                 continue
             failed: list[tuple[float, str]] = []
             passes = False
-            for selection, max_speed in configs:
-                if selection is None:
+            for config in configs:
+                if config[0] is None:
                     continue  # no FSEL on this path: the FTRACK error says so
-                rule = values.ftrack_rule(k, values.Context(selection, max_speed, self.sensor_range))
+                rule = self.ftrack_rules(config)[k]
                 problem = None if rule is None else values.out_of_range(v, rule)
                 if problem is None:
                     passes = True
@@ -403,6 +408,14 @@ class _Checker:
                 self.warning(failed[0][1] + " on some paths to this line", expr.span,
                              hint="the FSEL or MAXSP in force differs between the paths that reach this FTRACK; "
                              "the run checks the one in force")
+
+    def ftrack_rules(self, config: _Config) -> list[values.Rule | None]:
+        """FTRACK's six rules under one FSEL/MAXSP pair (a program has few pairs)."""
+        rules = self._ftrack_rules.get(config)
+        if rules is None:
+            context = values.Context(config[0], config[1], self.sensor_range)
+            rules = self._ftrack_rules[config] = [values.ftrack_rule(k, context) for k in range(6)]
+        return rules
 
     def tool_approach(self, stmt: ast.Tcp) -> None:
         """A tool whose +y axis does not point away from the flange along the tool."""
