@@ -131,11 +131,15 @@ def test_a_loop_that_never_lets_time_advance_stops_at_once_at_its_line() -> None
     assert len(result.trace) == interpreter.STATEMENTS_PER_PERIOD  # x = 0, then the loop
 
 
-def test_the_budget_is_per_period_a_loop_that_moves_is_not_stopped_by_it() -> None:
-    # 3 statements per pass and a DELAY: far more statements than one budget in total
-    result = run("n = 0\n10 n = n + 1\nDELAY 0.01\nIF n < 4000 THEN GOTO 10\n")
+def test_the_budget_is_per_period_a_loop_that_moves_is_not_stopped_by_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(interpreter, "STATEMENTS_PER_PERIOD", 50)
+    # 3 statements per pass and a DELAY: six times the budget in total, never 50 in a row
+    result = run("n = 0\n10 n = n + 1\nDELAY 0.01\nIF n < 100 THEN GOTO 10\n")
     assert result.ok
-    assert result.robot_time_s == pytest.approx(40.0, abs=1e-6)
+    assert result.robot_time_s == pytest.approx(1.0, abs=1e-9)  # 100 DELAYs of 10 ms: the robot time is theirs
+    # without the DELAY the same loop is stopped by the 51st statement
+    (fault,) = run("n = 0\n10 n = n + 1\nIF n < 100 THEN GOTO 10\n").faults
+    assert fault.code == "E_TIMEOUT" and fault.message.startswith("50 statements ran without the robot time advancing")
 
 
 def test_the_trace_keeps_its_last_lines_and_says_how_many_came_before(monkeypatch: pytest.MonkeyPatch) -> None:
