@@ -189,3 +189,18 @@ def test_runs_without_calibrate_contact_or_rows_plot_without_warnings() -> None:
     height = next(a for a in off_work.axes if a.get_gid() == "height-over-surface")
     assert "not over the workpiece" in " ".join(t.get_text() for t in height.texts)
     assert "height-over-surface" not in [a.get_gid() for a in empty.axes]
+
+
+def test_height_panel_of_an_ftrack_ended_by_a_fault_starts_at_the_first_contact() -> None:
+    """The fixed gain on 16 N/mm bounces until E_FORCE_LIMIT: the settling rule may call
+    the FTRACK settled a sample before the fault; the panel then shows it from contact."""
+    result = rrl.run("programs/press_adaptive.rrl", overrides={"force.adaptive": False, "workpiece.stiffness": 16.0})
+    assert [f.code for f in result.faults] == ["E_FORCE_LIMIT"]
+    fig = forces_figure(result)
+    (tcp,) = _by_gid(fig, "tcp-line10")
+    log = result.log
+    in_ftrack = log["line"] == 10
+    first_contact = float(log["t"][np.argmax(in_ftrack & (log["contact"] > 0))])
+    assert tcp.get_xdata()[0] == pytest.approx(first_contact, abs=1e-9)
+    assert len(tcp.get_xdata()) > 10
+    assert np.count_nonzero(in_ftrack & (log["contact"] > 0)) > 10

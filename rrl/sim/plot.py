@@ -48,6 +48,9 @@ _MARK_STYLE = {"CALIBRATE": dict(color="tab:purple", ls=":", lw=1.0), "FTRACK": 
 _MIN_SPAN = {"N": 1.0, "Nm": 0.01, "mm": 1.0}
 _MARGIN = 0.08  # of the span, above and below the data
 _DPI = 110
+# The height panel starts at the FTRACK's settling when at least this much of it is left
+# (a fault can end an FTRACK a sample after it "settled"), else at its first contact.
+_MIN_SETTLED_SHOWN_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -239,7 +242,8 @@ def forces_figure(result: "RunResult") -> "Figure":
 
 def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSpan]) -> None:
     """TCP and surface heights in the workpiece frame over each FTRACK, from its settling
-    (the first contact when it never settled, its start when it never touched) on.
+    on (from its first contact when it never settled or settled less than
+    _MIN_SETTLED_SHOWN_S before its end, from its start when it never touched).
 
     The TCP curve is shifted by its mean height over the surface over that part (minus
     the contact's compression): at a constant force the two curves then lie on each
@@ -251,7 +255,8 @@ def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSp
     for k, span in enumerate(ftracks):
         inside = (t > span.start_s + 1e-9) & (t <= span.end_s + 1e-9)
         summary = _summary_for(span, result.ftracks)
-        if summary is not None and summary.settled_s is not None:
+        if (summary is not None and summary.settled_s is not None
+                and span.end_s - summary.settled_s >= _MIN_SETTLED_SHOWN_S - 1e-9):
             ref = summary.settled_s
         elif (inside & contact).any():
             ref = float(t[np.argmax(inside & contact)])
@@ -265,7 +270,7 @@ def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSp
         ax.plot(t[shown], surface[shown], color="k", lw=1.4, zorder=3, gid=f"surface-line{span.line}",
                 label="surface under the tool face" if k == 0 else "_surface")
         ax.plot(t[shown], tcp[shown] - over, color="tab:blue", lw=0.8, gid=f"tcp-line{span.line}",
-                label=(f"TCP {-over:+.1f} mm\n(its mean height over the\nsurface, from settling on)"
+                label=(f"TCP {-over:+.1f} mm\n(its mean height over the\nsurface over this part)"
                        if k == 0 else "_tcp"))
         if k > 0:
             i = int(np.argmax(shown))
