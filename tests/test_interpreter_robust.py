@@ -11,6 +11,7 @@ import os
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,6 +111,21 @@ def test_the_teach_sessions_single_statements_are_checked_too() -> None:
     interp.state.variables["T"] = -2.0
     with pytest.raises(RobotFault, match=r"DELAY -2 s is out of range"):
         interp.execute(program.lines[0].statement)
+
+
+def test_the_teach_sessions_run_checks_constant_forces_against_its_cell(tmp_path: Path,
+                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    from rrl.repl.session import TeachSession
+
+    monkeypatch.chdir(tmp_path)
+    session = TeachSession()
+    session.start()
+    session.execute("10 FSEL 0 1 0 0 0 0")
+    session.execute("20 FTRACK 0 400 0 0 0 0 UNTIL TIME 1")
+    out = session.execute("RUN")
+    assert "error: FTRACK force along y 400 N is out of range: it must lie between -300 and 300 N" in out
+    assert "not run: the program has errors" in out
+    assert session.controller.time_s == 0.0
 
 
 # ---------------------------------------------------------------- endless programs

@@ -181,7 +181,9 @@ def _run(session: TeachSession, _: None, out: Output) -> None:
     source = session.buffer_source()
     program = parse(source)
     c = session.controller
-    diagnostics = check(program, locations=tuple(c.locations), channels=len(session.cell.sensor.channels))
+    sensor = session.cell.sensor
+    diagnostics = check(program, locations=tuple(c.locations), channels=len(sensor.channels),
+                        sensor_range=(sensor.range_n, sensor.range_nm))
     for diag in diagnostics:
         out.add(render_diagnostic(diag, source))
     if any(d.severity == "error" for d in diagnostics):
