@@ -156,6 +156,10 @@ def test_the_budget_is_per_period_a_loop_that_moves_is_not_stopped_by_it(monkeyp
     # without the DELAY the same loop is stopped by the 51st statement
     (fault,) = run("n = 0\n10 n = n + 1\nIF n < 100 THEN GOTO 10\n").faults
     assert fault.code == "E_TIMEOUT" and fault.message.startswith("50 statements ran without the robot time advancing")
+    # a loop of one statement is named by its line
+    (fault,) = run("HOME\n10 GOTO 10\n").faults
+    assert fault.message.startswith("50 statements ran without the robot time advancing (line 2): ")
+    assert fault.time_s == pytest.approx(0.01)  # HOME took one period: the budget counts from there
 
 
 def test_the_trace_keeps_its_last_lines_and_says_how_many_came_before(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -151,10 +151,11 @@ class Interpreter:
                 state.index += 1
                 state.executed += 1
                 if instant >= STATEMENTS_PER_PERIOD:
+                    where = f"line {first_line}" if first_line == last_line else f"lines {first_line} to {last_line}"
                     raise RobotFault(
                         "E_TIMEOUT",
                         f"{STATEMENTS_PER_PERIOD} statements ran without the robot time advancing "
-                        f"(lines {first_line} to {last_line}): the main CPU runs at most {STATEMENTS_PER_PERIOD} "
+                        f"({where}): the main CPU runs at most {STATEMENTS_PER_PERIOD} "
                         "between two 10 ms periods; a loop needs a motion or a DELAY > 0",
                         source=program.source, span=line.statement.span, time_s=self.c.time_s,
                     )
