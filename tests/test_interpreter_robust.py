@@ -113,6 +113,19 @@ def test_the_teach_sessions_single_statements_are_checked_too() -> None:
         interp.execute(program.lines[0].statement)
 
 
+def test_the_checkers_start_up_maxsp_and_sensor_range_are_the_controllers() -> None:
+    # rrl.lang.values states them for the checker; the controller and the built-in cell
+    # are where they come from
+    from rrl.cell import load_cell
+    from rrl.lang import values
+    from rrl.sim.controller import Controller
+
+    cell = load_cell(None)
+    c = Controller(cell)
+    assert (c.max_speed_mm_s, c.max_speed_deg_s) == values.DEFAULT_MAXSP
+    assert (cell.sensor.range_n, cell.sensor.range_nm) == values.DEFAULT_SENSOR_RANGE
+
+
 def test_the_teach_sessions_run_checks_constant_forces_against_its_cell(tmp_path: Path,
                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     from rrl.repl.session import TeachSession
