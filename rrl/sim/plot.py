@@ -5,8 +5,8 @@ What the figure shows, and why (docs/controller.md, "Output"):
 
 - one panel per sensor channel, the true contact force on the first force channel;
 - in each FTRACK, the desired value of every force-controlled direction on its panel,
-  and for a nonzero desired force its ±5 % band (``rrl.reproduce.BAND``, the band the
-  settling is judged in); a torque aimed at 0 has no relative band;
+  and for a nonzero desired force its ±5 % band (``rrl.control.settling.BAND``, the
+  band the settling is judged in); a torque aimed at 0 has no relative band;
 - the start and end of every CALIBRATE and FTRACK, as vertical lines on every panel;
 - the vertical axes scaled on the calibrated samples (after the first CALIBRATE):
   before it the sensor reads its offset and the tool's weight (tens of times the
@@ -179,7 +179,7 @@ def forces_figure(result: "RunResult") -> "Figure":
     from matplotlib.patches import Rectangle
 
     from rrl.control.force import DIRECTION_COMPONENT, DIRECTIONS
-    from rrl.reproduce import BAND
+    from rrl.control.settling import BAND  # the settling band (rrl.reproduce uses the same)
     from rrl.sim.clock import MAIN_PERIOD_S
 
     with matplotlib.rc_context():
@@ -235,7 +235,8 @@ def forces_figure(result: "RunResult") -> "Figure":
             if ax.get_legend_handles_labels()[0]:  # matplotlib warns on an empty legend
                 ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
         axes[-1].set_xlabel("robot time (s)")
-        fig.suptitle(f"{result.source.name}: force, wrist torques and TCP height", fontsize=10)
+        shown = "force, wrist torques and TCP height" if ftracks else "force and wrist torques"
+        fig.suptitle(f"{result.source.name}: {shown}", fontsize=10)
         fig.tight_layout()
     return fig
 
