@@ -340,10 +340,8 @@ class _Checker:
                     self.error("number too large", expr.span)
             elif kind is not ast.Variable:
                 self.expression(expr)
-        if not isinstance(stmt, ast.Ftrack):  # FTRACK's rules depend on the FSEL and MAXSP in force
-            self.in_range(values.argument_rules(stmt))
-        elif isinstance(stmt.until, ast.UntilTime):
-            self.in_range(values.argument_rules(stmt)[6:])
+        # FTRACK's values depend on the FSEL and MAXSP in force: ftrack_values checks them
+        self.in_range(values.argument_rules(stmt))
         if isinstance(stmt, ast.Tcp):
             if stmt.tool < 1:
                 self.error(f"tool {stmt.tool} does not exist: tools are numbered from 1", stmt.tool_span)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Callable
 from rrl.lang import ast
 
 __all__ = [
@@ -161,7 +162,6 @@ _MAXSP = (
 _SPEED = Rule("SPEED", "%", low=0.0, high=100.0, low_open=True, note="percent of MAXSP")
 _DELAY = Rule("DELAY", "s", low=0.0, high=TIME_LIMIT_S, limit=_ABSURD_TIME)
 _UNTIL_TIME = Rule("UNTIL TIME", "s", low=0.0, high=TIME_LIMIT_S, low_open=True, limit=_ABSURD_TIME)
-_ANY = Rule("the value")
 
 
 def ftrack_rule(direction: int, ctx: Context) -> Rule | None:
@@ -191,30 +191,29 @@ def ftrack_rule(direction: int, ctx: Context) -> Rule | None:
     )
 
 
-def argument_rules(stmt: ast.Statement, ctx: Context = Context()) -> list[tuple[ast.Expr, Rule | None]]:
-    """Every value a statement uses, with its rule (None: none known here), in the order
-    the statement uses them."""
-    if isinstance(stmt, ast.Maxsp):
-        return [(stmt.linear, _MAXSP[0]), (stmt.rotational, _MAXSP[1])]
-    if isinstance(stmt, ast.Speed):
-        return [(stmt.percent, _SPEED)]
-    if isinstance(stmt, ast.Tcp):
-        return list(zip(stmt.pose, _TCP))
-    if isinstance(stmt, ast.Point):
-        return list(zip(stmt.pose, _POINT)) if stmt.pose is not None else []
-    if isinstance(stmt, ast.Appro):
-        return list(zip(stmt.offset, _APPRO))
-    if isinstance(stmt, ast.Depart):
-        return list(zip(stmt.offset, _DEPART))
-    if isinstance(stmt, ast.Ftrack):
-        rules: list[tuple[ast.Expr, Rule | None]] = [(e, ftrack_rule(k, ctx)) for k, e in enumerate(stmt.values)]
-        if isinstance(stmt.until, ast.UntilTime):
-            rules.append((stmt.until.seconds, _UNTIL_TIME))
-        return rules
-    if isinstance(stmt, ast.Delay):
-        return [(stmt.seconds, _DELAY)]
-    if isinstance(stmt, ast.IfGoto):
-        return [(stmt.left, _ANY), (stmt.right, _ANY)]
-    if isinstance(stmt, ast.Assign):
-        return [(stmt.value, Rule(f"the value of {stmt.name}"))]
-    return []
+_NO_RULES: list[tuple[ast.Expr, Rule | None]] = []
+# Per statement type (exact type: the checker calls this for every statement). An
+# argument with no range of its own (IF's operands, an assigned value) has None: it only
+# has to be a finite number, which checked arithmetic already ensures.
+_RULES: dict[type, Callable[[Any, Context | None], list[tuple[ast.Expr, Rule | None]]]] = {
+    ast.Maxsp: lambda s, ctx: [(s.linear, _MAXSP[0]), (s.rotational, _MAXSP[1])],
+    ast.Speed: lambda s, ctx: [(s.percent, _SPEED)],
+    ast.Tcp: lambda s, ctx: list(zip(s.pose, _TCP)),
+    ast.Point: lambda s, ctx: list(zip(s.pose, _POINT)) if s.pose is not None else _NO_RULES,
+    ast.Appro: lambda s, ctx: list(zip(s.offset, _APPRO)),
+    ast.Depart: lambda s, ctx: list(zip(s.offset, _DEPART)),
+    ast.Ftrack: lambda s, ctx: [(e, None if ctx is None else ftrack_rule(k, ctx)) for k, e in enumerate(s.values)]
+    + ([(s.until.seconds, _UNTIL_TIME)] if isinstance(s.until, ast.UntilTime) else []),
+    ast.Delay: lambda s, ctx: [(s.seconds, _DELAY)],
+    ast.IfGoto: lambda s, ctx: [(s.left, None), (s.right, None)],
+    ast.Assign: lambda s, ctx: [(s.value, None)],
+}
+
+
+def argument_rules(stmt: ast.Statement, ctx: Context | None = None) -> list[tuple[ast.Expr, Rule | None]]:
+    """Every value a statement uses, with its rule, in the order the statement uses them.
+
+    ``ctx``: the FSEL and MAXSP in force; None when they are not known (the checker's
+    view of one statement alone): FTRACK's six values then have no rule (None)."""
+    rules = _RULES.get(type(stmt))
+    return _NO_RULES if rules is None else rules(stmt, ctx)
