@@ -1,24 +1,56 @@
-"""Parse speed of the RRL front end.
+"""Start-up and parse speed of the RRL front end.
 
-Generates a program of N lines (default 100 000) with a realistic mix of statements
-(motions, force control, I/O, comments, some variables and loops), then times
-``rrl.lang.parse`` and ``parse`` + ``check`` and prints lines per second. It also
-prints a machine reference measured in the same run: the time of 10**7 iterations of
-``total += i`` in a Python for loop, so figures from different machines (or a loaded
-one) can be compared.
+Prints, each beside the machine reference measured in the same run (benchmarks/machine.py:
+the seconds of 10**7 iterations of ``total += i``; a time divided by it carries from
+machine to machine):
 
-    python benchmarks/bench_parse.py [--lines N] [--repeat R]
+- start-up: the wall time of ``rrl check programs/deburr.rrl`` as a new process (the
+  best of ``--repeat``), with the parser tables loaded from the cache and, with
+  ``RRL_PARSER_CACHE=off``, built from the grammar;
+- ``rrl.lang.parse`` of programs/deburr.rrl (15 lines), per call;
+- throughput: ``parse`` and ``parse`` + ``check`` of a generated program of ``--lines``
+  lines with a realistic mix of statements (motions, force control, I/O, comments,
+  labels, variables, IF, parenthesised arguments);
+- trailing blanks (issue 9, item 7): ``HOME`` followed by N and 4N blanks, and the
+  generated program with every line padded to 132 columns, against the unpadded one;
+  linear parsing keeps both ratios near 4 and 1.
+
+    python benchmarks/bench_parse.py [--lines N] [--repeat R] [--blanks N] [--tree DIR]
+
+``--tree DIR`` measures the rrl package of another checkout instead of the installed
+one (before and after a change: ``git worktree add /tmp/old COMMIT``, then ``--tree
+/tmp/old``); ``--no-startup`` skips the process start-ups.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import random
+import subprocess
+import sys
 import time
+from pathlib import Path
+from typing import Callable
 
 from machine import reference_s  # benchmarks/machine.py
-from rrl.errors import Source
-from rrl.lang import check, parse
+
+# Put first on the path the rrl of --tree (an editable install's finder would win over
+# the path: it is taken out). The same lines start the `rrl check` processes.
+_TREE_SETUP = """import sys
+tree = {tree!r}
+if tree:
+    sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+    sys.path.insert(0, tree)
+"""
+_TREE = sys.argv[sys.argv.index("--tree") + 1] if "--tree" in sys.argv[:-1] else ""
+exec(_TREE_SETUP.format(tree=_TREE))
+
+from rrl.errors import Source  # noqa: E402
+from rrl.lang import check, parse  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DEBURR = ROOT / "programs" / "deburr.rrl"
 
 # (weight, template); {n} is a running number, {v} a small value, {l} a location
 MIX = [
@@ -45,7 +77,8 @@ MIX = [
 ]
 
 
-def program(lines: int, seed: int = 1) -> str:
+def program(lines: int, seed: int = 1, pad: int = 0) -> str:
+    """A valid program of ``lines`` lines; ``pad``: blanks to make every line that long."""
     rng = random.Random(seed)
     weights = [w for w, _ in MIX]
     templates = [t for _, t in MIX]
@@ -56,10 +89,10 @@ def program(lines: int, seed: int = 1) -> str:
         text = t.format(n=n, v=rng.randint(1, 9), l=rng.choice(["1", "P" + str(max(n - 50, 0)), "1"]),
                         s=rng.choice(["1", "-1", "2", "-2"]))
         out.append(f"{n + 100} {text}" if n % 10 == 0 and text else text)
-    return "\n".join(out[:lines]) + "\n"
+    return "\n".join(line.ljust(pad) for line in out[:lines]) + "\n"
 
 
-def best(fn, repeat: int) -> float:
+def best(fn: Callable[[], object], repeat: int) -> float:
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
@@ -68,25 +101,64 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
+def startup_s(repeat: int, cache: bool) -> float:
+    """Wall time of ``rrl check programs/deburr.rrl`` in a new process (best of repeat)."""
+    env = dict(os.environ)
+    if not cache:
+        env["RRL_PARSER_CACHE"] = "off"
+    code = _TREE_SETUP.format(tree=_TREE) + "from rrl.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+    command = [sys.executable, "-c", code, "check", str(DEBURR)]
+    subprocess.run(command, env=env, check=True)  # writes the cache when it is on
+    return best(lambda: subprocess.run(command, env=env, check=True), repeat)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--lines", type=int, default=100_000, help="program length (default 100000)")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per measurement; the best is reported")
+    ap.add_argument("--lines", type=int, default=20_000, help="generated program length (default 20000)")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per measurement; the best is reported")
+    ap.add_argument("--blanks", type=int, default=10_000, help="trailing blanks after HOME (default 10000; also 4x)")
+    ap.add_argument("--tree", default="", help="a checkout whose rrl package is measured (default: the installed one)")
+    ap.add_argument("--no-startup", action="store_true", help="skip the rrl check start-ups")
     args = ap.parse_args()
+    t_ref0 = reference_s(args.repeat)
+
+    rows: list[tuple[str, float, str]] = []
+    if not args.no_startup:
+        rows.append(("rrl check deburr.rrl, cached tables", startup_s(args.repeat, True), "process"))
+        rows.append(("rrl check deburr.rrl, tables built", startup_s(args.repeat, False), "process"))
+
+    deburr = Source(str(DEBURR), DEBURR.read_text(encoding="utf-8"))
+    parse(deburr)  # build the parser once, outside the timing
+    rows.append(("parse deburr.rrl", best(lambda: parse(deburr), args.repeat * 20), "call"))
+
     text = program(args.lines)
     source = Source("bench.rrl", text)
-    parse(Source("warm-up.rrl", "HOME\nx = (1 + 2)\n"))  # build the lark parser once, outside the timing
     prog = parse(source)  # also makes sure the generated program is valid
     locations = {"1"} | {f"P{n}" for n in range(args.lines)}
     problems = [d for d in check(prog, locations=locations) if d.severity == "error"]
     assert not problems, problems[:3]
     t_parse = best(lambda: parse(source), args.repeat)
     t_both = best(lambda: check(parse(source), locations=locations), args.repeat)
-    t_ref = reference_s(args.repeat)
-    print(f"{'stage':<14} {'lines':>8} {'seconds':>8} {'lines/s':>10}")
-    for name, t in (("parse", t_parse), ("parse+check", t_both)):
-        print(f"{name:<14} {args.lines:>8} {t:>8.3f} {args.lines / t:>10.0f}")
-    print(f"machine reference: 10**7 iterations of 'total += i' take {t_ref:.3f} s")
+    padded = Source("padded.rrl", program(args.lines, pad=132))
+    t_padded = best(lambda: parse(padded), args.repeat)
+    rows.append((f"parse {args.lines} lines", t_parse, f"{args.lines / t_parse:.0f} lines/s"))
+    rows.append((f"parse + check {args.lines} lines", t_both, f"{args.lines / t_both:.0f} lines/s"))
+    rows.append((f"parse {args.lines} lines padded to 132", t_padded, f"{t_padded / t_parse:.2f}x unpadded"))
+
+    n = args.blanks
+    one = Source("blanks.rrl", "HOME" + " " * n)
+    four = Source("blanks.rrl", "HOME" + " " * (4 * n))
+    t_one = best(lambda: parse(one), args.repeat)
+    t_four = best(lambda: parse(four), args.repeat)
+    rows.append((f"parse HOME + {n} blanks", t_one, "call"))
+    rows.append((f"parse HOME + {4 * n} blanks", t_four, f"{t_four / t_one:.2f}x the {n}"))
+    t_ref = min(t_ref0, reference_s(args.repeat))
+
+    print(f"{'measurement':<42} {'seconds':>9} {'/ reference':>12}  note")
+    for name, t, note in rows:
+        print(f"{name:<42} {t:>9.4f} {t / t_ref:>12.4f}  {note}")
+    print(f"rrl from {Path(sys.modules['rrl'].__file__).parent}")
+    print(f"machine reference: 10**7 iterations of 'total += i' take {t_ref:.3f} s (best before and after)")
 
 
 if __name__ == "__main__":
