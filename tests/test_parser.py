@@ -487,6 +487,19 @@ def test_unwritable_cache_directory_is_no_error(tmp_path: Path, fresh_parser: py
     assert parser._cache_path() is None
 
 
+def test_no_absolute_home_directory_means_no_cache(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
+    fresh_parser.delenv("RRL_PARSER_CACHE", raising=False)
+    fresh_parser.delenv("XDG_CACHE_HOME", raising=False)
+    fresh_parser.setenv("HOME", "not-a-home")  # relative: a cache there would land in the working directory
+    fresh_parser.chdir(tmp_path)
+    assert parser._cache_path() is None
+    _deburr_ok()
+    assert list(tmp_path.iterdir()) == []  # nothing written where the user happens to be
+    fresh_parser.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    path = parser._cache_path()
+    assert path is not None and path.parent == tmp_path / "xdg" / "rrl"
+
+
 def test_cache_of_another_user_is_not_loaded(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
     if not hasattr(os, "getuid") or os.getuid() != 0:
         pytest.skip("needs to give a file to another user (root)")

@@ -556,8 +556,10 @@ def _cache_path() -> Path | None:
     if setting:
         directory = Path(setting)
     else:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        directory = Path(base) / "rrl"
+        base = Path(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"))
+        if not base.is_absolute():  # no home directory: never a cache in the working directory
+            return None
+        directory = base / "rrl"
     made_of = "\n".join([_GRAMMAR, repr(sorted(KEYWORDS)), repr(sorted(_OPTIONS.items())),
                          lark_module.__version__, repr(tuple(sys.version_info[:2]))])
     digest = hashlib.sha256(made_of.encode("utf-8")).hexdigest()[:20]
