@@ -500,6 +500,22 @@ def test_no_absolute_home_directory_means_no_cache(tmp_path: Path, fresh_parser:
     assert path is not None and path.parent == tmp_path / "xdg" / "rrl"
 
 
+def test_a_cache_locked_for_long_is_not_waited_for(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
+    fcntl = pytest.importorskip("fcntl")
+    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path))
+    path = parser._cache_path()
+    assert path is not None
+    fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # another start-up that stopped while building
+        with parser._exclusive(path, wait_s=0.05) as usable:
+            assert usable is False
+    finally:
+        os.close(fd)
+    with parser._exclusive(path, wait_s=0.05) as usable:
+        assert usable is True
+
+
 def test_cache_of_another_user_is_not_loaded(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
     if not hasattr(os, "getuid") or os.getuid() != 0:
         pytest.skip("needs to give a file to another user (root)")

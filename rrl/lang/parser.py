@@ -33,6 +33,7 @@ import os
 import re
 import string
 import sys
+import time
 import unicodedata
 from contextlib import contextmanager
 from functools import lru_cache
@@ -43,7 +44,7 @@ from typing import Any, Callable, Iterator, NamedTuple, Sequence, TypeVar
 import lark as lark_module
 from lark import Lark, Token, Transformer, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, v_args
 
-from rrl.errors import Diagnostic, RRLError, Source, SourceError, Span
+from rrl.errors import Diagnostic, Source, SourceError, Span
 from rrl.lang import ast
 
 __all__ = ["parse", "parse_line", "MAX_DEPTH", "MAX_LINE_LENGTH", "STATEMENT_KEYWORDS", "USAGE"]
@@ -581,20 +582,31 @@ def _build(cache: str | bool) -> Lark:
 
 
 @contextmanager
-def _exclusive(path: Path) -> Iterator[None]:
-    """Hold an advisory lock beside the cache file ``path`` (best effort: without
-    ``fcntl`` or a writable directory there is no lock). lark writes its cache file in
-    place; the lock keeps a concurrent start-up from reading half of one."""
+def _exclusive(path: Path, wait_s: float = 5.0) -> Iterator[bool]:
+    """Hold an advisory lock beside the cache file ``path``: lark writes its cache file
+    in place, and the lock keeps a concurrent start-up from reading half of one. Yields
+    whether the cache may be used: True when locked, or when locking is impossible here
+    (no ``fcntl``, an unwritable directory: lark then only reads); False when another
+    process has held the lock for ``wait_s`` (a stopped one: never wait on it for ever)."""
     try:
         import fcntl
 
         fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o600)
     except (ImportError, OSError):
-        yield
+        yield True
         return
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    yield False
+                    return
+                time.sleep(0.01)
+        yield True
     finally:
         os.close(fd)  # releases the lock
 
@@ -616,8 +628,8 @@ def _parser() -> Lark:
         return _build(False)
     if path.exists() and not _owned(path):  # someone else's: neither loaded nor replaced
         return _build(False)
-    with _exclusive(path):
-        return _build(str(path))
+    with _exclusive(path) as usable:
+        return _build(str(path) if usable else False)
 
 
 # ---------------------------------------------------------------- syntax errors
