@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rrl.control.adapt import AdaptationSettings, FirstOrderLag, StiffnessAdaptation
+from rrl.control.adapt import AdaptationSettings, StiffnessAdaptation
 
 TS = 0.01
 K0 = 0.731  # design loop gain (dimensionless)
@@ -26,9 +26,15 @@ def _adaptation(**settings) -> StiffnessAdaptation:
 
 
 def _sensed(force: np.ndarray) -> np.ndarray:
-    """The sensor's anti-alias filter a/(s+a), a = 50 rad/s, on a held true force."""
-    lag = FirstOrderLag(1, TS, 50.0)
-    return np.array([lag(np.array([v]))[0] for v in force])
+    """The sensor's anti-alias filter a/(s+a), a = 50 rad/s, exact for a held true force
+    (at rest on the first sample)."""
+    c = np.exp(-TS * 50.0)
+    out = np.empty(len(force))
+    y = float(force[0]) if len(force) else 0.0
+    for i, u in enumerate(force):
+        y = c * y + (1.0 - c) * u
+        out[i] = y
+    return out
 
 
 def _feed(a: StiffnessAdaptation, x: np.ndarray, force: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:

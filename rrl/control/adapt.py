@@ -71,43 +71,6 @@ def derivative_filter_noise_gain(sample_s: float, filter_time_s: float) -> float
     return math.sqrt(1.0 + (1.0 - a) / (1.0 + a)) / filter_time_s
 
 
-class StateVariableFilter:
-    """G_f(s) = s / (1 + T s), discretised exactly for a held input, vectorised."""
-
-    def __init__(self, n: int, sample_s: float, filter_time_s: float) -> None:
-        self.a = math.exp(-sample_s / filter_time_s)
-        self.T = filter_time_s
-        self.x = np.zeros(n)
-        self.started = False
-
-    def reset(self, u: np.ndarray) -> None:
-        self.x = np.array(u, dtype=float)
-        self.started = True
-
-    def __call__(self, u: np.ndarray) -> np.ndarray:
-        if not self.started:
-            self.reset(u)
-        y = (u - self.x) / self.T
-        self.x = self.a * self.x + (1.0 - self.a) * u
-        return y
-
-
-class FirstOrderLag:
-    """a / (s + a), exact for a held input: the anti-alias filter's twin for positions."""
-
-    def __init__(self, n: int, sample_s: float, pole_rad_s: float) -> None:
-        self.c = math.exp(-sample_s * pole_rad_s)
-        self.y = np.zeros(n)
-        self.started = False
-
-    def __call__(self, u: np.ndarray) -> np.ndarray:
-        if not self.started:
-            self.y = np.array(u, dtype=float)
-            self.started = True
-        self.y = self.c * self.y + (1.0 - self.c) * u
-        return self.y
-
-
 class StiffnessAdaptation:
     """Per-direction RLS estimate of the stiffness and the model-following gain.
 
@@ -147,8 +110,9 @@ class StiffnessAdaptation:
     def reset(self) -> None:
         """Forget the filters' state (a new FTRACK); the stiffness estimate is kept."""
         n = len(self.k_design)
-        # The three filters (StateVariableFilter twice, FirstOrderLag once) run inline on
-        # Python floats in update(): six short loops per 10 ms beat ~40 numpy calls.
+        # The three filters (the state-variable filter s / (1 + T s) on force and
+        # position, the anti-alias twin a / (s + a) on position) run inline on Python
+        # floats in update(): six short loops per 10 ms beat ~40 numpy calls.
         self._sv_a = math.exp(-self._sample_s / self.settings.filter_time_s)
         self._lag_c = math.exp(-self._sample_s * self._pole)
         self._filters_started = False

@@ -79,10 +79,6 @@ class ForceLoopDesign:
         """K of the design for a translation, m/N (what the force law multiplies by)."""
         return self.design_gain_mm_per_n / 1000.0
 
-    @property
-    def critical_gain_m_per_n(self) -> float:
-        return self.critical_gain_mm_per_n / 1000.0
-
     def to_dict(self) -> dict:
         """JSON-ready: complex numbers as [re, im]."""
 

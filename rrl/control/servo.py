@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-TICK_S = 0.0004
+from rrl.sim.clock import TICK_S  # the base tick, defined once
 
 
 @dataclass(frozen=True)
