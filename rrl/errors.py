@@ -13,6 +13,7 @@ Message format (gcc style)::
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple, Sequence
 
@@ -46,6 +47,23 @@ class Span(NamedTuple):
         return Span(self[0], self[1], other[2], other[3])
 
 
+_LINE_END = re.compile(r"\r\n|\r|\n")
+
+
+def split_lines(text: str) -> list[str]:
+    """The lines of ``text`` as editors and gcc number them: ends are LF, CR LF or CR.
+
+    Not ``str.splitlines``, which also ends a line at form feed, vertical tab, U+001C..1E,
+    U+0085, U+2028 and U+2029, so a pasted control character would shift every line
+    number after it and cut the quoted line short; here such a character stays in its line,
+    where the parser names it. A final line end does not start an empty line.
+    """
+    lines = _LINE_END.split(text)
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
+
+
 @dataclass(frozen=True, slots=True)
 class Source:
     """A program text and the name it is reported under (a path, or '<input>')."""
@@ -55,7 +73,7 @@ class Source:
     lines: tuple[str, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "lines", tuple(self.text.splitlines()))
+        object.__setattr__(self, "lines", tuple(split_lines(self.text)))
 
     def line_text(self, line: int) -> str:
         if 1 <= line <= len(self.lines):

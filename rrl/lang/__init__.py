@@ -4,21 +4,40 @@
 - :func:`parse_line`: one line for the teach session.
 - :func:`check` (``rrl.lang.checker.check``): semantic errors and warnings.
 - :func:`read_source`: a program file as a :class:`~rrl.errors.Source`.
+- :func:`check_in_cell`: :func:`check` against a cell: its locations, A/D channels and
+  sensor range. The one call ``rrl check``, ``rrl run`` (``rrl.run_file``) and the teach
+  session's RUN make, so the three give one answer for one program in one cell.
 - :func:`check_file`: read, parse and check a file in one call.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Collection
+from typing import TYPE_CHECKING, Collection
 
-from rrl.errors import Diagnostic, Source, SourceError, Span
+from rrl.errors import Diagnostic, Source, SourceError, Span, split_lines
 from rrl.files import read_user_file
 from rrl.lang.ast import Program
 from rrl.lang.checker import check
 from rrl.lang.parser import parse, parse_line
 
-__all__ = ["parse", "parse_line", "check", "read_source", "check_file"]
+if TYPE_CHECKING:
+    from rrl.cell import Cell
+
+__all__ = ["parse", "parse_line", "check", "check_in_cell", "read_source", "check_file"]
+
+
+def check_in_cell(program: Program, cell: Cell, *, locations: Collection[str] | None = None) -> list[Diagnostic]:
+    """The diagnostics of ``program`` run in ``cell``: the locations it may move to (the
+    cell's, or ``locations`` when the caller knows more, as the teach session knows those
+    taught at its prompt), the cell's A/D channel count and its sensor range (N, Nm)."""
+    sensor = cell.sensor
+    return check(
+        program,
+        locations=tuple(cell.locations) if locations is None else tuple(locations),
+        channels=len(sensor.channels),
+        sensor_range=(sensor.range_n, sensor.range_nm),
+    )
 
 
 def _decode(name: str, data: bytes) -> Source:
@@ -28,7 +47,7 @@ def _decode(name: str, data: bytes) -> Source:
         return Source(name, data.decode("utf-8"))
     except UnicodeDecodeError as exc:
         prefix = data[: exc.start].decode("utf-8")
-        parts = (prefix + "x").splitlines()  # "x" stands where the bad byte is
+        parts = split_lines(prefix + "x")  # "x" stands where the bad byte is
         line, column = len(parts), len(parts[-1])
         source = Source(name, data.decode("utf-8", errors="replace"))
         diag = Diagnostic("error", f"the file is not UTF-8 text: byte 0x{data[exc.start]:02x}",

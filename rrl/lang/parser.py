@@ -44,7 +44,7 @@ from typing import Any, Callable, Iterator, NamedTuple, Sequence, TypeVar
 import lark as lark_module
 from lark import Lark, Token, Transformer, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, v_args
 
-from rrl.errors import Diagnostic, Source, SourceError, Span
+from rrl.errors import Diagnostic, Source, SourceError, Span, split_lines
 from rrl.lang import ast
 
 __all__ = ["parse", "parse_line", "MAX_DEPTH", "MAX_LINE_LENGTH", "STATEMENT_KEYWORDS", "USAGE"]
@@ -816,7 +816,7 @@ def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | No
     """
     line = max(int(line), 1)
     source = Source(name, "\n" * (line - 1) + text)
-    physical = text.splitlines()
+    physical = split_lines(text)
     if len(physical) > 1:
         raise SourceError(source, [Diagnostic("error", "one statement per line", Span.point(line, 1))])
     if not physical:
