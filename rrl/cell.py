@@ -30,6 +30,7 @@ from typing import Any, Iterable, Mapping, NamedTuple
 
 from rrl.errors import ConfigError, UsageError
 from rrl.files import read_user_file
+from rrl.lang.parser import KEYWORDS
 
 # ------------------------------------------------------------------ layers
 
@@ -459,6 +460,10 @@ def _location_name(name: str, layer: str) -> str:
         if len(digits) <= MAX_NUMBER_DIGITS:
             return digits
     elif re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        if name.upper() in KEYWORDS:  # MOVE TO TO does not parse: no program could name it
+            raise ConfigError(f"{name.upper()} is an RRL keyword, so no program can refer to a location of that "
+                              "name; rename the location (e.g. P_" + name.upper() + ")",
+                              file=layer, key=f"locations.{name}")  # fmt: skip
         return name.upper()
     raise ConfigError(f"a location is named by a number of at most {MAX_NUMBER_DIGITS} digits or an identifier "
                       "(ASCII letters, digits and _, not starting with a digit), as in a program",

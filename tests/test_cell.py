@@ -435,3 +435,22 @@ def test_tables_and_lists_of_the_cell_have_bounded_counts() -> None:
         load_cell(None, [("signals.input", inputs)])
     with pytest.raises(ConfigError, match=r"key 'signals.input\[0\].signal': must be an integer in 0 .. 999999999"):
         load_cell(None, [("signals.input", [{"signal": True, "at_time": 1.0}])])
+
+
+@pytest.mark.parametrize("name", ["TO", "home", "Move", "until"])
+def test_a_location_named_like_a_keyword_is_refused_naming_the_key(name: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        load_cell(None, [(f"locations.{name}", [450.0, 0.0, 300.0, -90.0, 0.0, 0.0])])
+    assert str(caught.value) == (
+        f"overrides=: key 'locations.{name}': {name.upper()} is an RRL keyword, so no program can refer to a "
+        f"location of that name; rename the location (e.g. P_{name.upper()})"
+    )
+    assert "P_TO" in load_cell(None, [("locations.p_to", [0.0] * 6)]).locations  # a keyword inside a name is fine
+
+
+def test_the_sensors_own_defaults_are_the_cells() -> None:
+    from rrl.world.sensor import SensorParams
+
+    cell = default_cell()
+    assert SensorParams().channels == cell.sensor.channels == ("fy", "mx", "mz")
+    assert SensorParams().cross_coupling == cell.sensor.cross_coupling == 0.002

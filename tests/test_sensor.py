@@ -38,15 +38,15 @@ def rot_z(a: float) -> np.ndarray:
 def test_default_channels_are_the_papers_three():
     s = sensor()
     assert s.n_channels == 3
-    assert s.channel_component == (1, 4, 5)  # fy, my, mz
-    np.testing.assert_array_equal(s.wrench_from_channels([70.0, 0.1, -0.2]), [0, 70.0, 0, 0, 0.1, -0.2])
+    assert s.channel_component == (1, 3, 5)  # fy, mx, mz: the cell's (docs/world.md)
+    np.testing.assert_array_equal(s.wrench_from_channels([70.0, 0.1, -0.2]), [0, 70.0, 0, 0.1, 0, -0.2])
 
 
 def test_filter_step_response_at_sample_instants():
     a = 50.0
     s = sensor(**IDEAL, filter_pole_rad_s=a)
     s.reset(wrench(), R_DOWN)
-    step = wrench(fy=70.0, my=2.0, mz=-1.0)
+    step = wrench(fy=70.0, mx=2.0, mz=-1.0)
     for k in range(1, 31):  # 30 A/D periods of 10 ms = 25 ticks
         for _ in range(25):
             s.advance(TICK_S, step, R_DOWN)
@@ -255,10 +255,10 @@ def test_calibrated_reading_subtracts_zero_and_known_gravity_change():
     zero = np.mean([s.sample() for _ in range(50)], axis=0)
     s.calibrate(zero, R0)
     reading = np.array([71.5, 0.125, -0.04])
-    # the tool's weight on fy, my, mz per base-Z direction seen from the tool: m g [z; c x z]
+    # the tool's weight on fy, mx, mz per base-Z direction seen from the tool: m g [z; c x z]
     c = np.array(s.params.tool_cog_mm) * 1e-3
     cross = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-    known = s.params.tool_mass_kg * s.params.gravity_m_s2 * np.vstack((np.eye(3), cross))[[1, 4, 5]]
+    known = s.params.tool_mass_kg * s.params.gravity_m_s2 * np.vstack((np.eye(3), cross))[[1, 3, 5]]
     expected = reading - (zero - known @ R0[2]) - known @ R1[2]
     np.testing.assert_allclose(s.calibrated(reading, R1), expected, rtol=0, atol=1e-12)
 

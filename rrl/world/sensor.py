@@ -3,7 +3,8 @@
 Each A/D channel measures one component of the wrench the tool exerts on the work, at
 the TCP, in the tool frame (docs/design.md). The paper's sensor is three-dimensional:
 the force along the approach axis and two torques. We read its ``FSEL 0 1 0 0 2 3`` as
-channel 1 = fy, channel 2 = my (pitch, about tool y), channel 3 = mz (yaw, about tool z).
+channel 1 = fy, channel 2 = mx (pitch, about tool x: the direction of motion), channel 3 = mz
+(yaw, about tool z), as docs/world.md explains.
 
 The chain, in the order the signal meets it (docs/world.md):
 
@@ -66,7 +67,7 @@ class SensorParams:
     gravity in the tool frame (mm from the TCP). ``gravity_m_s2``: g, along -z of base.
     """
 
-    channels: tuple[str, ...] = ("fy", "my", "mz")
+    channels: tuple[str, ...] = ("fy", "mx", "mz")
     offset: tuple[float, ...] = (4.0, 0.05, -0.08)
     noise_n: float = 0.3
     noise_nm: float = 0.002
@@ -74,7 +75,7 @@ class SensorParams:
     resolution_nm: float = 0.005
     range_n: float = 300.0
     range_nm: float = 20.0
-    cross_coupling: float | tuple[tuple[float, ...], ...] = 0.015
+    cross_coupling: float | tuple[tuple[float, ...], ...] = 0.002
     filter_pole_rad_s: float = 50.0
     tool_mass_kg: float = 2.0
     tool_cog_mm: tuple[float, float, float] = (0.0, -175.0, 0.0)
