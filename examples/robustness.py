@@ -138,7 +138,7 @@ def gradient(gradients, out) -> None:
     axes = fig.subplots(2, 1, sharex=True)
     for g, ls in zip(gradients, ("-", "--")):
         for adaptive, color in ((False, "tab:red"), (True, "tab:blue")):
-            result = rrl.run("programs/stiff_contour.rrl", overrides={"workpiece.stiffness_gradient": g, "force.adaptive": adaptive})
+            result = rrl.run_file("programs/stiff_contour.rrl", overrides={"workpiece.stiffness_gradient": g, "force.adaptive": adaptive})
             rows = ftrack_rows(result, CONTOUR_LINE)
             m = force_metrics(rows, CONTOUR_FORCE_N)
             travel = rows["x"][-1] - rows["x"][0]

@@ -9,8 +9,10 @@ Errors: subcommands raise :class:`rrl.errors.RRLError`; :func:`main` renders it 
 stderr once (:func:`report`) and returns ``error.exit_code``. Exit codes: 0 success,
 1 user error (a program that fails checking, a bad cell file), 2 usage or I/O error
 (bad command line, missing or unreadable file, an output that cannot be written, stdout
-or stderr full or closed) or a robot fault, 130 interrupted (Ctrl-C), 141 broken pipe
-(the reader of stdout went away; no message, as other Unix tools). docs/reliability.md.
+or stderr full or closed) or a robot fault, 3 an internal error (a defect of rrl: one
+line names it, the traceback goes to a file in the temporary directory, never to the
+screen: :func:`internal_error`), 130 interrupted (Ctrl-C), 141 broken pipe (the reader
+of stdout went away; no message, as other Unix tools). docs/reliability.md.
 """
 
 from __future__ import annotations
@@ -21,13 +23,17 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Callable, Collection, NoReturn, Sequence
+from typing import IO, Callable, NoReturn, Sequence
 
 from rrl import __version__
 from rrl.errors import EXIT_OK, EXIT_USAGE, EXIT_USER_ERROR, RRLError, UsageError, render, render_diagnostic
 
+EXIT_INTERNAL_ERROR = 3  # a defect of rrl: neither the user's program, cell nor command line
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
+
+#: Where a defect of rrl is reported (said with every internal error).
+REPORT_TO = "the rrl developers (an issue on the project's tracker), with the command line and that file"
 
 
 @dataclass(frozen=True)
@@ -60,23 +66,14 @@ def report(error: RRLError) -> None:
 # ---------------------------------------------------------------- rrl check
 
 
-def cell_facts(program: str | Path, cell: str | Path | None) -> tuple[Collection[str], int, tuple[float, float]]:
-    """(location names, A/D channel count, sensor range in N and Nm) of the cell a program
-    is checked against: the cell ``rrl run`` would use, read the way ``rrl run`` reads it
-    (rrl.cell.cell_for_program, rrl.files.read_user_file), so both give one answer."""
-    from rrl.cell import cell_for_program
-
-    the_cell = cell_for_program(program, cell)
-    return tuple(the_cell.locations), len(the_cell.sensor.channels), (the_cell.sensor.range_n, the_cell.sensor.range_nm)
-
-
 def _check_one(path: str, cell: str | None) -> int:
-    from rrl.lang import check, parse, read_source
+    from rrl.cell import cell_for_program
+    from rrl.lang import check_in_cell, parse, read_source
 
     source = read_source(path)
     program = parse(source)
-    locations, channels, sensor_range = cell_facts(path, cell)
-    diagnostics = check(program, locations=locations, channels=channels, sensor_range=sensor_range)
+    # The cell rrl run would use, read as rrl run reads it: both give one answer.
+    diagnostics = check_in_cell(program, cell_for_program(path, cell))
     for diag in diagnostics:
         print(render_diagnostic(diag, source), file=sys.stderr)
     return EXIT_USER_ERROR if any(d.severity == "error" for d in diagnostics) else EXIT_OK
@@ -232,6 +229,38 @@ def _stream_failure(exc: OSError) -> int:
     return EXIT_USAGE
 
 
+def write_traceback(error: BaseException) -> Path | None:
+    """The traceback of ``error`` in a new file of the temporary directory (a name of its
+    own, created exclusively: nothing of the user's is overwritten); its path, or None
+    when it cannot be written."""
+    import tempfile
+    import traceback
+
+    text = f"rrl {__version__}\nargv: {sys.argv!r}\n\n" + "".join(traceback.format_exception(error))
+    try:
+        fd, name = tempfile.mkstemp(prefix="rrl-internal-error-", suffix=".txt")
+        with os.fdopen(fd, "w", encoding="utf-8", errors="backslashreplace") as out:
+            out.write(text)
+    except OSError:
+        return None
+    return Path(name)
+
+
+def internal_error(error: Exception) -> int:
+    """Report a defect of rrl (an exception that is not an RRLError) in one line on
+    stderr, ``rrl: internal error: <type>: <message>``, with where the traceback was
+    written and where to report it; EXIT_INTERNAL_ERROR. Never a traceback on screen."""
+    message = str(error)
+    if len(message) > 300:
+        message = message[:297] + "..."
+    path = write_traceback(error)
+    where = f"the traceback is in {path}" if path is not None else "the traceback could not be written"
+    print(f"rrl: internal error: {type(error).__name__}: {message}\n"
+          f"  this is a defect of rrl, not of your program or cell; {where}: please report it to {REPORT_TO}",
+          file=sys.stderr)
+    return EXIT_INTERNAL_ERROR
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``rrl`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
     _guard_standard_streams()
@@ -254,6 +283,10 @@ def main(argv: list[str] | None = None) -> int:
         except RRLError as error:
             report(error)
             status = error.exit_code
+        except OSError:  # a standard stream that cannot be written: below
+            raise
+        except Exception as error:  # a defect of rrl: one line, no traceback (exit 3)
+            status = internal_error(error)
         # Flushed here, not at exit: a full disk or a closed pipe is then reported.
         sys.stdout.flush()
         sys.stderr.flush()

@@ -161,7 +161,7 @@ def deburr(
     """The paper's deburring run (Fig. 8) on a workpiece of ``stiffness`` N/mm."""
     cell = {"workpiece.stiffness": float(stiffness), "force.adaptive": bool(adaptive)}
     cell.update(overrides or {})
-    result = rrl.run(program, overrides=cell)
+    result = rrl.run_file(program, overrides=cell)
     rows = ftrack_rows(result, DEBURR_FTRACK_LINE)
     return result, rows, force_metrics(rows, DEBURR_FORCE_N)
 

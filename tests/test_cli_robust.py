@@ -371,3 +371,48 @@ def test_a_dangling_link_into_no_directory_names_the_link_and_its_target(
     assert main(["run", "p.rrl", "--log", "last.csv"]) == 2
     err = capsys.readouterr().err
     assert f"last.csv: links to {cell_dir.resolve() / 'gone' / 'run.csv'}, in no such directory" in err
+
+
+def test_a_defect_of_rrl_is_one_line_exit_3_and_a_traceback_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 11: an exception that is not an RRLError never shows a traceback: one line
+    names it, says where the traceback was written and where to report it; exit 3."""
+    import tempfile
+
+    from rrl.cli import EXIT_INTERNAL_ERROR, REPORT_TO
+
+    def defect(*args: object, **kwargs: object) -> None:
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr("rrl.lang.check_in_cell", defect)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    program = _write(tmp_path / "p.rrl", "HOME\n")
+    assert main(["check", str(program)]) == EXIT_INTERNAL_ERROR == 3
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    first, second = captured.err.splitlines()
+    assert first == "rrl: internal error: ZeroDivisionError: float division by zero"
+    assert "Traceback" not in captured.err
+    (written,) = tmp_path.glob("rrl-internal-error-*.txt")
+    assert f"the traceback is in {written}" in second and second.endswith(f"please report it to {REPORT_TO}")
+    text = written.read_text(encoding="utf-8")
+    assert text.startswith("rrl 0.1.0\n") and "Traceback (most recent call last):" in text
+    assert "ZeroDivisionError: float division by zero" in text and "defect" in text
+
+
+def test_a_defect_says_so_when_the_traceback_cannot_be_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import tempfile
+
+    def defect(*args: object, **kwargs: object) -> None:
+        raise KeyError("x")
+
+    monkeypatch.setattr("rrl.lang.check_in_cell", defect)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "missing"))
+    program = _write(tmp_path / "p.rrl", "HOME\n")
+    assert main(["check", str(program)]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("rrl: internal error: KeyError: 'x'\n")
+    assert "the traceback could not be written" in err and "Traceback" not in err

@@ -79,7 +79,7 @@ def test_contact_lost_by_force_names_the_threshold() -> None:
 def test_fixed_gain_bouncing_is_not_contact_lost() -> None:
     # press_adaptive with force.adaptive=false: 19 lift-offs of 10 ms each, all inside
     # the sensor filter's 20 ms time constant; the run ends normally and says it bounced
-    result = rrl.run("programs/press_adaptive.rrl", overrides={"force.adaptive": False})
+    result = rrl.run_file("programs/press_adaptive.rrl", overrides={"force.adaptive": False})
     assert result.ok, result.faults
     summary = result.ftracks[0]
     assert summary.settled_s is None and summary.contact_lost >= 10

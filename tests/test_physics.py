@@ -21,7 +21,7 @@ PRESS_FTRACK_LINE = 4
 
 @pytest.fixture(scope="module")
 def deburr() -> rrl.RunResult:
-    return rrl.run("programs/deburr.rrl")
+    return rrl.run_file("programs/deburr.rrl")
 
 
 def _ftrack_rows(result: rrl.RunResult, line: int) -> dict[str, np.ndarray]:
@@ -131,7 +131,7 @@ def test_adaptive_loop_settles_on_a_stiffer_surface() -> None:
 def test_fine_contact_sampling_agrees_with_the_default(deburr: rrl.RunResult) -> None:
     """Contact evaluated every 10 ms (default) against every plant step: the force the
     deburring run holds differs by under 1 %."""
-    fine = rrl.run("programs/deburr.rrl", overrides={"controller.fine_contact": True})
+    fine = rrl.run_file("programs/deburr.rrl", overrides={"controller.fine_contact": True})
     a, b = deburr.ftracks[0].directions[0], fine.ftracks[0].directions[0]
     assert a.mean == pytest.approx(b.mean, rel=0.01)
     assert a.rms_error == pytest.approx(b.rms_error, abs=0.5)
@@ -147,7 +147,7 @@ def test_zero_torque_loops_are_stable_without_their_rate_limit() -> None:
     that lags the turn and drove these loops unstable (E_SPEED_LIMIT 0.3 s into the
     approach)."""
     ideal = ["sensor.noise=0", "sensor.noise_torque=0", "sensor.resolution=0", "sensor.resolution_torque=0"]
-    result = rrl.run("programs/deburr.rrl", overrides=ideal + ["force.speed_limit_rot=1000", "force.adaptive=false"])
+    result = rrl.run_file("programs/deburr.rrl", overrides=ideal + ["force.speed_limit_rot=1000", "force.adaptive=false"])
     assert result.ok, result.faults
     rows = _ftrack_rows(result, 13)
     for name in ("roll", "pitch", "yaw"):

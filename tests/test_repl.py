@@ -87,7 +87,7 @@ def test_teach_save_and_rrl_run_reaches_the_taught_poses(workdir: Path) -> None:
     assert set(cell.locations) == {"1", "P1", "P2", "P3"}
     assert np.allclose(cell.tools[1].pose, [0, 345, 0, 0, 0, 0])
     assert (workdir / "taught.rrl").read_text() == "10 MOVE TO p1\n20 MOVES TO p3\n30 MOVE TO p2\n"
-    result = rrl.run(str(workdir / "taught.rrl"))
+    result = rrl.run_file(workdir / "taught.rrl")
     assert result.ok, result.faults
     x, y, z = (result.log[k] for k in ("x", "y", "z"))
     for target in (p1, p3):
@@ -290,7 +290,7 @@ def test_rrl_run_and_the_session_number_the_trace_alike_after_save(workdir: Path
         session.execute(line)
     run_in_session = session.execute("RUN")
     session.execute("SAVE steps.rrl")
-    trace = rrl.run(str(workdir / "steps.rrl")).trace
+    trace = rrl.run_file(workdir / "steps.rrl").trace
     steps_run = [row.split("line")[1].split()[0] for row in trace]
     steps_session = [row.split("line")[1].split()[0] for row in run_in_session.splitlines() if " s  line " in row]
     assert steps_run == steps_session == ["10", "20", "30", "40"]

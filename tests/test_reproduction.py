@@ -150,7 +150,7 @@ def test_stiffness_growing_in_contact_keeps_the_adaptive_loop_stable() -> None:
     """programs/stiff_contour.rrl with the stiffness rising from 1 to ~17 N/mm: the
     adaptive loop never loses contact; the fixed gain bounces."""
     over = {"workpiece.stiffness_gradient": 0.2}
-    result = rrl.run("programs/stiff_contour.rrl", overrides=over)
+    result = rrl.run_file("programs/stiff_contour.rrl", overrides=over)
     assert result.ok
     m = force_metrics(ftrack_rows(result, 9), 40.0)
     assert m.liftoffs == 0

@@ -10,7 +10,7 @@ import pytest
 
 import rrl
 from rrl.cli import main
-from rrl.errors import SourceError
+from rrl.errors import SourceError, UsageError
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESS = "APPRO TO 1 FOR 0 -10 0\nCALIBRATE FS\nFSEL 0 1 0 0 0 0\nFTRACK 0 30 0 0 0 0 UNTIL TIME 1\nDEPART FOR 0 -10 0\n"
@@ -121,3 +121,57 @@ def test_run_does_not_import_the_other_subcommands(tmp_path: Path) -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_run_text_never_reads_a_file_of_that_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 11 item 4: a program "HOME" and a file called HOME collided (rrl.run guessed
+    the string was a path). run_text runs the text, run_file reads the file, rrl.run lets
+    the type decide."""
+    monkeypatch.chdir(tmp_path)
+    _write(tmp_path, "HOME", "DELAY 0.5\n")
+    by_text = rrl.run_text("HOME")
+    assert [row.split("  ")[-1] for row in by_text.trace] == ["HOME"]
+    assert by_text.source.name == "<input>"
+    by_file = rrl.run_file("HOME")
+    assert [row.split("  ")[-1] for row in by_file.trace] == ["DELAY 0.5"]
+    assert by_file.robot_time_s == pytest.approx(0.5, abs=0.011)
+    assert [row.split("  ")[-1] for row in rrl.run("HOME").trace] == ["HOME"]
+    assert [row.split("  ")[-1] for row in rrl.run(Path("HOME")).trace] == ["DELAY 0.5"]
+    with pytest.raises(UsageError, match="no such file"):
+        rrl.run_file("missing.rrl")
+
+
+def test_one_check_for_rrl_check_rrl_run_and_the_session(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The three callers use rrl.lang.check_in_cell: a location the cell lacks is the same
+    error, with the same words, in rrl check, rrl run and the teach session's RUN."""
+    from rrl.repl.session import TeachSession
+
+    program = _write(tmp_path, "p.rrl", "MOVE TO nowhere\n")
+    assert main(["check", str(program)]) == 1
+    checked = capsys.readouterr().err
+    assert main(["run", str(program)]) == 1
+    ran = capsys.readouterr().err
+    assert "location nowhere is used but never defined" in checked and checked == ran
+    session = TeachSession()
+    session.start()
+    session.execute(f"LOAD {program}")
+    out = session.execute("RUN")
+    message = checked.splitlines()[0].split(": ", 2)[-1]
+    assert message in out and out.endswith("not run: the program has errors")
+
+
+def test_the_session_run_prints_the_summary_of_rrl_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """RUN in the teach session and rrl run print one RunResult.summary for one program."""
+    from rrl.repl.session import TeachSession
+
+    labelled = "".join(f"{n} {line}\n" for n, line in enumerate(PRESS.splitlines(), 1))  # LOAD keeps 1..5
+    program = _write(tmp_path, "press.rrl", labelled)
+    summary = rrl.run_file(program).summary()
+    assert summary.startswith("robot time ") and "FTRACK line 4: " in summary
+    assert main(["run", str(program), "--quiet"]) == 0
+    assert capsys.readouterr().out == summary + "\n"
+    session = TeachSession()
+    session.start()
+    session.execute(f"LOAD {program}")
+    out = session.execute("RUN")
+    assert out.endswith("\n" + summary)

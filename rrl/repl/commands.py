@@ -26,7 +26,7 @@ from rrl.cell import Cell, cell_for_program, default_cell, load_cell
 from rrl.control.force import DIRECTIONS, direction_to_twist
 from rrl.errors import RRLError, Source, Span, UsageError, render_diagnostic
 from rrl.files import atomic_write, read_user_file, write_temporary
-from rrl.lang import ast, check, parse, read_source
+from rrl.lang import ast, check_in_cell, parse, read_source
 from rrl.robot.pose import MM, matrix_to_pose, move_in_tool, pose_to_matrix
 from rrl.sim import motions
 from rrl.repl.journal import is_journal_or_rescue, remove_leftovers
@@ -180,29 +180,17 @@ def _run(session: TeachSession, _: None, out: Output) -> None:
         raise CommandError("the program is empty: type numbered lines or LOAD a file")
     source = session.buffer_source()
     program = parse(source)
-    c = session.controller
-    sensor = session.cell.sensor
-    diagnostics = check(program, locations=tuple(c.locations), channels=len(sensor.channels),
-                        sensor_range=(sensor.range_n, sensor.range_nm))
+    # The session's locations: the cell's and those taught at the prompt.
+    diagnostics = check_in_cell(program, session.cell, locations=session.controller.locations)
     for diag in diagnostics:
         out.add(render_diagnostic(diag, source))
     if any(d.severity == "error" for d in diagnostics):
         out.add("not run: the program has errors")
         return
     _rearm_inputs(session)
-    interpreter = session.interpreter
-    interpreter.on_trace = out.add
-    try:
-        done = session.run_on_robot(lambda: interpreter.run_program(program), source, None, out, watch=False)
-    finally:
-        interpreter.on_trace = None
-    if done:
-        c = session.controller
-        out.add(f"robot time {c.time_s:.3f} s")
-        for summary in interpreter.ftracks:
-            out.add(summary.text())
-        if c.outputs:
-            out.add("outputs: " + " ".join(f"{n}={'on' if v else 'off'}" for n, v in sorted(c.outputs.items())))
+    result = session.run_program(program, source, out)
+    if result is not None:
+        out.add(result.summary())
 
 
 def _rearm_inputs(session: TeachSession) -> None:

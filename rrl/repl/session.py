@@ -39,6 +39,7 @@ from rrl.robot.pose import matrix_to_pose
 from rrl.sim import motions
 from rrl.sim.controller import Controller, Motion, StopRequested
 from rrl.sim.interpreter import Interpreter
+from rrl.sim.run import RunResult, execute
 from rrl.repl.journal import Journal, journal_path, read_journal_safely, remove_leftovers, rescue_path
 
 MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
@@ -579,6 +580,25 @@ class TeachSession:
             c.on_tick = None
             c.stop_requested = False
         return False
+
+    def run_program(self, program: ast.Program, source: Source, out: Output) -> RunResult | None:
+        """RUN: a checked program on the session's robot, from where it stands, its trace
+        into ``out`` as it happens (rrl.sim.run.execute, as ``rrl run``); the result, or
+        None after a fault (the controlled stop is done) or a user stop."""
+        results: list[RunResult] = []
+
+        def action() -> None:
+            result = execute(program, source, self.interpreter)
+            if result.faults:  # the session's controlled stop: robot_fault
+                raise result.faults[0]
+            results.append(result)
+
+        self.interpreter.on_trace = out.add
+        try:
+            done = self.run_on_robot(action, source, None, out, watch=False)
+        finally:
+            self.interpreter.on_trace = None
+        return results[0] if done else None
 
     def _progress_watcher(self, out: Output) -> Callable[[Controller], None]:
         next_report = [PROGRESS_EVERY_S]

@@ -1,4 +1,10 @@
-"""``rrl.run``: check a program, run it on a fresh virtual controller, return the result."""
+"""``rrl.run_file`` / ``rrl.run_text``: check a program against its cell, run it on a
+fresh virtual controller, return the :class:`RunResult` (the Python API, docs/api.md).
+
+One path for every run: :func:`rrl.lang.check_in_cell` checks, :func:`execute` runs a
+checked program on an interpreter and returns the result whose :meth:`RunResult.summary`
+both ``rrl run`` and the teach session's RUN print.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +17,7 @@ import numpy as np
 from rrl.cell import Cell, cell_for_program, load_cell
 from rrl.errors import RobotFault, Source, SourceError, UsageError
 from rrl.files import replacing
-from rrl.lang import ast, read_source
-from rrl.lang.checker import check
+from rrl.lang import ast, check_in_cell, read_source
 from rrl.lang.parser import parse
 from rrl.sim.controller import LOG_COLUMNS, Controller
 from rrl.sim.interpreter import FtrackSummary, Interpreter
@@ -37,6 +42,8 @@ class RunResult:
         return not self.faults
 
     def summary(self) -> str:
+        """Robot time, one line per FTRACK, the output signals set: what ``rrl run`` and
+        the teach session's RUN print after the trace."""
         rows = [f"robot time {self.robot_time_s:.3f} s"]
         rows += [f.text() for f in self.ftracks]
         if self.outputs:
@@ -45,56 +52,22 @@ class RunResult:
 
 
 def load_program(source: Source, cell: Cell) -> ast.Program:
-    """Parse and check; raise SourceError with every error (warnings are dropped here)."""
+    """Parse and check against ``cell`` (rrl.lang.check_in_cell); raise SourceError with
+    every error (warnings are dropped here)."""
     program = parse(source)
-    diagnostics = check(program, locations=tuple(cell.locations), channels=len(cell.sensor.channels),
-                        sensor_range=(cell.sensor.range_n, cell.sensor.range_nm))
+    diagnostics = check_in_cell(program, cell)
     if any(d.severity == "error" for d in diagnostics):
         raise SourceError(source, diagnostics)
     return program
 
 
-def run(
-    source_or_path: str | Path | Source,
-    cell: Cell | str | Path | None = None,
-    overrides: Mapping[str, Any] | Iterable[str] | None = None,
-    *,
-    on_trace: Callable[[str], None] | None = None,
-) -> RunResult:
-    """Run an RRL program on the virtual RIKO 106.
-
-    ``source_or_path``: a Path, a Source, or a string: a string with no newline that names
-    an existing file or ends in ``.rrl`` is a path (a missing one is a UsageError), any
-    other string is program text. ``cell``: a Cell, a cell file path, or
-    None for ``P.cell.toml`` beside the program / the built-in cell. ``overrides``: dotted
-    cell keys, e.g. ``{"workpiece.stiffness": 4}`` or ``["workpiece.stiffness=4"]``.
-    A program that fails the check raises SourceError; robot faults are returned in
-    ``result.faults`` (the log is kept up to the fault).
-    """
-    path: Path | None = None
-    if isinstance(source_or_path, Source):
-        source = source_or_path
-    elif isinstance(source_or_path, Path) or (
-        "\n" not in source_or_path and (source_or_path.endswith(".rrl") or Path(source_or_path).is_file())
-    ):
-        path = Path(source_or_path)
-        source = read_source(path)
-    else:
-        source = Source("<input>", source_or_path)
-    items: list[Any] = []
-    if overrides is not None:
-        items = list(overrides.items()) if isinstance(overrides, Mapping) else list(overrides)
-    if isinstance(cell, Cell):
-        if items:
-            raise UsageError("give overrides with a cell path, not with a Cell object")
-        the_cell = cell
-    elif cell is not None:
-        the_cell = load_cell(cell, items)
-    else:
-        the_cell = cell_for_program(path, None, items)
-    program = load_program(source, the_cell)
-    controller = Controller(the_cell)
-    interpreter = Interpreter(controller, on_trace=on_trace)
+def execute(program: ast.Program, source: Source, interpreter: Interpreter) -> RunResult:
+    """Run a checked ``program`` with ``interpreter`` on its controller, from wherever the
+    robot is; the result. A robot fault ends the run and is returned in ``faults``,
+    located in ``source`` (the controlled stop after it is the caller's: ``rrl run``
+    ends, the teach session restarts its controller). The one place a run becomes a
+    :class:`RunResult`: ``rrl run`` and the teach session's RUN print its summary."""
+    controller = interpreter.c
     faults: list[RobotFault] = []
     try:
         interpreter.run_program(program)
@@ -102,14 +75,90 @@ def run(
         faults.append(fault if fault.source is not None else fault.located(source, None))
     return RunResult(
         source=source,
-        cell=the_cell,
+        cell=controller.cell,
         log=controller.log_arrays(),
-        trace=interpreter.trace,
+        trace=list(interpreter.trace),
         faults=faults,
-        ftracks=interpreter.ftracks,
+        ftracks=list(interpreter.ftracks),
         outputs=dict(controller.outputs),
         robot_time_s=controller.time_s,
     )
+
+
+Overrides = Mapping[str, Any] | Iterable[str] | None
+
+
+def _cell(cell: Cell | str | Path | None, overrides: Overrides, program: Path | None) -> Cell:
+    """The cell of a run: a Cell as given, a cell file, or the program's (P.cell.toml
+    beside it, else the built-in cell), with ``overrides`` laid over a file's."""
+    items: list[Any] = []
+    if overrides is not None:
+        items = list(overrides.items()) if isinstance(overrides, Mapping) else list(overrides)
+    if isinstance(cell, Cell):
+        if items:
+            raise UsageError("give overrides with a cell path, not with a Cell object")
+        return cell
+    if cell is not None:
+        return load_cell(cell, items)
+    return cell_for_program(program, None, items)
+
+
+def _run(source: Source, the_cell: Cell, on_trace: Callable[[str], None] | None) -> RunResult:
+    program = load_program(source, the_cell)
+    return execute(program, source, Interpreter(Controller(the_cell), on_trace=on_trace))
+
+
+def run_file(
+    path: str | Path,
+    cell: Cell | str | Path | None = None,
+    overrides: Overrides = None,
+    *,
+    on_trace: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Run the RRL program in file ``path`` on a fresh virtual RIKO 106 (what ``rrl run
+    FILE`` does). ``cell``: a Cell, a cell file path, or None for ``P.cell.toml`` beside
+    the program, else the built-in cell. ``overrides``: dotted cell keys, e.g.
+    ``{"workpiece.stiffness": 4}`` or ``["workpiece.stiffness=4"]``. ``on_trace``: called
+    with each trace line as it happens. A file that cannot be read raises UsageError, a
+    program that fails the check SourceError; robot faults are returned in
+    ``result.faults`` (the log is kept up to the fault). docs/api.md.
+    """
+    source = read_source(path)
+    return _run(source, _cell(cell, overrides, Path(path)), on_trace)
+
+
+def run_text(
+    text: str | Source,
+    cell: Cell | str | Path | None = None,
+    overrides: Overrides = None,
+    *,
+    name: str = "<input>",
+    on_trace: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Run the RRL program ``text`` (or a :class:`~rrl.errors.Source`) on a fresh virtual
+    RIKO 106; messages name it ``name``. A string is always program text, never a file
+    name: ``run_text("HOME")`` moves the robot home (:func:`run_file` reads a file).
+    ``cell`` is a Cell or a cell file path; None is the built-in cell. The rest as for
+    :func:`run_file`."""
+    source = text if isinstance(text, Source) else Source(name, text)
+    return _run(source, _cell(cell, overrides, None), on_trace)
+
+
+def run(
+    program: str | Path | Source,
+    cell: Cell | str | Path | None = None,
+    overrides: Overrides = None,
+    *,
+    on_trace: Callable[[str], None] | None = None,
+) -> RunResult:
+    """``run_file`` for a :class:`~pathlib.Path`, ``run_text`` for a string or a Source.
+
+    The type decides, never the string: a string is program text even when a file of that
+    name exists (a program ``HOME`` and a file called ``HOME`` once collided). Give a
+    file name as a Path, or call :func:`run_file`."""
+    if isinstance(program, Path):
+        return run_file(program, cell, overrides, on_trace=on_trace)
+    return run_text(program, cell, overrides, on_trace=on_trace)
 
 
 def write_log_csv(result: RunResult, path: str | Path) -> None:

@@ -116,15 +116,14 @@ def _not_written(target: OutputTarget, what: str, error: RRLError | OSError) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from rrl.sim.run import run as run_program
-    from rrl.sim.run import write_log_csv
+    from rrl.sim.run import run_file, write_log_csv
 
     log, plot = check_targets(args)
     trace = _Trace(sys.stdout, keep_running=log is not None or plot is not None)
     from rrl.cell import command_line_overrides  # errors name the layer "--set"
 
     overrides = command_line_overrides(args.overrides)
-    result = run_program(Path(args.file), args.cell, overrides, on_trace=None if args.quiet else trace.line)
+    result = run_file(args.file, args.cell, overrides, on_trace=None if args.quiet else trace.line)
     # The log and the plot are written also after a fault: they show what led to it.
     not_written: list[RRLError] = []
     writers: list[tuple[OutputTarget | None, str, Callable[[OutputTarget], None]]] = [
