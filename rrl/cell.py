@@ -23,12 +23,15 @@ import math
 import numbers
 import re
 import tomllib
+
+import tomlkit
+import tomlkit.exceptions
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Mapping, NamedTuple
 
-from rrl.errors import ConfigError, UsageError
+from rrl.errors import ConfigError, RRLError, UsageError
 from rrl.files import read_user_file
 from rrl.lang.parser import KEYWORDS
 
@@ -859,3 +862,201 @@ def cell_for_program(
     read by :func:`load_cell`. Callers make no checks of their own on the path, so both
     commands say the same about a missing file, a directory or /dev/null."""
     return load_cell(cell_path_for(program, cell), overrides)
+
+
+# ------------------------------------------------------------------ writing a cell (SAVE)
+
+#: Decimals a taught location keeps in the cell file: those of a pose in a program
+#: (rrl/repl/session.py, exact_number): 1 um and 1 udeg, below the robot's repeatability.
+LOCATION_DECIMALS = 6
+
+
+def _pose_number(value: float) -> str:
+    text = f"{round(float(value), LOCATION_DECIMALS) + 0.0:.{LOCATION_DECIMALS}f}".rstrip("0").rstrip(".")
+    return "0" if text in ("", "-0") else text
+
+
+def _pose_item(pose: Iterable[float]) -> Any:
+    """A location's TOML array, its numbers written as a program writes them (450, not 450.0)."""
+    return tomlkit.parse(f"v = [{', '.join(_pose_number(v) for v in pose)}]\n")["v"]
+
+
+def _differences(data: Mapping[str, Any], default: Mapping[str, Any]) -> dict[str, Any]:
+    """The keys of ``data`` whose values differ from ``default`` (tables compared key by key)."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        base = default.get(key)
+        if isinstance(value, dict) and isinstance(base, dict):
+            sub = _differences(value, base)
+            if sub:
+                out[key] = sub
+        elif value != base:
+            out[key] = value
+    return out
+
+
+def _fresh_cell(settings: Mapping[str, Any], default: Mapping[str, Any], tools: Mapping[int, Mapping[str, Any]],
+                locations: Mapping[str, Iterable[float]], header: list[str]) -> Any:  # fmt: skip
+    """A new cell document: the settings that differ from the built-in cell, every tool and
+    every location, in the built-in cell's order of sections."""
+    doc = tomlkit.document()
+    for line in header:
+        doc.add(tomlkit.comment(line))
+    diff = _differences(settings, default)
+    for key, value in diff.items():
+        if not isinstance(value, dict):
+            doc.add(key, value)
+    for key in default:
+        if key == "tools":
+            tables = tomlkit.table(is_super_table=True)
+            for number, table in tools.items():
+                tables.add(str(number), tomlkit.item(dict(table)))
+            doc.add(tomlkit.nl())
+            doc.add("tools", tables)
+        elif key == "locations":
+            places = tomlkit.table()
+            for name, pose in locations.items():
+                places.add(name, _pose_item(pose))
+            doc.add(tomlkit.nl())
+            doc.add("locations", places)
+        elif isinstance(diff.get(key), dict):
+            doc.add(tomlkit.nl())
+            doc.add(key, diff[key])
+    return doc
+
+
+def _matching_key(table: Any, canonical: str, section: str) -> str | None:
+    """The key of ``table`` as the user wrote it that names ``canonical`` (``01`` is 1, ``p`` is P)."""
+    for written in table:
+        name = str(_tool_number(written, "")) if section == "tools" else _location_name(written, "")
+        if name == canonical:
+            return str(written)
+    return None
+
+
+def _append_in_place(table: Any, key: str, item: Any) -> None:
+    """Add ``key`` after the last key of ``table``: tomlkit's add puts it after the blank
+    lines and comments that end the table, which belong to the next one."""
+    container = getattr(table, "value", None)
+    body = getattr(container, "body", None)
+    insert_at = getattr(container, "_insert_at", None)  # tomlkit has no public insert
+    keyed = [i for i, (k, _) in enumerate(body or []) if k is not None]
+    if insert_at is None or not keyed:
+        table.add(key, item)
+        return
+    insert_at(keyed[-1] + 1, key, item)
+
+
+def _update_cell(doc: Any, settings: Mapping[str, Any], default: Mapping[str, Any],
+                 tools: Mapping[int, Mapping[str, Any]], locations: Mapping[str, Iterable[float]]) -> None:  # fmt: skip
+    """Bring the user's cell document to the session's values, changing only what differs:
+    their comments, order and number spelling stay where the value stays."""
+
+    def sync(table: Any, values: Mapping[str, Any], defaults: Mapping[str, Any]) -> None:
+        for key, value in values.items():
+            if isinstance(value, dict):
+                if key in table:
+                    sync(table[key], value, defaults.get(key, {}))
+                elif _differences(value, defaults.get(key, {})):
+                    table[key] = _differences(value, defaults.get(key, {}))
+            elif key in table:
+                if table[key].unwrap() != value:
+                    table[key] = value
+            elif value != defaults.get(key):
+                table[key] = value
+
+    sync(doc, {k: v for k, v in settings.items()}, default)
+    if "tools" not in doc:
+        doc["tools"] = tomlkit.table(is_super_table=True)
+    template = default["tools"]["1"]
+    kept_tools = set()
+    for number, table in tools.items():
+        written = _matching_key(doc["tools"], str(number), "tools")
+        if written is None and dict(table) == default["tools"].get(str(number)):
+            continue  # the built-in cell's tool, untouched: the file need not repeat it
+        if written is None:
+            doc["tools"][str(number)] = dict(table)
+            kept_tools.add(str(number))
+        else:
+            sync(doc["tools"][written], table, template)
+            kept_tools.add(written)
+    for written in [k for k in doc["tools"] if k not in kept_tools]:
+        del doc["tools"][written]
+    if "locations" not in doc:
+        doc["locations"] = tomlkit.table()
+    places = doc["locations"]
+    built_in = {_location_name(k, ""): v for k, v in default["locations"].items()}
+    kept = set()
+    for name, pose in locations.items():
+        written = _matching_key(places, name, "locations")
+        item = _pose_item(pose)
+        if written is None and built_in.get(name) == item.unwrap():
+            continue  # the built-in cell's location, untouched
+        if written is None:
+            _append_in_place(places, name, item)
+            kept.add(name)
+        else:
+            if places[written].unwrap() != item.unwrap():
+                places[written] = item
+            kept.add(written)
+    for written in [k for k in places if k not in kept]:
+        del places[written]
+
+
+def _meaning(text: str) -> dict[str, Any]:
+    """The merged tree a cell text gives over the built-in cell (for comparing two texts)."""
+    tree = _default_tree()
+    _merge(tree, tomllib.loads(text), _RANK_FILE, "", _Origins(), template=copy.deepcopy(tree["tools"]["1"]))
+    return tree
+
+
+def _user_cell_text(cell: Cell, program: Path) -> str | None:
+    """The text of the user's cell file a SAVE of ``program`` writes over, else of the file
+    the session's cell came from; None when neither is a readable cell file."""
+    for path in (cell_path_for(program), None if cell.source == DEFAULT_CELL_NAME else Path(cell.source)):
+        if path is None or not path.is_file():
+            continue
+        try:
+            return read_user_file(path, "cell file").decode("utf-8-sig")
+        except (RRLError, UnicodeDecodeError):
+            continue  # not readable as a cell: SAVE writes a new one, as over a missing file
+    return None
+
+
+def cell_toml(cell: Cell, locations: Mapping[str, Iterable[float]], tools: Mapping[int, Mapping[str, Any]],
+              program: Path) -> str:  # fmt: skip
+    """The cell file the teach session's SAVE writes beside ``program``: the settings of
+    ``cell``, every tool of ``tools`` (tables of the cell file's keys) and every location
+    of ``locations`` (mm, deg).
+
+    Over a cell file the user wrote (the one beside ``program``, else the one the session's
+    cell came from) the user's text is kept — comments, order, the spelling of keys and
+    numbers — and only what differs is changed, added or removed, as a text editor would.
+    Without one, or when it cannot be kept (a layout tomlkit cannot change in place), a new
+    file: the settings that differ from the built-in cell, every tool and every location."""
+    return cell_text(cell, locations, tools, program, _user_cell_text(cell, program))
+
+
+def cell_text(cell: Cell, locations: Mapping[str, Iterable[float]], tools: Mapping[int, Mapping[str, Any]],
+              program: Path, existing: str | None) -> str:  # fmt: skip
+    """:func:`cell_toml` over the given text of the user's cell (None: a new file)."""
+    default = _default_tree()
+    settings = {k: v for k, v in cell.data.items() if k not in _OPEN_TABLES}
+    header = [
+        f"Cell of {program.name}, written by rrl repl SAVE: the settings of the session's cell",
+        f"({cell.source}) that differ from the built-in cell, every tool and every location",
+        "the session knows (mm, deg). See docs/cell.md.",
+    ]
+    fresh = tomlkit.dumps(_fresh_cell(settings, default, tools, locations, header))
+    if existing is None:
+        return fresh
+    try:
+        doc = tomlkit.parse(existing)
+        _update_cell(doc, settings, default, tools, locations)
+        kept = tomlkit.dumps(doc)
+        if _meaning(kept) == _meaning(fresh):  # the kept file says what the session holds
+            return kept
+    except (tomlkit.exceptions.TOMLKitError, tomllib.TOMLDecodeError, ConfigError, TypeError, ValueError,
+            KeyError, AttributeError):  # fmt: skip
+        pass  # a layout tomlkit cannot change in place (dotted keys, inline tables): a new file
+    return fresh

@@ -3,6 +3,7 @@ the key and what is allowed."""
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -454,3 +455,72 @@ def test_the_sensors_own_defaults_are_the_cells() -> None:
     cell = default_cell()
     assert SensorParams().channels == cell.sensor.channels == ("fy", "mx", "mz")
     assert SensorParams().cross_coupling == cell.sensor.cross_coupling == 0.002
+
+
+# ------------------------------------------------------------------ writing a cell (SAVE)
+
+_USER_CELL = """\
+# job.cell.toml: the deburring task on a stiffer part   (the user's own words)
+seed = 7   # a noise stream we know
+
+[workpiece]    # measured 2026-11-30
+stiffness = 4.0    # N/mm, from the press test
+
+[locations]
+# the start of the edge
+start = [450.0, 0.0, 300.0, -90.0, 0.0, 0.0]   # on the surface
+
+# the tool as mounted today
+[tools.1]
+mass = 2.5   # kg, with the new spindle
+"""
+
+
+def test_save_over_a_users_cell_keeps_its_comments_and_adds_the_taught_location(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rrl.repl.commands import known_locations
+    from rrl.repl.session import TeachSession
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "job.rrl").write_text("10 MOVE TO start\n")
+    (tmp_path / "job.cell.toml").write_text(_USER_CELL)
+    session = TeachSession("job.rrl")
+    session.start()
+    session.execute("JOG Z 40")
+    session.execute("HERE above")
+    assert session.execute("SAVE").startswith("saved job.rrl")
+    text = (tmp_path / "job.cell.toml").read_text()
+    assert text.startswith(_USER_CELL.split("\n# the tool as mounted today")[0])  # every line up to the new one
+    # the new location after the last one, before the comment that introduces the next table
+    assert re.search(r"\nABOVE = \[[-0-9., ]+\]\n\n# the tool as mounted today\n\[tools\.1\]\n", text)
+    assert "mass = 2.5   # kg, with the new spindle" in text
+    saved = load_cell(tmp_path / "job.cell.toml")
+    assert saved.locations["ABOVE"] == pytest.approx(known_locations(session)["ABOVE"], abs=1e-6)
+    assert (saved.seed, saved.workpiece.stiffness_n_per_mm, saved.tools[1].mass_kg) == (7, 4.0, 2.5)
+
+
+def test_a_changed_value_is_written_in_place_and_its_comment_stays(tmp_path: Path) -> None:
+    from rrl.cell import cell_toml
+
+    path = tmp_path / "job.cell.toml"
+    path.write_text(_USER_CELL)
+    cell = load_cell(path, [("workpiece.stiffness", 2.5)])
+    tools = {int(n): t for n, t in cell.data["tools"].items()}
+    text = cell_toml(cell, dict(cell.locations), tools, tmp_path / "job.rrl")
+    assert "stiffness = 2.5    # N/mm, from the press test\n" in text
+    assert text.replace("stiffness = 2.5 ", "stiffness = 4.0 ") == _USER_CELL  # nothing else changed
+
+
+def test_a_new_cell_holds_what_differs_from_the_built_in_one_every_tool_and_location(tmp_path: Path) -> None:
+    from rrl.cell import cell_toml
+
+    cell = load_cell(None, [("workpiece.stiffness", 4), ("locations.p", [1.5, 2, 3, 0, 0, 0])])
+    tools = {int(n): t for n, t in cell.data["tools"].items()}
+    text = cell_toml(cell, dict(cell.locations), tools, tmp_path / "new.rrl")
+    assert tomllib.loads(text) == {
+        "tools": {"1": default_cell().data["tools"]["1"]},
+        "locations": {"1": [450, 0, 300, -90, 0, 0], "P": [1.5, 2, 3, 0, 0, 0]},
+        "workpiece": {"stiffness": 4},
+    }
+    assert text.startswith("# Cell of new.rrl, written by rrl repl SAVE")

@@ -22,7 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from rrl.cell import Cell, cell_for_program, default_cell, load_cell
+from rrl.cell import Cell, cell_for_program, cell_toml, load_cell
 from rrl.control.force import DIRECTIONS, direction_to_twist
 from rrl.errors import RRLError, Source, Span, UsageError, render_diagnostic
 from rrl.files import atomic_write, read_user_file, write_temporary
@@ -31,7 +31,7 @@ from rrl.robot.pose import MM, matrix_to_pose, move_in_tool, pose_to_matrix
 from rrl.sim import motions
 from rrl.repl.journal import is_journal_or_rescue, remove_leftovers
 from rrl.repl.session import (
-    MAX_LINE, CommandError, Output, TeachSession, exact_number, fmt, location_sort_key,
+    MAX_LINE, CommandError, Output, TeachSession, fmt, location_sort_key,
 )
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
@@ -448,99 +448,6 @@ def known_tools(session: TeachSession) -> dict[int, dict[str, Any]]:
         table = tools.setdefault(number, copy.deepcopy(raw.get("1", next(iter(raw.values())))))
         table["pose"] = [float(v) for v in matrix_to_pose(T)]
     return dict(sorted(tools.items()))
-
-
-_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
-
-
-def _key(name: str) -> str:
-    return name if _BARE_KEY.fullmatch(name) else json.dumps(name)
-
-
-def _toml(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_toml(v)}" for k, v in value.items()) + " }"
-    raise TypeError(f"cannot write {value!r} as TOML")
-
-
-def _difference(data: dict[str, Any], default: dict[str, Any]) -> dict[str, Any]:
-    """The keys of ``data`` whose values differ from ``default`` (tables compared key by key)."""
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        base = default.get(key)
-        if isinstance(value, dict) and isinstance(base, dict):
-            sub = _difference(value, base)
-            if sub:
-                out[key] = sub
-        elif value != base:
-            out[key] = value
-    return out
-
-
-def _is_table_array(value: Any) -> bool:
-    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
-
-
-def _table(name: str, table: dict[str, Any], rows: list[str]) -> None:
-    nested = []
-    scalars = [(k, v) for k, v in table.items() if not (isinstance(v, dict) or _is_table_array(v))]
-    if scalars or not table:
-        rows.append("")
-        rows.append(f"[{name}]")
-    for key, value in table.items():
-        if isinstance(value, dict) or _is_table_array(value):
-            nested.append((key, value))
-        else:
-            rows.append(f"{_key(key)} = {_toml(value)}")
-    for key, value in nested:
-        if isinstance(value, dict):
-            _table(f"{name}.{_key(key)}", value, rows)
-        else:
-            for entry in value:
-                rows.append("")
-                rows.append(f"[[{name}.{_key(key)}]]")
-                rows.extend(f"{_key(k)} = {_toml(v)}" for k, v in entry.items())
-
-
-def cell_toml(cell: Cell, locations: dict[str, tuple[float, ...]], tools: dict[int, dict[str, Any]],
-              program: Path) -> str:
-    """The cell file SAVE writes beside ``program``: the keys of the session's cell that
-    differ from the built-in cell, every tool, and every location the session knows."""
-    default = default_cell().data
-    diff = _difference({k: v for k, v in cell.data.items() if k not in ("tools", "locations")}, dict(default))
-    rows = [
-        f"# Cell of {program.name}, written by rrl repl SAVE: the settings of the session's cell",
-        f"# ({cell.source}) that differ from the built-in cell, every tool and every location",
-        "# the session knows (mm, deg). See docs/cell.md.",
-    ]
-    for key, value in diff.items():
-        if not isinstance(value, dict):
-            rows.append(f"{_key(key)} = {_toml(value)}")
-    for key in default:
-        if key == "tools":
-            for number, table in tools.items():
-                _table(f"tools.{number}", table, rows)
-        elif key == "locations":
-            rows.append("")
-            rows.append("[locations]")
-            for name, pose in locations.items():
-                rows.append(f"{_key(name)} = [{', '.join(exact_number(v) for v in pose)}]")
-        elif isinstance(diff.get(key), dict):
-            _table(_key(key), diff[key], rows)
-    for key, value in diff.items():  # tables the built-in cell does not have (none today)
-        if key not in default and isinstance(value, dict):
-            _table(_key(key), value, rows)
-    return "\n".join(rows) + "\n"
 
 
 # ------------------------------------------------------------------ teaching commands
