@@ -294,3 +294,84 @@ def test_rrl_run_and_the_session_number_the_trace_alike_after_save(workdir: Path
     steps_run = [row.split("line")[1].split()[0] for row in trace]
     steps_session = [row.split("line")[1].split()[0] for row in run_in_session.splitlines() if " s  line " in row]
     assert steps_run == steps_session == ["10", "20", "30", "40"]
+
+
+# ------------------------------------------------------------------ HELP as package data
+
+
+def test_help_text_is_docs_language_md_installed_as_package_data() -> None:
+    """Issue 11 item 5: HELP reads its text as package data, and that text is
+    docs/language.md itself (rrl/data/language.md links to it): one statement reference."""
+    from rrl.repl import commands
+
+    packaged = ROOT / "rrl" / "data" / "language.md"
+    assert packaged.is_symlink() and packaged.resolve() == (ROOT / "docs" / "language.md").resolve()
+    text = (ROOT / "docs" / "language.md").read_text(encoding="utf-8")
+    assert commands.language_text() == text
+    sections = commands.language_sections(text)
+    assert {"FTRACK", "MOVE", "ASSIGNMENT"} <= set(sections)
+    session = TeachSession()
+    session.start()
+    assert session.execute("HELP FTRACK") == sections["FTRACK"]
+
+
+def test_help_without_its_text_says_how_to_get_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rrl.repl import commands
+
+    monkeypatch.setattr(commands, "HELP_TEXT", "data/no-such-file.md")
+    session = TeachSession()
+    session.start()
+    out = session.execute("HELP MOVE")
+    assert "no help text: rrl/data/no-such-file.md is missing from this installation of rrl" in out
+    assert "reinstall it (pip install rrl)" in out
+    assert "(not available: rrl/data/no-such-file.md is missing" in session.execute("HELP")
+
+
+WHEEL_SKIP = "RRL_SKIP_WHEEL_TEST"
+
+
+@pytest.mark.skipif(os.environ.get(WHEEL_SKIP) == "1", reason=f"{WHEEL_SKIP}=1")
+def test_help_text_of_a_wheel_installed_in_a_fresh_venv(tmp_path: Path) -> None:
+    """The way a user meets it: `pip install .` builds a wheel; installed (not editable)
+    into a fresh venv away from the source tree, HELP prints the statement reference.
+    Skipped where pip cannot build a wheel offline (no `wheel` package for setuptools < 70.1),
+    or with RRL_SKIP_WHEEL_TEST=1."""
+    import subprocess
+    import sysconfig
+
+    source = tmp_path / "src"  # a copy: building in the tree would leave build/ and egg-info there
+    shutil.copytree(ROOT / "rrl", source / "rrl", symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
+    (source / "docs").mkdir()
+    for name in ("pyproject.toml", "README.md", "docs/language.md"):
+        shutil.copy2(ROOT / name, source / name)
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
+    built = subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q", str(source),
+                            "-w", str(tmp_path / "wheels")], capture_output=True, text=True, timeout=300)
+    if built.returncode != 0 and ("bdist_wheel" in built.stderr or "No module named pip" in built.stderr):
+        pytest.skip(f"pip cannot build a wheel here: {built.stderr.strip().splitlines()[-1]}")
+    assert built.returncode == 0, built.stderr
+    (wheel,) = (tmp_path / "wheels").glob("rrl-*.whl")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    python = venv / "bin" / "python"
+    installed = subprocess.run([*pip, "--python", str(python), "install", "--no-deps", "--no-index", "-q",
+                                str(wheel)], capture_output=True, text=True, timeout=300)
+    assert installed.returncode == 0, installed.stderr
+    # rrl's dependencies come from the test environment; rrl itself from the wheel.
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    # (a site directory, so the .pth files of the dependencies, Pinocchio's, are read too)
+    deps = f"import site; site.addsitedir({sysconfig.get_path('purelib')!r})\n"
+    (Path(site) / "zz_deps.pth").write_text(deps, encoding="utf-8")
+    script = ("import rrl, sys; from rrl.repl.session import TeachSession; s = TeachSession(); s.start(); "
+              "print(rrl.__file__); print(s.execute('HELP FTRACK'))")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    ran = subprocess.run([str(python), "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert ran.returncode == 0, ran.stderr
+    where, help_text = ran.stdout.split("\n", 1)
+    assert Path(where).is_relative_to(venv)
+    from rrl.repl import commands
+
+    expected = commands.language_sections((ROOT / "docs" / "language.md").read_text(encoding="utf-8"))["FTRACK"]
+    assert help_text.rstrip("\n") == expected

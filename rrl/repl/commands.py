@@ -17,6 +17,7 @@ import os
 import re
 import unicodedata
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
@@ -34,8 +35,10 @@ from rrl.repl.session import (
     MAX_LINE, CommandError, Output, TeachSession, fmt, location_sort_key,
 )
 
-DOCS = Path(__file__).resolve().parents[2] / "docs"
-LANGUAGE_MD = DOCS / "language.md"
+#: The statement reference HELP prints, as package data of rrl: docs/language.md itself,
+#: which rrl/data/language.md links to in the source tree (one text; setuptools copies the
+#: file into the wheel and the sdist, so a plain ``pip install .`` has it).
+HELP_TEXT = "data/language.md"
 JOINT_AXES = tuple(f"J{i}" for i in range(1, 7))
 JOG_AXES = tuple(d.upper() for d in DIRECTIONS) + JOINT_AXES
 
@@ -532,13 +535,21 @@ def _exit(session: TeachSession, _: None, out: Output) -> None:
 # ------------------------------------------------------------------ HELP
 
 
-def language_sections(path: Path = LANGUAGE_MD) -> dict[str, str]:
-    """The ``### KEYWORD`` sections under ``## Statements`` of docs/language.md, keyed by
-    the upper-case heading, as plain text (backticks removed)."""
+def language_text() -> str | None:
+    """The statement reference (docs/language.md) as installed with rrl; None if missing."""
+    try:
+        return resources.files("rrl").joinpath(HELP_TEXT).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def language_sections(text: str) -> dict[str, str]:
+    """The ``### KEYWORD`` sections under ``## Statements`` of docs/language.md's ``text``,
+    keyed by the upper-case heading, as plain text (backticks removed)."""
     sections: dict[str, list[str]] = {}
     current: list[str] | None = None
     in_statements = False
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for line in text.splitlines():
         if line.startswith("## "):
             in_statements = line[3:].strip() == "Statements"
             current = None
@@ -550,10 +561,13 @@ def language_sections(path: Path = LANGUAGE_MD) -> dict[str, str]:
 
 
 def _help_sections() -> dict[str, str] | None:
-    try:
-        return language_sections()
-    except OSError:
-        return None
+    text = language_text()
+    return None if text is None else language_sections(text)
+
+
+def no_help_text() -> str:
+    """Why HELP has no statement reference, and what to do."""
+    return f"rrl/{HELP_TEXT} is missing from this installation of rrl: reinstall it (pip install rrl)"
 
 
 def _help(session: TeachSession, topic: tuple[str, int] | None, out: Output) -> None:
@@ -561,7 +575,7 @@ def _help(session: TeachSession, topic: tuple[str, int] | None, out: Output) -> 
     if topic is None:
         out.add("RRL statements (HELP name for one; the text of docs/language.md):")
         if sections is None:
-            out.add(f"  (not available: {LANGUAGE_MD} is not installed)")
+            out.add(f"  (not available: {no_help_text()})")
         else:
             out.add("  " + " ".join(sections))
         out.add("monitor commands:")
@@ -581,7 +595,7 @@ def _help(session: TeachSession, topic: tuple[str, int] | None, out: Output) -> 
         out.add(f"{command.usage}\n\n{command.summary}")
         return
     if sections is None:
-        raise CommandError(f"no help text: {LANGUAGE_MD} is not installed", column)
+        raise CommandError(f"no help text: {no_help_text()}", column)
     if key in sections:
         out.add(sections[key])
         return
