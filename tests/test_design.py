@@ -19,7 +19,7 @@ from rrl.errors import UsageError
 
 
 def polys(**kw):
-    return fd._open_loop_polys(kw.get("delay_samples"), kw.get("model", "physical"), kw.get("pi_zero", 0.997),
+    return fd.open_loop_polys(kw.get("delay_samples"), kw.get("model", "physical"), kw.get("pi_zero", 0.997),
                                None, 0.01, kw.get("filter_pole_rad_s"))
 
 
@@ -50,7 +50,7 @@ def test_paper_model_reproduces_printed_root_locus():
                                 {"delay_samples": 4}, {"pi_zero": CELL_PI_ZERO}])
 def test_critical_gain_is_marginal(kw):
     num, den = polys(**kw)
-    crit = fd._critical_gain(num, den)
+    crit = fd.critical_loop_gain(num, den)
     assert abs(max_pole(num, den, crit) - 1.0) < 1e-6
     assert max_pole(num, den, crit * (1 - 1e-3)) < 1.0
     assert max_pole(num, den, crit * (1 + 1e-3)) > 1.0
@@ -291,3 +291,134 @@ def test_model_table_updates_block(tmp_path):
     assert "0.9521, 0.4948, 0.0102, -0.0083" in text
     dp = fd.design_force_loop(model="paper")
     assert f"| {dp.critical_loop_gain:.2f} (printed-G units) | {dp.design_loop_gain:.2f} (printed-G units) |" in text
+
+
+# --- start-up: the designer without scipy.signal and scipy.optimize (issue 11, item 7) ---
+
+
+def _plant_state_space(filter_pole_rad_s: float):
+    """The designer's continuous plant (hold input to filtered position), as it builds it."""
+    from rrl.control.servo import position_loop_ss
+
+    a_cl, b_cl, c_cl = position_loop_ss(paper_joint3())
+    if not math.isfinite(filter_pole_rad_s):
+        return a_cl, b_cl[:, None], c_cl[None, :], np.zeros((1, 1))
+    a = np.zeros((4, 4))
+    a[:3, :3] = a_cl
+    a[3, :3] = filter_pole_rad_s * c_cl
+    a[3, 3] = -filter_pole_rad_s
+    return a, np.r_[b_cl, 0.0][:, None], np.array([[0.0, 0.0, 0.0, 1.0]]), np.zeros((1, 1))
+
+
+def _random_systems(count: int):
+    rng = np.random.default_rng(11)
+    for n in range(count):
+        size = 2 + n % 4
+        a = rng.normal(size=(size, size)) - 2.0 * np.eye(size)
+        yield a, rng.normal(size=(size, 1)), rng.normal(size=(1, size)), rng.normal(size=(1, 1))
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.0016, 0.3])
+def test_first_order_hold_and_ss_to_tf_are_scipy_signal_to_the_bit(dt):
+    systems = [_plant_state_space(50.0), _plant_state_space(70.0), _plant_state_space(math.inf)]
+    for a, b, c, d in systems + list(_random_systems(8)):
+        ours = fd.first_order_hold(a, b, c, d, dt)
+        theirs = signal.cont2discrete((a, b, c, d), dt, method="foh")[:4]
+        for mine, scipys in zip(ours, theirs):
+            assert mine.shape == scipys.shape and np.array_equal(mine, scipys)
+        num, den = fd.ss_to_tf(*ours)
+        s_num, s_den = signal.ss2tf(*theirs)
+        assert np.array_equal(num, s_num[0]) and np.array_equal(den, s_den)
+
+
+def _brent_cases():
+    num, den = polys(pi_zero=0.997)
+
+    def imag_of_loop(w: float) -> float:
+        z = np.exp(1j * np.asarray(w))
+        return float((np.polyval(num, z) / np.polyval(den, z)).imag)
+
+    crit = fd.critical_loop_gain(num, den)
+
+    def damping_minus_half(gain: float) -> float:
+        poles = np.roots(np.polyadd(den, gain * num))
+        return dominant_damping(poles) - 0.5 if np.any(poles.imag > 1e-9) else 0.5
+
+    return [
+        (lambda x: x * x - 2.0, 0.0, 2.0, 2e-12, 8.9e-16),
+        (lambda x: math.cos(x) - x, 0.0, 1.0, 1e-15, 1e-15),
+        (lambda x: (x - 0.3) ** 3 + (x - 0.3), -1.0, 2.0, 1e-14, 1e-13),
+        (lambda x: math.exp(x) - 1e6, 0.0, 50.0, 1e-15, 1e-15),
+        (lambda x: 1.0 if x > 0.7 else -1.0, 0.0, 1.0, 1e-14, 1e-13),  # a step: bisection only
+        (lambda x: x - 0.25, 0.25, 1.0, 1e-14, 1e-13),  # a root at an end
+        (imag_of_loop, 0.5, 2.0, 1e-15, 1e-15),  # the phase crossover of the design's loop
+        (damping_minus_half, crit * 0.02, crit * 0.9, 1e-14, 1e-13),
+    ]
+
+
+def test_brent_root_is_scipy_brentq_to_the_bit():
+    from scipy import optimize
+
+    for f, a, b, xtol, rtol in _brent_cases():
+        assert f(a) * f(b) <= 0.0  # a bracket
+        assert fd.brent_root(f, a, b, xtol, rtol) == optimize.brentq(f, a, b, xtol=xtol, rtol=rtol)
+    # A triple root takes more than the 100 steps of both; given 200 both end on the same x.
+    cube = lambda x: (x - 0.3) ** 3  # noqa: E731
+    with pytest.raises(ValueError, match="did not converge in 100 steps"):
+        fd.brent_root(cube, -1.0, 2.0, 1e-14, 1e-13)
+    assert fd.brent_root(cube, -1.0, 2.0, 1e-14, 1e-13, maxiter=200) == optimize.brentq(
+        cube, -1.0, 2.0, xtol=1e-14, rtol=1e-13, maxiter=200
+    )
+
+
+def test_brent_root_refuses_a_bracket_without_sign_change_and_nan():
+    with pytest.raises(ValueError, match="must have different signs"):
+        fd.brent_root(lambda x: x * x + 1.0, -1.0, 1.0, 1e-12, 1e-12)
+    with pytest.raises(ValueError, match="is NaN; solver cannot continue"):
+        fd.brent_root(lambda x: math.nan if x > 0.1 else -1.0, 0.0, 1.0, 1e-12, 1e-12)
+
+
+def test_brent_root_fuzz_matches_brentq():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from scipy import optimize
+
+    finite = st.floats(-10.0, 10.0, allow_nan=False)
+
+    @settings(max_examples=60, deadline=None)
+    @given(c0=finite, c1=finite, c2=finite, c3=finite, a=st.floats(-5.0, 0.0), width=st.floats(0.01, 10.0))
+    def check(c0, c1, c2, c3, a, width):
+        def f(x: float) -> float:
+            return ((c3 * x + c2) * x + c1) * x + c0
+
+        b = a + width
+        if not f(a) * f(b) < 0.0:
+            return
+        assert fd.brent_root(f, a, b, 1e-14, 1e-13) == optimize.brentq(f, a, b, xtol=1e-14, rtol=1e-13)
+
+    check()
+
+
+def test_design_numbers_come_without_scipy_signal_and_optimize():
+    """The designer (what every run calls) imports neither: they cost half a second."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from rrl.control.design import design_force_loop\n"
+        "d = design_force_loop(1.0, 0.5, pi_zero=0.9)\n"
+        "heavy = sorted(m for m in sys.modules if m.split('.')[:2] in (['scipy', 'signal'], ['scipy', 'optimize'],"
+        " ['scipy', 'stats']) or m.startswith('matplotlib'))\n"
+        "print(repr(d.design_loop_gain), heavy)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(" ", 1)
+    assert out[1].strip() == "[]"
+    assert float(out[0]) == fd.design_force_loop(1.0, 0.5, pi_zero=0.9).design_loop_gain
+
+
+def test_open_loop_is_still_a_scipy_dlti():
+    ol = fd.open_loop(pi_zero=0.9)
+    num, den = polys(pi_zero=0.9)
+    assert isinstance(ol, signal.dlti) and ol.dt == 0.01
+    assert np.allclose(ol.num, num / den[0], rtol=1e-14) and np.allclose(ol.den, den / den[0], rtol=1e-14)

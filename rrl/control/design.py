@@ -30,11 +30,14 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-from scipy import optimize, signal
 
-from rrl.control.servo import ServoParams, paper_joint3, position_loop_ss, zoh
+from rrl.control.servo import ServoParams, paper_joint3, position_loop_ss
+
+if TYPE_CHECKING:
+    from scipy import signal
 
 SAMPLE_S = 0.01
 FILTER_POLE_RAD_S = 50.0
@@ -170,9 +173,97 @@ def servo_force_plant_z(
         cc = np.array([[0.0, 0.0, 0.0, 1.0]])
     else:
         ac, bc, cc = a_cl, b_cl[:, None], c_cl[None, :]
-    phi, gam, c_d, d_d, _ = signal.cont2discrete((ac, bc, cc, np.zeros((1, 1))), sample_s, method="foh")
-    zn, zd = signal.ss2tf(phi, gam, c_d, d_d)
-    return _trim(zn[0]), _trim(zd)
+    phi, gam, c_d, d_d = first_order_hold(ac, bc, cc, np.zeros((1, 1)), sample_s)
+    zn, zd = ss_to_tf(phi, gam, c_d, d_d)
+    return _trim(zn), _trim(zd)
+
+
+# scipy.signal is not imported for these two steps: with the scipy.stats it pulls in it
+# took half of `rrl run`'s start-up (docs/performance.md). Both do scipy.signal's
+# arithmetic in scipy.signal's order, so the design's numbers are the same to the bit
+# (tests/test_design.py compares them with cont2discrete and ss2tf).
+
+
+def first_order_hold(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(Φ, Γ, C_d, D_d) of the state-space system (A, B, C, D) under a first-order hold of
+    ``dt`` seconds (triangle hold, ramp-invariant), as ``scipy.signal.cont2discrete(...,
+    method="foh")``: the blocks of ``expm([[A dt, B dt, 0], [0, 0, I], [0, 0, 0]])``."""
+    from scipy.linalg import expm  # scipy.linalg only when a design is computed
+
+    n, m = a.shape[0], b.shape[1]
+    em = np.zeros((n + 2 * m, n + 2 * m))
+    em[:n, : n + m] = np.block([a, b]) * dt
+    em[n : n + m, n + m :] = np.eye(m)
+    ms = expm(em)
+    ms11, ms12, ms13 = ms[:n, :n], ms[:n, n : n + m], ms[:n, n + m :]
+    return ms11, ms12 - ms13 + ms11 @ ms13, c, d + c @ ms13
+
+
+def ss_to_tf(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den), descending powers, of the single-input single-output system (A, B, C, D):
+    ``C (zI − A)^-1 B + D``, as ``scipy.signal.ss2tf`` (characteristic polynomials of A
+    and of A − B C)."""
+    den = np.poly(a)
+    num = np.poly(a - np.dot(b, np.atleast_2d(c[0, :]))) + (d[0] - 1) * den
+    return num, den
+
+
+def brent_root(f: Callable[[float], float], a: float, b: float, xtol: float, rtol: float, maxiter: int = 100) -> float:
+    """A root of ``f`` in [a, b] (f(a), f(b) of opposite signs) by Brent's method.
+
+    The steps of ``scipy.optimize.brentq`` (inverse quadratic extrapolation, secant,
+    bisection; stop when half the bracket is below ``(xtol + rtol |x|) / 2``), operation
+    for operation, so the roots are scipy's to the bit without importing scipy.optimize
+    (tests/test_design.py compares them). Raises ValueError for a bracket without a sign
+    change, a NaN of ``f`` or no convergence in ``maxiter`` steps.
+    """
+
+    def value(x: float) -> float:
+        fx = float(f(x))
+        if math.isnan(fx):
+            raise ValueError(f"The function value at x={x} is NaN; solver cannot continue.")
+        return fx
+
+    x_pre, x_cur = float(a), float(b)
+    f_pre, f_cur = value(x_pre), value(x_cur)
+    if f_pre * f_cur > 0.0:
+        raise ValueError("f(a) and f(b) must have different signs")
+    if f_pre == 0.0:
+        return x_pre
+    if f_cur == 0.0:
+        return x_cur
+    x_blk = f_blk = s_pre = s_cur = 0.0
+    for _ in range(maxiter):
+        if f_pre != 0.0 and f_cur != 0.0 and math.copysign(1.0, f_pre) != math.copysign(1.0, f_cur):
+            x_blk, f_blk = x_pre, f_pre
+            s_pre = s_cur = x_cur - x_pre
+        if abs(f_blk) < abs(f_cur):  # x_cur is the best estimate: the smaller |f|
+            x_pre, x_cur, x_blk = x_cur, x_blk, x_cur
+            f_pre, f_cur, f_blk = f_cur, f_blk, f_cur
+        delta = (xtol + rtol * abs(x_cur)) / 2
+        s_bis = (x_blk - x_cur) / 2
+        if f_cur == 0.0 or abs(s_bis) < delta:
+            return x_cur
+        bisect = True
+        if abs(s_pre) > delta and abs(f_cur) < abs(f_pre):
+            if x_pre == x_blk:  # secant
+                s_try = -f_cur * (x_cur - x_pre) / (f_cur - f_pre)
+            else:  # inverse quadratic extrapolation
+                d_pre = (f_pre - f_cur) / (x_pre - x_cur)
+                d_blk = (f_blk - f_cur) / (x_blk - x_cur)
+                s_try = -f_cur * (f_blk * d_blk - f_pre * d_pre) / (d_blk * d_pre * (f_blk - f_pre))
+            limit_a, limit_b = abs(s_pre), 3 * abs(s_bis) - delta
+            if 2 * abs(s_try) < (limit_a if limit_a < limit_b else limit_b):  # a short enough step
+                s_pre, s_cur = s_cur, s_try
+                bisect = False
+        if bisect:
+            s_pre = s_cur = s_bis
+        x_pre, f_pre = x_cur, f_cur
+        x_cur += s_cur if abs(s_cur) > delta else (delta if s_bis > 0 else -delta)
+        f_cur = value(x_cur)
+    raise ValueError(f"Brent's method did not converge in {maxiter} steps (last x = {x_cur!r})")
 
 
 def open_loop(
@@ -189,7 +280,9 @@ def open_loop(
     ``delay_samples=None`` is the model's default: 2 samples (the paper's 0.02 s) for
     the physical model, 0 extra samples for the printed G(z), which has its delay inside.
     """
-    num, den = _open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s)
+    from scipy import signal  # only for the callers that want a dlti
+
+    num, den = open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s)
     return signal.dlti(num, den, dt=sample_s)
 
 
@@ -199,7 +292,16 @@ def _default_delay(model: str, delay_samples: int | None) -> int:
     return 2 if model == "physical" else 0
 
 
-def _open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s):
+def open_loop_polys(
+    delay_samples: int | None,
+    model: str,
+    pi_zero: float,
+    params: ServoParams | None,
+    sample_s: float,
+    filter_pole_rad_s: float | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) in z, descending powers, of the open loop per unit loop gain: what
+    :func:`open_loop` wraps in a dlti, without scipy.signal. Arguments as there."""
     d = _default_delay(model, delay_samples)
     _check(model, pi_zero, d, sample_s)
     if model == "paper":
@@ -233,8 +335,9 @@ def _dominant_damping(poles: np.ndarray, sample_s: float) -> float:
     return float(-s.real / abs(s))
 
 
-def _critical_gain(num: np.ndarray, den: np.ndarray) -> float:
-    """Smallest L > 0 at which a closed-loop pole reaches the unit circle."""
+def critical_loop_gain(num: np.ndarray, den: np.ndarray) -> float:
+    """Smallest L > 0 at which a closed-loop pole of the open loop num/den (from
+    :func:`open_loop_polys`) reaches the unit circle."""
 
     def g(w):
         z = np.exp(1j * np.asarray(w))
@@ -245,7 +348,7 @@ def _critical_gain(num: np.ndarray, den: np.ndarray) -> float:
     im = g(w).imag
     candidates = []
     for i in np.nonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0)[0]:
-        wc = optimize.brentq(lambda x: float(g(x).imag), w[i], w[i + 1], xtol=1e-15, rtol=1e-15)
+        wc = brent_root(lambda x: float(g(x).imag), w[i], w[i + 1], xtol=1e-15, rtol=1e-15)
         re = float(g(wc).real)
         if re < 0.0:
             candidates.append(-1.0 / re)
@@ -270,7 +373,7 @@ def _design_gain(num, den, critical: float, damping: float, sample_s: float) -> 
     for i in range(len(gains) - 1):
         a, b = values[i], values[i + 1]
         if np.isfinite(a) and np.isfinite(b) and a > 0.0 >= b:
-            g = optimize.brentq(f, gains[i], gains[i + 1], xtol=1e-14, rtol=1e-13)
+            g = brent_root(f, gains[i], gains[i + 1], xtol=1e-14, rtol=1e-13)
             if abs(f(g)) < 1e-6:
                 return float(g)
     raise ValueError(f"no gain below the critical one gives dominant damping {damping}")
@@ -287,9 +390,9 @@ def root_locus(
     filter_pole_rad_s: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(loop gains, closed-loop poles) with poles[i] the roots at gains[i], branches matched."""
-    num, den = _open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s)
+    num, den = open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s)
     if gains is None:
-        crit = _critical_gain(num, den)
+        crit = critical_loop_gain(num, den)
         gains = np.r_[0.0, np.geomspace(crit * 1e-4, crit * 2.0, 800)]
     gains = np.asarray(gains, dtype=float)
     out = np.empty((gains.size, len(den) - 1), dtype=complex)
@@ -320,7 +423,9 @@ def closed_loop(
     filter_pole_rad_s: float | None = None,
 ) -> signal.dlti:
     """Measured (filtered) force per desired force, F/F_d, at loop gain L (a reference model)."""
-    num, den = _open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s)
+    from scipy import signal  # only for the callers that want a dlti
+
+    num, den = open_loop_polys(delay_samples, model, pi_zero, params, sample_s, filter_pole_rad_s)
     return signal.dlti(loop_gain * num, np.polyadd(den, loop_gain * num), dt=sample_s)
 
 
@@ -368,8 +473,8 @@ def design_force_loop(
 
 @functools.lru_cache(maxsize=64)
 def _design_cached(stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever):
-    num, den = _open_loop_polys(delay, model, pi_zero, params, sample_s, filter_pole)
-    critical = _critical_gain(num, den)
+    num, den = open_loop_polys(delay, model, pi_zero, params, sample_s, filter_pole)
+    critical = critical_loop_gain(num, den)
     design = _design_gain(num, den, critical, damping, sample_s)
     k_se = stiffness * 1000.0 * lever  # N/rad
     if model == "paper":

@@ -38,7 +38,7 @@ def _roots(values) -> str:
 
 def _plant_poles_zeros(**kw) -> tuple[np.ndarray, np.ndarray]:
     """Poles and zeros of the force loop without the PI controller (what eq. 7 prints)."""
-    num, den = fd._open_loop_polys(kw.pop("delay_samples", None), kw.pop("model", "physical"),
+    num, den = fd.open_loop_polys(kw.pop("delay_samples", None), kw.pop("model", "physical"),
                                    1e-300, kw.pop("params", None), fd.SAMPLE_S, kw.pop("filter_pole_rad_s", None))
     # pi_zero ~ 0 puts the PI zero at the origin; drop it and the PI pole at 1.
     zeros = list(np.roots(num))
