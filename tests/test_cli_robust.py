@@ -258,8 +258,9 @@ def test_design_plot_targets(cell_dir: Path, capsys: pytest.CaptureFixture[str])
     (["--delay", "21"], "--delay must be at most 20 samples"),
     (["--delay", "-1"], "--delay must be 0 or more samples"),
     (["--delay", "2.5"], "invalid int value"),
-    (["--stiffness", "1e308"], "--stiffness must lie between 0.001 and 1000 N/mm, got 1e+308"),
-    (["--stiffness", "5e-324"], "--stiffness must lie between 0.001 and 1000 N/mm"),
+    (["--stiffness", "1e308"], "--stiffness must lie between 0.001 and 100000 N/mm, got 1e+308"),
+    (["--stiffness", "5e-324"], "--stiffness must lie between 0.001 and 100000 N/mm"),
+    (["--stiffness", "100001"], "--stiffness must lie between 0.001 and 100000 N/mm, got 100001"),
     (["--stiffness", "inf"], "--stiffness must be a positive number"),
     (["--stiffness", "nan"], "--stiffness must be a positive number"),
     (["--zeta", "nan"], "--zeta must lie strictly between 0 and 1"),
@@ -273,7 +274,7 @@ def test_design_arguments_are_bounded(capsys: pytest.CaptureFixture[str], argv: 
 
 
 def test_design_at_the_stiffness_bounds_prints_finite_gains(capsys: pytest.CaptureFixture[str]) -> None:
-    for stiffness in ("0.001", "1000"):
+    for stiffness in ("0.001", "1000", "100000"):
         assert main(["design", "--stiffness", stiffness]) == 0
         out = capsys.readouterr().out
         assert "inf" not in out and "nan" not in out
@@ -416,3 +417,13 @@ def test_a_defect_says_so_when_the_traceback_cannot_be_written(
     err = capsys.readouterr().err
     assert err.startswith("rrl: internal error: KeyError: 'x'\n")
     assert "the traceback could not be written" in err and "Traceback" not in err
+
+
+def test_design_takes_its_stiffness_range_from_the_cell() -> None:
+    """Issue 11: one rule for a workpiece's stiffness, rrl.cell.BOUNDS: `rrl design
+    --stiffness` accepts exactly what a cell's workpiece.stiffness may be."""
+    from rrl.cell import BOUNDS
+    from rrl.control.design_cli import STIFFNESS_RANGE_N_PER_MM
+
+    bound = BOUNDS["workpiece.stiffness"]
+    assert STIFFNESS_RANGE_N_PER_MM == (bound.low, bound.high) == (0.001, 100_000)

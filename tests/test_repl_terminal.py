@@ -225,3 +225,15 @@ def test_lexer_colours_keywords_commands_numbers_and_locations() -> None:
     assert styles["LISTL"] == "class:command"
     frags = RRLLexer(session).fragments("10 * a comment")
     assert frags[0] == ("class:linenumber", "10") and frags[-1] == ("class:comment", "* a comment")
+
+
+def test_lexer_colours_every_keyword_of_the_parser() -> None:
+    """Issue 11: the terminal keeps no keyword list of its own: every word the parser
+    reserves (rrl.lang.parser.KEYWORDS) is coloured as a keyword, in upper or lower case."""
+    from rrl.lang.parser import KEYWORDS
+
+    session = _started()
+    for word in sorted(KEYWORDS):
+        for typed in (word, word.lower()):
+            styles = dict((text, style) for style, text in RRLLexer(session).fragments(f"10 {typed}"))
+            assert styles[typed] == "class:keyword", typed

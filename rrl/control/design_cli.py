@@ -14,6 +14,7 @@ from typing import TextIO
 
 import numpy as np
 
+from rrl.cell import BOUNDS
 from rrl.control import design as fd
 from rrl.errors import UsageError
 from rrl.files import PLOT_FORMATS, OutputTarget, output_target, replacing
@@ -21,9 +22,10 @@ from rrl.files import PLOT_FORMATS, OutputTarget, output_target, replacing
 # The ranges of the options (docs/reliability.md). The designer's work grows with the
 # delay (each sample is one more closed-loop pole to find at every gain it tries: 500
 # samples took 74 s); 20 samples, 0.2 s, is ten times the paper's loop delay. The
-# stiffness only scales the gains (K = L / k): outside 0.001-1000 N/mm they are printed
-# as 0.0000 or overflow, and no workpiece a wrist force sensor presses on is there.
-STIFFNESS_RANGE_N_PER_MM = (1e-3, 1e3)
+# stiffness is that of a cell's workpiece (rrl.cell.BOUNDS, the one rule): a loop can be
+# designed for every workpiece a cell may hold.
+_STIFFNESS = BOUNDS["workpiece.stiffness"]
+STIFFNESS_RANGE_N_PER_MM = (_STIFFNESS.low, _STIFFNESS.high)
 DELAY_RANGE_SAMPLES = (0, 20)
 
 

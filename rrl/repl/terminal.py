@@ -30,14 +30,15 @@ from prompt_toolkit.styles import Style
 from prompt_toolkit.validation import ValidationError, Validator
 
 from rrl.errors import EXIT_OK
-from rrl.lang.parser import STATEMENT_KEYWORDS
+from rrl.lang.parser import KEYWORDS, STATEMENT_KEYWORDS
 from rrl.repl.commands import COMMANDS, JOG_AXES
 from rrl.repl.session import TeachSession
 
 PROMPT = "rrl> "
 
 STATEMENTS = STATEMENT_KEYWORDS
-SUBKEYWORDS = ("TO", "FOR", "UNTIL", "SIG", "TIME", "FS", "THEN", "GOTO")
+#: The words inside a statement (TO, UNTIL, THEN, ...): the parser's keywords that begin none.
+SUBKEYWORDS = tuple(sorted(KEYWORDS - set(STATEMENT_KEYWORDS)))
 LOCATION = "<location>"  # stands for the names of the known locations
 LABEL = "<label>"  # stands for the line numbers of the program
 COMPARISONS = {"=", "<>", "<", ">", "<=", ">="}
