@@ -36,7 +36,7 @@ def per_call_us(fn, n: int) -> float:
 
 def tcp_at(wp: Workpiece, x_mm: float, depth_mm: float) -> np.ndarray:
     T = np.eye(4)
-    T[:3, :3] = wp.params.pose[:3, :3] @ R_DOWN
+    T[:3, :3] = wp.params.frame[:3, :3] @ R_DOWN
     T[:3, 3] = wp.surface_point(x_mm) - depth_mm * MM * wp.surface_normal(x_mm)
     return T
 

@@ -19,21 +19,25 @@ from __future__ import annotations
 
 import copy
 import difflib
+import itertools
 import math
 import numbers
 import re
 import tomllib
-
-import tomlkit
-import tomlkit.exceptions
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Iterable, Mapping, NamedTuple
+from typing import Any, ClassVar, NamedTuple
+
+import tomlkit
+import tomlkit.exceptions
 
 from rrl.errors import ConfigError, RRLError, UsageError
 from rrl.files import read_user_file
 from rrl.lang.parser import KEYWORDS
+from rrl.world.sensor import SensorParams
+from rrl.world.workpiece import SurfaceProfile, WorkpieceParams, paper_profile
 
 # ------------------------------------------------------------------ layers
 
@@ -168,6 +172,11 @@ def command_line_overrides(texts: Iterable[str]) -> list[Setting]:
 
 
 # ------------------------------------------------------------------ the typed cell
+#
+# The cell's sections are the classes the simulation runs on: [workpiece] is
+# rrl.world.workpiece.WorkpieceParams, [sensor] is rrl.world.sensor.SensorParams (its
+# tool load is the mounted tool's, [tools.1]); the other sections are the classes below.
+# SECTIONS maps every key of a section to its field; _Builder.section walks it.
 
 
 @dataclass(frozen=True)
@@ -186,30 +195,6 @@ class InputSignal:
     on: bool
     at_time_s: float | None
     workpiece_x_mm: float | None
-
-
-@dataclass(frozen=True)
-class WorkpieceConfig:
-    pose: tuple[float, ...]  # workpiece frame in the base frame, mm / deg
-    profile: str | tuple[tuple[float, float], ...]  # "paper" or (x_mm, h_mm) points
-    stiffness_n_per_mm: float
-    stiffness_gradient_n_per_mm_per_mm: float
-    width_mm: float
-    friction: float
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    channels: tuple[str, ...]
-    offset: tuple[float, ...]
-    noise_n: float
-    noise_nm: float
-    resolution_n: float
-    resolution_nm: float
-    range_n: float
-    range_nm: float
-    cross_coupling: float
-    filter_pole_rad_s: float
 
 
 @dataclass(frozen=True)
@@ -248,6 +233,39 @@ class LimitsConfig:
     contact_lost_time_s: float = 0.2  # FTRACK without contact after having had it: E_CONTACT_LOST
 
 
+#: Every section of the cell that is one object: its class and, per key of the file, the
+#: field it fills (``section.key`` is the key of BOUNDS for a number).
+SECTIONS: dict[str, tuple[type, tuple[tuple[str, str], ...]]] = {
+    "workpiece": (WorkpieceParams, (
+        ("pose", "pose"), ("profile", "profile"), ("stiffness", "stiffness_n_per_mm"),
+        ("stiffness_gradient", "stiffness_gradient_n_per_mm_per_mm"), ("width", "width_mm"),
+        ("friction", "friction"),
+    )),
+    "force": (ForceConfig, (
+        ("adaptive", "adaptive"), ("design_stiffness", "design_stiffness_n_per_mm"), ("damping", "damping"),
+        ("pi_zero", "pi_zero"), ("forgetting", "forgetting"), ("speed_limit", "speed_limit_mm_s"),
+        ("speed_limit_rot", "speed_limit_rot_deg_s"), ("contact_threshold", "contact_threshold_n"),
+        ("contact_speed_limit", "contact_speed_limit_mm_s"), ("max_contact_force", "max_contact_force_n"),
+    )),
+    "controller": (ControllerConfig, (
+        ("calibrate_time", "calibrate_time_s"), ("max_tracking_error", "max_tracking_error_mm"),
+        ("fine_contact", "fine_contact"),
+    )),
+    "limits": (LimitsConfig, (
+        ("ftrack_timeout", "ftrack_timeout_s"), ("run_time", "run_time_s"),
+        ("contact_lost_time", "contact_lost_time_s"),
+    )),
+    "joints": (JointsConfig, (("coulomb_friction", "coulomb_friction_nm"), ("backlash", "backlash_deg"))),
+    "sensor": (SensorParams, (
+        ("channels", "channels"), ("offset", "offset"), ("noise", "noise_n"), ("noise_torque", "noise_nm"),
+        ("resolution", "resolution_n"), ("resolution_torque", "resolution_nm"), ("range", "range_n"),
+        ("range_torque", "range_nm"), ("cross_coupling", "cross_coupling"), ("filter_pole", "filter_pole_rad_s"),
+    )),
+}  # fmt: skip
+#: The keys of a tool table and the fields of Tool they fill.
+TOOL_FIELDS = (("pose", "pose"), ("mass", "mass_kg"), ("cog", "cog_mm"), ("face_radius", "face_radius_mm"))
+
+
 @dataclass(frozen=True)
 class Cell:
     """A validated cell. ``source`` is the file it came from, or ``<default cell>``."""
@@ -257,8 +275,8 @@ class Cell:
     home_deg: tuple[float, ...]
     tools: Mapping[int, Tool]
     locations: Mapping[str, tuple[float, ...]]  # upper-case names / digit strings
-    workpiece: WorkpieceConfig
-    sensor: SensorConfig
+    workpiece: WorkpieceParams
+    sensor: SensorParams
     force: ForceConfig
     controller: ControllerConfig
     limits: LimitsConfig
@@ -350,7 +368,7 @@ def _read_toml(path: Path) -> dict[str, Any]:
     name = str(path)
     raw = read_user_file(path, "cell file")
     if raw.startswith(_UTF8_BOM):  # as programs: editors on Windows write one
-        raw = raw[len(_UTF8_BOM):]
+        raw = raw[len(_UTF8_BOM) :]
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -362,7 +380,7 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"not valid TOML: {exc}", file=name) from None
     except RecursionError:  # the text check above bounds the nesting; kept as a last guard
         raise ConfigError(f"nested deeper than {MAX_NESTING} levels", file=name) from None
-    return _plain(tree, name, "")  # type: ignore[no-any-return]
+    return _plain(tree, name, "")
 
 
 def _plain(value: Any, layer: str, key: str, depth: int = 0) -> Any:
@@ -558,8 +576,9 @@ def parse_override(text: str, layer: str = COMMAND_LINE_LAYER) -> tuple[str, Any
     if not sep or not key:
         if layer == COMMAND_LINE_LAYER:
             raise UsageError(f"--set {_show(text)}: expected KEY=VALUE, e.g. --set workpiece.stiffness=4")
-        raise UsageError(f"{layer} {_show(text)}: expected 'KEY=VALUE', e.g. 'workpiece.stiffness=4', "
-                         "or a (key, value) pair")
+        raise UsageError(
+            f"{layer} {_show(text)}: expected 'KEY=VALUE', e.g. 'workpiece.stiffness=4', or a (key, value) pair"
+        )
     _check_text_nesting(value, layer, key)
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
@@ -611,7 +630,7 @@ class _Builder:
         if len(value) != len(bounds):
             raise self.error(key, f"must have {len(bounds)} {what}, got {len(value)}", layer_of=layer_of)
         out = []
-        for i, (v, bound) in enumerate(zip(value, bounds)):
+        for i, (v, bound) in enumerate(zip(value, bounds, strict=True)):
             name = prefix + (names[i] if names else f"element {i + 1}")
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise self.error(key, f"{name} must be a number in {bound.text()}, got {_type_name(v)} ({_show(v)})",
@@ -622,30 +641,24 @@ class _Builder:
         return tuple(out)
 
     def pose(self, key: str, value: Any) -> tuple[float, ...]:
-        return self.numbers(key, value, POSE_BOUNDS, what="numbers (x y z mm, roll pitch yaw deg)",
-                            names=("x", "y", "z", "roll", "pitch", "yaw"))
+        return self.numbers(
+            key,
+            value,
+            POSE_BOUNDS,
+            what="numbers (x y z mm, roll pitch yaw deg)",
+            names=("x", "y", "z", "roll", "pitch", "yaw"),
+        )
 
     # -- sections
 
-    def tools(self) -> dict[int, Tool]:
-        tools: dict[int, Tool] = {}
-        for name, t in self.tree["tools"].items():
-            k = f"tools.{name}"
-            tools[int(name)] = Tool(
-                pose=self.pose(f"{k}.pose", t["pose"]),
-                mass_kg=self.number(f"{k}.mass", t["mass"]),
-                cog_mm=self.numbers(f"{k}.cog", t["cog"], (POSITION,) * 3, what="numbers (x y z mm)",
-                                    names=("x", "y", "z")),  # type: ignore[arg-type]
-                face_radius_mm=self.number(f"{k}.face_radius", t["face_radius"]),
-            )
-        return tools
+    def cog(self, key: str, value: Any) -> tuple[float, ...]:
+        return self.numbers(key, value, (POSITION,) * 3, what="numbers (x y z mm)", names=("x", "y", "z"))
 
-    def profile(self, value: Any) -> str | tuple[tuple[float, float], ...]:
-        key = "workpiece.profile"
+    def profile(self, key: str, value: Any) -> SurfaceProfile:
         if isinstance(value, str):
             if value != "paper":
                 raise self.error(key, f'must be "paper" or a list of [x, h] points in mm, got {_show(value)}')
-            return value
+            return paper_profile()
         if not 2 <= len(value) <= MAX_PROFILE_POINTS:
             raise self.error(key, f"needs 2 to {MAX_PROFILE_POINTS} points [x, h] in mm, got {len(value)}")
         points = [
@@ -653,7 +666,7 @@ class _Builder:
                          prefix=f"point {i}: ")
             for i, p in enumerate(value, start=1)
         ]  # fmt: skip
-        for i, ((x0, h0), (x1, h1)) in enumerate(zip(points, points[1:]), start=2):
+        for i, ((x0, h0), (x1, h1)) in enumerate(itertools.pairwise(points), start=2):
             if x1 - x0 < MIN_PROFILE_SPACING_MM:
                 raise self.error(key, f"point {i}: x must increase by at least {MIN_PROFILE_SPACING_MM:g} mm "
                                       f"from point {i - 1}, got {x0:g} then {x1:g}")  # fmt: skip
@@ -661,52 +674,80 @@ class _Builder:
                 raise self.error(key, f"points {i - 1} to {i} rise {h1 - h0:g} mm over {x1 - x0:g} mm: steeper than "
                                       f"{MAX_PROFILE_SLOPE:g} mm per mm (84 deg), which the contact model does not "
                                       "describe; spread the step over more x")  # fmt: skip
-        return tuple((p[0], p[1]) for p in points)
+        return SurfaceProfile.from_points(points)
 
-    def sensor(self) -> SensorConfig:
-        s = self.tree["sensor"]
-        channels = s["channels"]
+    def channels(self, key: str, channels: Any) -> tuple[str, ...]:
         if not 1 <= len(channels) <= len(_WRENCH_COMPONENTS):
-            raise self.error("sensor.channels", f"needs 1 to 6 channels of {', '.join(_WRENCH_COMPONENTS)}, "
-                                                f"got {len(channels)}")  # fmt: skip
+            raise self.error(key, f"needs 1 to 6 channels of {', '.join(_WRENCH_COMPONENTS)}, got {len(channels)}")
         for c in channels:
             if not isinstance(c, str) or c not in _WRENCH_COMPONENTS:
-                raise self.error("sensor.channels", f"channel {_show(c)} is not one of {', '.join(_WRENCH_COMPONENTS)}")
+                raise self.error(key, f"channel {_show(c)} is not one of {', '.join(_WRENCH_COMPONENTS)}")
         repeated = sorted({c for c in channels if channels.count(c) > 1})
         if repeated:
-            raise self.error("sensor.channels", f"{repeated[0]!r} is measured by two channels: each channel "
-                                                "measures a different component")  # fmt: skip
-        range_n = self.number("sensor.range", s["range"])
-        range_nm = self.number("sensor.range_torque", s["range_torque"])
-        offsets = s["offset"]
+            raise self.error(key, f"{repeated[0]!r} is measured by two channels: each channel "
+                                  "measures a different component")  # fmt: skip
+        return tuple(channels)
+
+    def offsets(self, sensor: Mapping[str, Any]) -> tuple[float, ...]:
+        """sensor.offset, checked against the channels and their ranges (values of ``sensor``)."""
+        channels, offsets = sensor["channels"], sensor["offset"]
         if isinstance(offsets, list) and len(offsets) != len(channels):
             key = self.origins.latest("sensor.offset", "sensor.channels")
-            raise self.error(key, f"sensor.offset has {len(offsets)} numbers "
-                                  f"(from {self.origins.layer('sensor.offset')}) for the {len(channels)} "
-                                  f"channel{'s' if len(channels) != 1 else ''} of sensor.channels "
-                                  f"(from {self.origins.layer('sensor.channels')}): give one offset per channel")
+            raise self.error(
+                key,
+                f"sensor.offset has {len(offsets)} numbers "
+                f"(from {self.origins.layer('sensor.offset')}) for the {len(channels)} "
+                f"channel{'s' if len(channels) != 1 else ''} of sensor.channels "
+                f"(from {self.origins.layer('sensor.channels')}): give one offset per channel",
+            )
         offset = self.numbers("sensor.offset", offsets, (OFFSET,) * len(channels))
-        for i, (c, v) in enumerate(zip(channels, offset), start=1):
-            range_key, full_scale, unit = ("sensor.range", range_n, "N") if c[0] == "f" else \
-                ("sensor.range_torque", range_nm, "Nm")  # fmt: skip
+        for i, (c, v) in enumerate(zip(channels, offset, strict=True), start=1):
+            range_key, full_scale, unit = ("sensor.range", sensor["range_n"], "N") if c[0] == "f" else \
+                ("sensor.range_torque", sensor["range_nm"], "Nm")  # fmt: skip
             if abs(v) >= full_scale:
                 raise self.error(self.origins.latest("sensor.offset", range_key),
                                  f"the offset of channel {i} ({c}), {v:g} {unit} "
                                  f"(sensor.offset from {self.origins.layer('sensor.offset')}), is not inside its "
                                  f"range, {range_key} = {full_scale:g} {unit} (from {self.origins.layer(range_key)}): "
                                  "the channel would read full scale from the start")  # fmt: skip
-        return SensorConfig(
-            channels=tuple(channels),
-            offset=offset,
-            noise_n=self.number("sensor.noise", s["noise"]),
-            noise_nm=self.number("sensor.noise_torque", s["noise_torque"]),
-            resolution_n=self.number("sensor.resolution", s["resolution"]),
-            resolution_nm=self.number("sensor.resolution_torque", s["resolution_torque"]),
-            range_n=range_n,
-            range_nm=range_nm,
-            cross_coupling=self.number("sensor.cross_coupling", s["cross_coupling"]),
-            filter_pole_rad_s=self.number("sensor.filter_pole", s["filter_pole"]),
-        )
+        return offset
+
+    #: Keys with a rule of their own (generic key: tools.N stands for every tool); every
+    #: other number is checked against BOUNDS, every true/false by its type alone (_merge).
+    RULES: ClassVar[Mapping[str, str]] = {
+        "tools.N.pose": "pose", "tools.N.cog": "cog", "workpiece.pose": "pose", "workpiece.profile": "profile",
+        "sensor.channels": "channels", "sensor.offset": "later",
+    }  # fmt: skip
+
+    def value(self, key: str, value: Any, rule_key: str) -> Any:
+        """One key's value, checked by its rule: as a number in its range by default."""
+        rule = self.RULES.get(rule_key)
+        if rule == "later":
+            return value  # checked with the section's other values (offsets)
+        if rule is not None:
+            return getattr(self, rule)(key, value)
+        if isinstance(value, bool):
+            return value
+        return self.number(key, value)
+
+    def section(self, name: str, **extra: Any) -> Any:
+        """The object of one section of SECTIONS, every key checked by :meth:`value`."""
+        cls, fields = SECTIONS[name]
+        table = self.tree[name]
+        values = {field: self.value(f"{name}.{key}", table[key], f"{name}.{key}") for key, field in fields}
+        if name == "sensor":
+            values["offset"] = self.offsets(values)
+        try:
+            return cls(**values, **extra)
+        except ValueError as exc:  # a value the ranges let through: BOUNDS needs tightening
+            raise self.error(name, f"the simulated {name} refuses this cell: {exc}") from None
+
+    def tools(self) -> dict[int, Tool]:
+        return {
+            int(name): Tool(**{field: self.value(f"tools.{name}.{key}", t[key], f"tools.N.{key}")
+                               for key, field in TOOL_FIELDS})
+            for name, t in self.tree["tools"].items()
+        }  # fmt: skip
 
     def input_signal(self, index: int, entry: Any) -> InputSignal:
         key = f"signals.input[{index}]"
@@ -741,60 +782,21 @@ class _Builder:
         seed = self.integer("seed", tree["seed"], BOUNDS["seed"])
         tools = self.tools()
         locations = {name: self.pose(f"locations.{name}", v) for name, v in tree["locations"].items()}
-        w = tree["workpiece"]
-        workpiece = WorkpieceConfig(
-            pose=self.pose("workpiece.pose", w["pose"]),
-            profile=self.profile(w["profile"]),
-            stiffness_n_per_mm=self.number("workpiece.stiffness", w["stiffness"]),
-            stiffness_gradient_n_per_mm_per_mm=self.number("workpiece.stiffness_gradient", w["stiffness_gradient"]),
-            width_mm=self.number("workpiece.width", w["width"]),
-            friction=self.number("workpiece.friction", w["friction"]),
-        )
-        f = tree["force"]
-        force = ForceConfig(
-            adaptive=f["adaptive"],
-            design_stiffness_n_per_mm=self.number("force.design_stiffness", f["design_stiffness"]),
-            damping=self.number("force.damping", f["damping"]),
-            pi_zero=self.number("force.pi_zero", f["pi_zero"]),
-            forgetting=self.number("force.forgetting", f["forgetting"]),
-            speed_limit_mm_s=self.number("force.speed_limit", f["speed_limit"]),
-            speed_limit_rot_deg_s=self.number("force.speed_limit_rot", f["speed_limit_rot"]),
-            contact_threshold_n=self.number("force.contact_threshold", f["contact_threshold"]),
-            contact_speed_limit_mm_s=self.number("force.contact_speed_limit", f["contact_speed_limit"]),
-            max_contact_force_n=self.number("force.max_contact_force", f["max_contact_force"]),
-        )
-        c = tree["controller"]
-        controller = ControllerConfig(
-            calibrate_time_s=self.number("controller.calibrate_time", c["calibrate_time"]),
-            max_tracking_error_mm=self.number("controller.max_tracking_error", c["max_tracking_error"]),
-            fine_contact=c["fine_contact"],
-        )
-        lim = tree["limits"]
-        limits = LimitsConfig(
-            ftrack_timeout_s=self.number("limits.ftrack_timeout", lim["ftrack_timeout"]),
-            run_time_s=self.number("limits.run_time", lim["run_time"]),
-            contact_lost_time_s=self.number("limits.contact_lost_time", lim["contact_lost_time"]),
-        )
-        j = tree["joints"]
-        joints = JointsConfig(
-            coulomb_friction_nm=self.number("joints.coulomb_friction", j["coulomb_friction"]),
-            backlash_deg=self.number("joints.backlash", j["backlash"]),
-        )
+        sections = {name: self.section(name) for name in SECTIONS if name != "sensor"}
         inputs = tuple(self.input_signal(i, e) for i, e in enumerate(tree.get("signals", {}).get("input", [])))
+        home = self.numbers("robot.home", tree["robot"]["home"], (ANGLE,) * 6)
+        # the sensor carries the mounted tool, tool 1: its weight loads the channels
+        sensor = self.section("sensor", tool_mass_kg=tools[1].mass_kg, tool_cog_mm=tools[1].cog_mm)
         return Cell(
             source=source,
             seed=seed,
-            home_deg=self.numbers("robot.home", tree["robot"]["home"], (ANGLE,) * 6),
+            home_deg=home,
             tools=tools,
             locations=locations,
-            workpiece=workpiece,
-            sensor=self.sensor(),
-            force=force,
-            controller=controller,
-            limits=limits,
+            sensor=sensor,
             inputs=inputs,
             data=tree,
-            joints=joints,
+            **sections,
         )
 
 

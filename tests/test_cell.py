@@ -184,7 +184,7 @@ def test_a_file_nested_1000_deep_is_an_error_before_parsing(tmp_path: Path) -> N
 def test_an_api_value_that_contains_itself_is_an_error() -> None:
     loop: list[Any] = [1, 2]
     loop.append(loop)
-    with pytest.raises(ConfigError, match="overrides=: key 'robot.home': tables and arrays nested deeper"):
+    with pytest.raises(ConfigError, match=r"overrides=: key 'robot\.home': tables and arrays nested deeper"):
         load_cell(None, {"robot.home": loop})
 
 
@@ -201,7 +201,7 @@ def test_profile_extent_count_spacing_and_slope_are_bounded() -> None:
     assert "steeper than 10 mm per mm" in error("[[0, 0], [1, 11]]")
     assert "point 2: h must be in -500 .. 500 mm" in error("[[0, 0], [100, 600]]")
     cell = load_cell(None, command_line_overrides(["workpiece.profile=[[-2000, 0], [2000, 500]]"]))
-    assert cell.workpiece.profile == ((-2000.0, 0.0), (2000.0, 500.0))
+    assert cell.workpiece.profile.points_mm == ((-2000.0, 0.0), (2000.0, 500.0))
 
 
 # ------------------------------------------------------------------ issue 10, item 7: layers
@@ -524,3 +524,39 @@ def test_a_new_cell_holds_what_differs_from_the_built_in_one_every_tool_and_loca
         "workpiece": {"stiffness": 4},
     }
     assert text.startswith("# Cell of new.rrl, written by rrl repl SAVE")
+
+
+# ------------------------------------------------------------------ the sections are the simulation's classes
+
+
+def test_the_cells_sections_are_the_simulations_parameter_classes() -> None:
+    from rrl.world.sensor import SensorParams
+    from rrl.world.workpiece import WorkpieceParams
+
+    cell = default_cell()
+    assert isinstance(cell.sensor, SensorParams) and isinstance(cell.workpiece, WorkpieceParams)
+    assert cell.sensor == SensorParams()  # the class's defaults are the built-in cell's, tool load included
+    own = WorkpieceParams()
+    assert (own.pose, own.stiffness_n_per_mm, own.width_mm, own.friction) == (
+        cell.workpiece.pose,
+        cell.workpiece.stiffness_n_per_mm,
+        cell.workpiece.width_mm,
+        cell.workpiece.friction,
+    )
+    assert own.profile.points_mm == cell.workpiece.profile.points_mm
+    np.testing.assert_array_equal(cell.workpiece.frame[:3, 3], [0.45, 0.0, 0.3])  # mm in the cell, m in the frame
+
+
+def test_the_sensor_carries_tool_one_and_its_weight() -> None:
+    cell = load_cell(None, [("tools.1.mass", 3.5), ("tools.1.cog", [0.0, -100.0, 5.0])])
+    assert (cell.sensor.tool_mass_kg, cell.sensor.tool_cog_mm) == (3.5, (0.0, -100.0, 5.0))
+
+
+def test_workpiece_and_cell_agree_on_stiffness_zero() -> None:
+    from rrl.world.workpiece import WorkpieceParams
+
+    with pytest.raises(ValueError, match="workpiece stiffness must be > 0 N/mm"):
+        WorkpieceParams(stiffness_n_per_mm=0.0)
+    with pytest.raises(ConfigError, match=r"key 'workpiece\.stiffness': must be in 0\.001 \.\. 100000 N/mm, got 0"):
+        load_cell(None, [("workpiece.stiffness", 0)])
+    assert WorkpieceParams(stiffness_n_per_mm=BOUNDS["workpiece.stiffness"].low).stiffness_n_per_mm == 0.001

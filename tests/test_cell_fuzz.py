@@ -110,10 +110,8 @@ def _in_range(key: str) -> st.SearchStrategy[Any]:
     return st.one_of(ends, st.floats(bound.low, bound.high, allow_nan=False))
 
 
-SCALAR_KEYS = sorted(
-    k for k in BOUNDS if not k.startswith(("tools.N.pose", "tools.N.cog", "locations.", "robot.", "workpiece.pose",
-                                           "sensor.offset", "signals."))  # fmt: skip
-)
+_LIST_KEYS = ("tools.N.pose", "tools.N.cog", "locations.", "robot.", "workpiece.pose", "sensor.offset", "signals.")
+SCALAR_KEYS = sorted(k for k in BOUNDS if not k.startswith(_LIST_KEYS))
 
 
 @st.composite
@@ -125,7 +123,7 @@ def valid_overrides(draw: st.DrawFn) -> list[tuple[str, Any]]:
         n = draw(st.integers(2, 8))
         xs = sorted(draw(st.sets(st.integers(-400, 400), min_size=n, max_size=n)))
         heights = [draw(st.floats(-5, 5)) * 0.9 for _ in xs]  # at most 9 mm per mm over 1 mm
-        pairs.append(("workpiece.profile", [[float(x), h] for x, h in zip(xs, heights)]))
+        pairs.append(("workpiece.profile", [[float(x), h] for x, h in zip(xs, heights, strict=True)]))
     if draw(st.booleans()):
         pairs.append(("sensor.channels", draw(st.permutations(["fx", "fy", "fz", "mx", "my", "mz"]))[:3]))
     return pairs

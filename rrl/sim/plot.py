@@ -134,7 +134,7 @@ def heights_in_workpiece(result: "RunResult") -> tuple[np.ndarray, np.ndarray]:
     p = np.stack([log["x"], log["y"], log["z"]], axis=1)  # mm, base frame
     face = workpiece.face.points_mm()  # (m, 3), tool frame
     points = p[:, None, :] + np.einsum("nij,mj->nmi", R, face)  # (n, m, 3), base frame
-    W = workpiece.params.pose
+    W = workpiece.params.frame
     o = W[:3, 3] * 1e3  # mm
     tcp_w = tcp_in_workpiece_mm(result)
     pts_w = (points - o) @ W[:3, :3]

@@ -1,33 +1,19 @@
 """The cell's world as simulation objects: the force sensor and the workpiece.
 
-rrl.cell validates every value against its range (rrl.cell.BOUNDS), so the world's
-constructors accept every cell load_cell returns (tests/test_cell_fuzz.py checks it).
-Should one still refuse a value, that is reported as the cell's error, naming the cell
-and the section, rather than as a traceback.
+The cell's [sensor] and [workpiece] sections are the simulation's own parameter
+classes (SensorParams, WorkpieceParams), validated once by rrl.cell.load_cell; here
+they only meet the tool that carries the sensor and touches the work.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TypeVar
+import dataclasses
 
 import numpy as np
 
 from rrl.cell import Cell, Tool
-from rrl.errors import ConfigError
-from rrl.robot.pose import pose_to_matrix
-from rrl.world.sensor import ForceSensor, SensorParams
-from rrl.world.workpiece import SurfaceProfile, ToolFace, Workpiece, WorkpieceParams, paper_profile
-
-
-T = TypeVar("T")
-
-
-def _built(cell: Cell, section: str, make: Callable[[], T]) -> T:
-    try:
-        return make()
-    except ValueError as exc:  # a value rrl.cell let through: its ranges need tightening
-        raise ConfigError(f"the simulated {section} refuses this cell: {exc}", file=cell.source, key=section) from None
+from rrl.world.sensor import ForceSensor
+from rrl.world.workpiece import ToolFace, Workpiece
 
 
 def tool_face(tool: Tool) -> ToolFace:
@@ -47,41 +33,11 @@ def rotational_stiffness_per_n_per_m(face: ToolFace) -> float:
 
 
 def build_workpiece(cell: Cell, tool: Tool) -> Workpiece:
-    return _built(cell, "workpiece", lambda: _workpiece(cell, tool))
-
-
-def _workpiece(cell: Cell, tool: Tool) -> Workpiece:
-    w = cell.workpiece
-    profile = paper_profile() if w.profile == "paper" else SurfaceProfile.from_points(w.profile)
-    params = WorkpieceParams(
-        pose=pose_to_matrix(w.pose),
-        profile=profile,
-        stiffness_n_per_mm=w.stiffness_n_per_mm,
-        stiffness_gradient_n_per_mm_per_mm=w.stiffness_gradient_n_per_mm_per_mm,
-        width_mm=w.width_mm,
-        friction=w.friction,
-    )
-    return Workpiece(params, tool_face(tool))
+    """The cell's workpiece under ``tool``'s face."""
+    return Workpiece(cell.workpiece, tool_face(tool))
 
 
 def build_sensor(cell: Cell, tool: Tool, rng: np.random.Generator) -> ForceSensor:
-    return _built(cell, "sensor", lambda: _sensor(cell, tool, rng))
-
-
-def _sensor(cell: Cell, tool: Tool, rng: np.random.Generator) -> ForceSensor:
-    s = cell.sensor
-    params = SensorParams(
-        channels=s.channels,
-        offset=s.offset,
-        noise_n=s.noise_n,
-        noise_nm=s.noise_nm,
-        resolution_n=s.resolution_n,
-        resolution_nm=s.resolution_nm,
-        range_n=s.range_n,
-        range_nm=s.range_nm,
-        cross_coupling=s.cross_coupling,
-        filter_pole_rad_s=s.filter_pole_rad_s,
-        tool_mass_kg=tool.mass_kg,
-        tool_cog_mm=tool.cog_mm,
-    )
+    """The cell's sensor carrying ``tool`` (its weight loads the channels)."""
+    params = dataclasses.replace(cell.sensor, tool_mass_kg=tool.mass_kg, tool_cog_mm=tool.cog_mm)
     return ForceSensor(params, rng)

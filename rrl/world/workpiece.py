@@ -30,6 +30,8 @@ from typing import Sequence
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from rrl.robot.pose import matrix_to_pose, pose_to_matrix
+
 MM = 1e-3  # metres per millimetre
 
 # Spacing of the profile table (mm). Linear interpolation of a PCHIP curve with
@@ -159,31 +161,43 @@ class ToolFace:
 
 @dataclass(frozen=True, eq=False)
 class WorkpieceParams:
-    """A workpiece: frame, shape, stiffness and friction.
+    """A workpiece: frame, shape, stiffness and friction — the cell's ``[workpiece]``
+    section (rrl.cell builds it from the file, each key's range checked there: BOUNDS).
 
-    ``pose``: 4x4 workpiece frame W in the base frame (m). ``stiffness_n_per_mm``: total
-    contact stiffness at W x = 0 (N/mm); it grows by ``stiffness_gradient_n_per_mm_per_mm``
-    per mm along X (never below 0). ``width_mm``: extent across the profile, centred on
-    W's y = 0. ``friction``: Coulomb coefficient (needs the TCP velocity).
+    ``pose``: the workpiece frame W in the base frame, ``(x, y, z, roll, pitch, yaw)`` in
+    mm and deg as the cell writes it; a 4x4 matrix in metres is taken as the frame itself.
+    ``frame``: the same as a 4x4 matrix (m). ``profile``: the surface along W's X.
+    ``stiffness_n_per_mm``: total contact stiffness at W x = 0 (N/mm, > 0); it grows by
+    ``stiffness_gradient_n_per_mm_per_mm`` per mm along X (never below 0). ``width_mm``:
+    extent across the profile, centred on W's y = 0. ``friction``: Coulomb coefficient
+    (needs the TCP velocity). The defaults are the built-in cell's (tests/test_cell.py).
     """
 
-    pose: np.ndarray
-    profile: SurfaceProfile
+    pose: tuple[float, ...] | np.ndarray = (450.0, 0.0, 300.0, 0.0, 0.0, 0.0)
+    profile: SurfaceProfile = field(default_factory=lambda: paper_profile())
     stiffness_n_per_mm: float = 1.0
     stiffness_gradient_n_per_mm_per_mm: float = 0.0
     width_mm: float = 60.0
     friction: float = 0.0
+    frame: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        pose = np.asarray(self.pose, dtype=float)
-        if pose.shape != (4, 4):
-            raise ValueError("workpiece pose must be a 4x4 matrix")
-        R = pose[:3, :3]
+        given = np.asarray(self.pose, dtype=float)
+        if given.shape == (4, 4):
+            frame, pose = given, tuple(float(v) for v in matrix_to_pose(given))
+        elif given.shape == (6,):
+            pose = tuple(float(v) for v in given)
+            frame = pose_to_matrix(pose)
+        else:
+            raise ValueError("workpiece pose is x y z roll pitch yaw (mm, deg) or a 4x4 matrix (m)")
+        R = frame[:3, :3]
         if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
             raise ValueError("workpiece pose rotation must be a proper rotation matrix")
         object.__setattr__(self, "pose", pose)
-        if not self.stiffness_n_per_mm >= 0.0:
-            raise ValueError("workpiece stiffness must be >= 0 N/mm")
+        object.__setattr__(self, "frame", frame)
+        # A workpiece without stiffness is no contact at all; the cell's range starts above 0.
+        if not self.stiffness_n_per_mm > 0.0:
+            raise ValueError("workpiece stiffness must be > 0 N/mm")
         if not self.width_mm > 0.0:
             raise ValueError("workpiece width must be > 0 mm")
         if not self.friction >= 0.0:
@@ -217,7 +231,7 @@ class Workpiece:
     def __init__(self, params: WorkpieceParams, face: ToolFace = ToolFace()) -> None:
         self.params = params
         self.face = face
-        pose = params.pose
+        pose = params.frame
         self._R_bw = pose[:3, :3].copy()  # W in base
         self._t_bw = pose[:3, 3].copy()
         self._T_wb = np.linalg.inv(pose)  # base in W
