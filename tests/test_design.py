@@ -6,6 +6,8 @@ import argparse
 import io
 import json
 import math
+import os
+import stat
 
 import numpy as np
 import pytest
@@ -422,3 +424,92 @@ def test_open_loop_is_still_a_scipy_dlti():
     num, den = polys(pi_zero=0.9)
     assert isinstance(ol, signal.dlti) and ol.dt == 0.01
     assert np.allclose(ol.num, num / den[0], rtol=1e-14) and np.allclose(ol.den, den / den[0], rtol=1e-14)
+
+
+# --- the design cache ---------------------------------------------------------------
+
+
+def _same_design(a: fd.ForceLoopDesign, b: fd.ForceLoopDesign) -> bool:
+    """Field by field, to the bit (repr of floats is exact; nan equals nan here)."""
+    return repr(a) == repr(b)
+
+
+@pytest.fixture
+def design_cache(tmp_path, monkeypatch):
+    """A fresh cache directory, and no design left over in this process's memory."""
+    directory = tmp_path / "cache"
+    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, str(directory))
+    fd.clear_design_memory()
+    yield directory
+    fd.clear_design_memory()
+
+
+@pytest.mark.parametrize("kw", [{"pi_zero": 0.9}, {"model": "paper"}, {"delay_samples": 3, "filter_pole_rad_s": 70.0}])
+def test_design_cache_gives_the_computed_design_to_the_bit(design_cache, kw):
+    computed = fd.design_force_loop(2.0, 0.45, **kw)
+    files = list(design_cache.glob("design-*.json"))
+    assert len(files) == 1 and stat.S_IMODE(design_cache.stat().st_mode) == 0o700
+    fd.clear_design_memory()
+    loaded = fd.design_force_loop(2.0, 0.45, **kw)
+    assert loaded is not computed and _same_design(loaded, computed)
+    assert json.loads(files[0].read_text(encoding="utf-8"))["inputs"].startswith("(2.0, 0.45, ")
+
+
+def test_design_cache_file_names_hold_every_input(design_cache):
+    fd.design_force_loop(1.0, 0.5, pi_zero=0.9)
+    fd.design_force_loop(1.0, 0.5, pi_zero=0.9 + 1e-15)  # one ulp-ish away: another design
+    fd.design_force_loop(1.0, 0.5, pi_zero=0.9, params=paper_joint3(coulomb_friction=0.1))
+    assert len(list(design_cache.glob("design-*.json"))) == 3
+
+
+@pytest.mark.parametrize("damage", ["{not json", '{"inputs": "x", "design": {}}', "", "\xff\xfe"])
+def test_damaged_design_cache_is_computed_again_and_replaced(design_cache, damage):
+    computed = fd.design_force_loop(pi_zero=0.9)
+    (path,) = design_cache.glob("design-*.json")
+    path.write_bytes(damage.encode("latin-1"))
+    fd.clear_design_memory()
+    assert _same_design(fd.design_force_loop(pi_zero=0.9), computed)
+    replaced = json.loads(path.read_text(encoding="utf-8"))  # the file is whole again
+    assert replaced["design"]["design_loop_gain"] == repr(computed.design_loop_gain)
+
+
+def test_tampered_design_cache_values_are_refused(design_cache):
+    computed = fd.design_force_loop(pi_zero=0.9)
+    (path,) = design_cache.glob("design-*.json")
+    record = json.loads(path.read_text(encoding="utf-8"))
+    record["design"]["design_loop_gain"] = 12.5  # a number where a repr string belongs
+    path.write_text(json.dumps(record), encoding="utf-8")
+    fd.clear_design_memory()
+    assert _same_design(fd.design_force_loop(pi_zero=0.9), computed)
+
+
+def test_design_cache_of_another_user_is_neither_used_nor_replaced(design_cache, monkeypatch):
+    computed = fd.design_force_loop(pi_zero=0.9)
+    (path,) = design_cache.glob("design-*.json")
+    record = json.loads(path.read_text(encoding="utf-8"))
+    record["design"]["design_loop_gain"] = repr(99.0)  # well-formed, but not ours to trust
+    planted = json.dumps(record)
+    path.write_text(planted, encoding="utf-8")
+    monkeypatch.setattr(os, "getuid", lambda: path.stat().st_uid + 1)  # the file is now another user's
+    fd.clear_design_memory()
+    assert _same_design(fd.design_force_loop(pi_zero=0.9), computed)
+    assert path.read_text(encoding="utf-8") == planted
+
+
+def test_design_cache_off_and_unwritable(tmp_path, monkeypatch):
+    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, "off")
+    assert fd.design_cache_dir() is None
+    fd.clear_design_memory()
+    assert fd.design_force_loop(pi_zero=0.9).design_loop_gain > 0.0
+    blocker = tmp_path / "file"
+    blocker.write_text("", encoding="utf-8")
+    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, str(blocker / "cache"))  # cannot be made: a file is in the way
+    fd.clear_design_memory()
+    assert fd.design_force_loop(pi_zero=0.9).design_loop_gain > 0.0  # no cache, no error
+    monkeypatch.delenv(fd.DESIGN_CACHE_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert fd.design_cache_dir() == tmp_path / "xdg" / "rrl"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", "relative/home")
+    assert fd.design_cache_dir() is None  # never a cache in the working directory
+    fd.clear_design_memory()

@@ -28,8 +28,14 @@ damping ζ_d, with ``s = ln(z) / T_s``.
 from __future__ import annotations
 
 import functools
+import hashlib
+import importlib.util
+import json
 import math
-from dataclasses import dataclass, field
+import os
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
@@ -473,6 +479,18 @@ def design_force_loop(
 
 @functools.lru_cache(maxsize=64)
 def _design_cached(stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever):
+    inputs = (stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever)
+    path = design_cache_path(inputs)
+    stored = _load_design(path, inputs) if path is not None else None
+    if stored is not None:
+        return stored
+    design = _compute_design(*inputs)
+    if path is not None:
+        _store_design(path, inputs, design)
+    return design
+
+
+def _compute_design(stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever):
     num, den = open_loop_polys(delay, model, pi_zero, params, sample_s, filter_pole)
     critical = critical_loop_gain(num, den)
     design = _design_gain(num, den, critical, damping, sample_s)
@@ -504,6 +522,158 @@ def _design_cached(stiffness, damping, delay, model, pi_zero, params, sample_s, 
         design_gain_rad_per_n=design / k_se if model == "physical" else math.nan,
         design_poles=_as_tuple(_closed_loop_poles(num, den, design)),
     )
+
+
+# --- the design cache -------------------------------------------------------------
+#
+# A design costs some 0.1 s (300 root-finds of the closed loop) and the first-order hold
+# needs scipy.linalg, whose import is a third of a second: a start-up of `rrl run` takes
+# its design from the user's cache instead. A cache file is JSON (data, never code), in
+# the user's private cache directory (the rule of rrl.lang.parser's cache), named by a
+# digest of everything the numbers come from: the inputs, the source of this module and
+# of rrl.control.servo, the Python, numpy and scipy versions. A file that is not the
+# user's own, unreadable, damaged or for other inputs is not used; the design is then
+# computed (and the file replaced when it is the user's).
+
+DESIGN_CACHE_ENV = "RRL_DESIGN_CACHE"
+_CACHE_FORMAT = 1
+_OFF = ("off", "0", "no", "false")
+
+
+def design_cache_dir() -> Path | None:
+    """The directory of the design cache, or None for no cache (``RRL_DESIGN_CACHE=off``).
+
+    ``RRL_DESIGN_CACHE`` names the directory; by default ``$XDG_CACHE_HOME/rrl`` or
+    ``~/.cache/rrl``; never one in the working directory (no absolute home directory:
+    no cache)."""
+    setting = os.environ.get(DESIGN_CACHE_ENV, "")
+    if setting.lower() in _OFF:
+        return None
+    if setting:
+        return Path(setting)
+    base = Path(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"))
+    return base / "rrl" if base.is_absolute() else None
+
+
+@functools.lru_cache(maxsize=1)
+def _made_of() -> str:
+    """What, beside the inputs, a design's numbers depend on (the cache files' names)."""
+    parts = [f"format {_CACHE_FORMAT}", repr(tuple(sys.version_info[:3])), np.__version__]
+    scipy_spec = importlib.util.find_spec("scipy")  # the version without importing scipy
+    sources = [__file__, sys.modules[position_loop_ss.__module__].__file__]
+    if scipy_spec is not None and scipy_spec.origin:
+        sources.append(os.path.join(os.path.dirname(scipy_spec.origin), "version.py"))
+    for source in sources:
+        try:
+            parts.append(hashlib.sha256(Path(str(source)).read_bytes()).hexdigest())
+        except OSError:
+            parts.append(f"unreadable {source}")
+    return "\n".join(parts)
+
+
+def _inputs_text(inputs: tuple) -> str:
+    return repr(inputs)  # floats by repr are exact; ServoParams' repr lists every field
+
+
+def design_cache_path(inputs: tuple) -> Path | None:
+    """The cache file of the design for ``inputs`` (the arguments of the computation, in
+    their order), or None when there is no cache."""
+    directory = design_cache_dir()
+    if directory is None:
+        return None
+    digest = hashlib.sha256((_made_of() + "\n" + _inputs_text(inputs)).encode("utf-8")).hexdigest()[:24]
+    return directory / f"design-{digest}.json"
+
+
+def _owned(path: Path) -> bool:
+    """Whether ``path`` is a file of this user (another user's is neither used nor replaced)."""
+    try:
+        info = path.stat()
+    except OSError:
+        return False
+    return not hasattr(os, "getuid") or info.st_uid == os.getuid()
+
+
+def _encode(value: object) -> object:
+    if isinstance(value, complex):
+        return {"re": repr(value.real), "im": repr(value.imag)}
+    if isinstance(value, float):
+        return repr(value)  # nan and inf too; JSON numbers would lose them
+    if isinstance(value, tuple):
+        return [_encode(v) for v in value]
+    return value
+
+
+def _decode_like(example: object, value: object) -> object:
+    """``value`` (from JSON) as the type of ``example``; raises on anything else."""
+    if isinstance(example, complex):
+        assert isinstance(value, dict) and set(value) == {"re", "im"}
+        return complex(float(value["re"]), float(value["im"]))
+    if isinstance(example, float):
+        assert isinstance(value, str)
+        return float(value)
+    if isinstance(example, bool) or isinstance(example, int) or isinstance(example, str):
+        assert type(value) is type(example)
+        return value
+    raise TypeError(f"no decoding for {type(example).__name__}")
+
+
+def _load_design(path: Path, inputs: tuple) -> ForceLoopDesign | None:
+    """The design stored at ``path`` for ``inputs``, or None (missing, foreign, damaged)."""
+    from rrl.errors import RRLError
+    from rrl.files import read_user_file
+
+    if not _owned(path):
+        return None
+    try:
+        stored = json.loads(read_user_file(path, "design cache", limit=1 << 16).decode("utf-8"))
+        if stored.get("inputs") != _inputs_text(inputs):
+            return None
+        values = stored["design"]
+        kwargs: dict[str, object] = {}
+        for f in fields(ForceLoopDesign):
+            value = values[f.name]
+            if f.name in ("poles", "zeros", "design_poles"):
+                kwargs[f.name] = tuple(_decode_like(0j, v) for v in value)
+            else:
+                kwargs[f.name] = _decode_like(_FIELD_EXAMPLES[f.name], value)
+        return ForceLoopDesign(**kwargs)  # type: ignore[arg-type]  # each value checked against its field
+    except (RRLError, ValueError, TypeError, KeyError, AssertionError, AttributeError, UnicodeDecodeError):
+        return None
+
+
+_FIELD_EXAMPLES: dict[str, object] = {
+    "stiffness_n_per_mm": 0.0, "damping": 0.0, "pi_zero": 0.0, "delay_samples": 0, "model": "",
+    "critical_loop_gain": 0.0, "design_loop_gain": 0.0, "critical_gain_mm_per_n": 0.0,
+    "design_gain_mm_per_n": 0.0, "units": "", "sample_s": 0.0, "filter_pole_rad_s": 0.0,
+    "joint_stiffness_n_per_rad": 0.0, "critical_gain_rad_per_n": 0.0, "design_gain_rad_per_n": 0.0,
+}  # fmt: skip
+
+
+def _store_design(path: Path, inputs: tuple, design: ForceLoopDesign) -> None:
+    """Write the cache file; a cache that cannot be written (a read-only home, another
+    user's file) is no error: the next start-up computes the design again."""
+    from rrl.errors import RRLError
+    from rrl.files import atomic_write
+
+    if path.exists() and not _owned(path):
+        return
+    record = {
+        "inputs": _inputs_text(inputs),
+        "design": {f.name: _encode(getattr(design, f.name)) for f in fields(ForceLoopDesign)},
+    }
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        atomic_write(path, json.dumps(record, indent=1, sort_keys=True) + "\n")
+    except (OSError, RRLError):
+        pass
+
+
+def clear_design_memory() -> None:
+    """Forget the designs this process has made (the cache files stay): the next design is
+    read from the cache or computed."""
+    _design_cached.cache_clear()
+    default_design.cache_clear()
 
 
 @functools.lru_cache(maxsize=1)
