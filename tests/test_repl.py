@@ -375,3 +375,63 @@ def test_help_text_of_a_wheel_installed_in_a_fresh_venv(tmp_path: Path) -> None:
 
     expected = commands.language_sections((ROOT / "docs" / "language.md").read_text(encoding="utf-8"))["FTRACK"]
     assert help_text.rstrip("\n") == expected
+
+
+# ------------------------------------------------------------------ the session without a circle
+
+_MUTATORS = {"clear", "update", "pop", "append", "extend", "setdefault", "remove", "add", "discard", "popitem"}
+
+
+def _session_state_writes(source: str) -> list[str]:
+    """Where code writes ``session.<field>`` (an assignment, or a mutating method called on
+    one of its fields) instead of calling a method of the session."""
+    import ast
+
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(ast.parse(source)):
+        targets: list[ast.expr] = []
+        if isinstance(node, (ast.Assign, ast.AugAssign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in _MUTATORS:
+            targets = [node.func.value]
+        for target in targets:
+            while isinstance(target, ast.Subscript):
+                target = target.value
+            if isinstance(target, ast.Attribute) and isinstance(target.value, ast.Name) and target.value.id == "session":
+                found.append((node.lineno, f"line {node.lineno}: session.{target.attr}"))
+    return [text for _, text in sorted(found)]
+
+
+def test_the_session_imports_no_command_and_the_commands_write_no_session_state() -> None:
+    """Issue 11 item 5: rrl/repl/session.py and rrl/repl/commands.py imported each other
+    and the commands wrote session state 19 times. Now the imports go one way
+    (commands -> session) and every change of the session's state is a method of it."""
+    import ast
+
+    session_py = (ROOT / "rrl" / "repl" / "session.py").read_text(encoding="utf-8")
+    imported = set()
+    for node in ast.walk(ast.parse(session_py)):
+        if isinstance(node, ast.ImportFrom):
+            imported.add(node.module or "")
+            imported.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            imported.update(a.name for a in node.names)
+    assert not {name for name in imported if name.startswith(("rrl.repl.commands", "rrl.repl.terminal", "rrl.repl.cli"))}
+    assert "rrl.repl" not in imported  # (from rrl.repl import commands)
+    commands_py = (ROOT / "rrl" / "repl" / "commands.py").read_text(encoding="utf-8")
+    assert _session_state_writes(commands_py) == []
+    # The check itself finds what it is for.
+    assert _session_state_writes("session.path = None\nsession.unsaved.clear()\nsession.buffer[3] = 'x'\n") == [
+        "line 1: session.path", "line 2: session.unsaved", "line 3: session.buffer"]
+
+
+def test_every_session_has_the_monitor_commands() -> None:
+    """The commands register their table with the session when rrl.repl is imported:
+    a session made from rrl.repl.session alone still knows LIST, RUN, HELP."""
+    import subprocess
+
+    script = ("from rrl.repl.session import TeachSession; s = TeachSession(); s.start(); "
+              "s.execute('10 HOME'); print(s.execute('LIST')); print(s.classify('HELP'))")
+    ran = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr
+    assert ran.stdout == "10 HOME\ncommand\n"

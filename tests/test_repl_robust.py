@@ -22,7 +22,7 @@ from rrl.errors import Source, UsageError
 from rrl.repl import commands
 from rrl.repl.cli import MAX_INPUT_LINE_BYTES, InputTooLong, input_lines, run_lines
 from rrl.repl.journal import Journal, journal_path, remove_leftovers, rescue_path
-from rrl.repl.session import TeachSession
+from rrl.repl.session import TeachSession, number_lines
 from rrl.robot.pose import matrix_to_pose
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -389,7 +389,7 @@ def test_load_of_a_long_file_numbers_with_room_between_lines(tmp_path: Path) -> 
 def test_a_file_with_more_lines_than_line_numbers_is_refused() -> None:
     source = Source("huge.rrl", "HOME\n" * 100_000)
     with pytest.raises(UsageError, match="huge.rrl: 100000 lines; a program in the teach session has at most 99999"):
-        commands.number_lines(source, None)  # type: ignore[arg-type]
+        number_lines(source, None)  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------ 10.3 WHERE shows the sensor
@@ -479,6 +479,7 @@ def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> N
     typed = [line.translate({ord(c): " " for c in "\r\n\x03\x04\x1b\x1a\x11\x13\x0f\x16\x07\x08\x7f"})
              for line in lines if not line.strip().upper().startswith(("EXIT", "RUN", "NEW", "LOAD"))]
     typed = [t.encode("utf-8", errors="replace").decode("utf-8") for t in typed]
+    typed = [t for t in typed if not t.strip(" \t").isdigit()]  # a lone number deletes its line: line 10 is checked
     session = _session()
     session.execute("10 HOME")
     printed: list[str] = []

@@ -23,16 +23,18 @@ from typing import Any, Callable
 
 import numpy as np
 
-from rrl.cell import Cell, cell_for_program, cell_toml, load_cell
+from rrl.cell import cell_toml, load_cell
 from rrl.control.force import DIRECTIONS, direction_to_twist
 from rrl.errors import RRLError, Source, Span, UsageError, render_diagnostic
 from rrl.files import atomic_write, read_user_file, write_temporary
-from rrl.lang import ast, check_in_cell, parse, read_source
-from rrl.robot.pose import MM, matrix_to_pose, move_in_tool, pose_to_matrix
+from rrl.lang import check_in_cell, parse
+from rrl.robot.pose import MM, matrix_to_pose, move_in_tool
 from rrl.sim import motions
-from rrl.repl.journal import is_journal_or_rescue, remove_leftovers
+from rrl.repl.journal import (
+    cell_path_beside, finish_interrupted_save, intent_path, is_journal_or_rescue, remove_leftovers,
+)
 from rrl.repl.session import (
-    MAX_LINE, CommandError, Output, TeachSession, fmt, location_sort_key,
+    MAX_LINE, CommandError, Monitor, Output, TeachSession, register_monitor, fmt, location_sort_key,
 )
 
 #: The statement reference HELP prints, as package data of rrl: docs/language.md itself,
@@ -171,9 +173,7 @@ def _new(session: TeachSession, _: None, out: Output) -> None:
     if session.program_dirty and session.buffer:
         if not session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True):
             return
-    session.buffer = {}
-    session.path = None
-    session.program_dirty = False
+    session.new_program()
     out.add("new program")
 
 
@@ -201,105 +201,11 @@ def _rearm_inputs(session: TeachSession) -> None:
     session.controller.rearm_inputs()
 
 
-LABEL = re.compile(r"[ \t]*([0-9]+)(?=[ \t]|$)")
-NUMBERING_STEPS = (10, 5, 2, 1)  # LOAD numbers lines 10, 20, ... or, for a long file, closer
-
-
-def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], int]:
-    """The program buffer of a file: (line number -> statement text, numbering step;
-    0 when the file's own labels are kept).
-
-    When every non-blank line starts with a label and the labels increase (1 to
-    MAX_LINE), the labels are the line numbers. Otherwise the lines are numbered 10,
-    20, ... (5, 2 or 1 apart for files of more than 9 999 lines: the widest step that
-    fits) and the targets of GOTO and IF ... THEN GOTO follow their lines. Blank
-    lines are dropped; a lone label becomes the comment ``*`` (it labels the next
-    statement, as before).
-    """
-    rows: list[tuple[int, int | None, str]] = []  # (physical line, label, text)
-    for i, text in enumerate(source.lines, 1):
-        if not text.strip():
-            continue
-        m = LABEL.match(text)
-        rows.append((i, int(m.group(1)) if m else None, text))
-    labels = [label for _, label, _ in rows]
-    keep = all(label is not None and 1 <= label <= MAX_LINE for label in labels) and all(
-        a < b for a, b in zip(labels, labels[1:])  # type: ignore[operator]
-    )
-    if keep:
-        return {label: _strip_label(text) for _, label, text in rows}, 0  # type: ignore[misc]
-    if len(rows) > MAX_LINE:
-        raise UsageError(f"{source.name}: {len(rows)} lines; a program in the teach session has at most "
-                         f"{MAX_LINE} (its line numbers are 1 to {MAX_LINE}): rrl run runs it")
-    # The widest step that fits leaves room to insert lines between two (VAL's 10, 20, ...).
-    step = next(k for k in NUMBERING_STEPS if len(rows) * k <= MAX_LINE)
-    number_of_line = {i: (k + 1) * step for k, (i, _, _) in enumerate(rows)}
-    number_of_label = {label: number_of_line[i] for i, label, _ in rows if label is not None}
-    jumps = {line.statement.span.line: line.statement for line in program.lines
-             if isinstance(line.statement, (ast.Goto, ast.IfGoto))}
-    buffer: dict[int, str] = {}
-    for i, label, text in rows:
-        jump = jumps.get(i)
-        if jump is not None and jump.label in number_of_label:
-            s = jump.label_span
-            text = text[: s.column - 1] + str(number_of_label[jump.label]) + text[s.end_column - 1 :]
-        buffer[number_of_line[i]] = _strip_label(text) if label is not None else text.strip()
-    return buffer, step
-
-
-def _strip_label(text: str) -> str:
-    m = LABEL.match(text)
-    rest = text[m.end():].strip() if m else text.strip()
-    return rest or "*"
-
-
-def load_program(session: TeachSession, path: Path, out: Output, *, missing_ok: bool = False) -> None:
-    """LOAD: the program at ``path`` into the buffer, and its cell (unless --cell)."""
-    if missing_ok and not path.exists():
-        session.path = path
-        out.add(f"new program {path}")
-        return
-    source = read_source(path)
-    program = parse(source)  # a file with syntax errors is not loaded
-    buffer, renumbered = number_lines(source, program)
-    cell = cell_for_program(path, session.cell_option)
-    session.buffer = buffer
-    session.path = path
-    session.program_dirty = False
-    if cell.source != session.cell.source:
-        switch_cell(session, cell)
-        out.add(f"cell {cell.source}")
-    how = ""
-    if renumbered:
-        first = ", ".join(str(renumbered * k) for k in (1, 2, 3))
-        how = f", numbered {first}, ... (GOTO targets follow)"
-        if renumbered == 1:
-            how += "; no room to insert lines between them"
-    out.add(f"loaded {path}: {len(buffer)} line{'s' if len(buffer) != 1 else ''}{how}")
-
-
-def switch_cell(session: TeachSession, cell: Cell) -> None:
-    """Another cell: a controller in it holding the current joint angles; its locations
-    are the cell's and those taught in the session."""
-    session.restart(cell)
-    c = session.controller
-    c.locations = {name: pose_to_matrix(pose) for name, pose in cell.locations.items()}
-    c.locations.update({name: pose.copy() for name, pose in session.taught.items()})
-    old = session.origins
-    session.origins = {name: "cell" for name in cell.locations}
-    session.origins.update({name: old.get(name, "HERE") for name in session.taught})
-
-
 def _load(session: TeachSession, path: Path, out: Output) -> None:
     if session.program_dirty and session.buffer:
         if not session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True):
             return
-    load_program(session, path, out)
-
-
-def cell_path_beside(program: Path) -> Path:
-    stem = program.name[: -len(program.suffix)] if program.suffix else program.name
-    return program.with_name(stem + ".cell.toml")
+    session.load(path, out)
 
 
 def refuse_save_target(session: TeachSession, target: Path) -> None:
@@ -324,36 +230,6 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.exists() and b.exists() and os.path.samefile(a, b)
     except OSError:
         return False
-
-
-def intent_path(program: Path) -> Path:
-    """The note a SAVE leaves while it renames its two files (``.P.rrl.saving``)."""
-    return program.with_name(f".{program.name}.saving")
-
-
-def finish_interrupted_save(program: Path) -> str | None:
-    """Complete a SAVE of ``program`` that was killed between its renames: every
-    temporary file its note names is complete (fsynced before the note was written), so
-    the renames are done now. A sentence saying what was done, or None."""
-    note = intent_path(program)
-    if not note.is_file():
-        return None
-    try:
-        pairs = json.loads(read_user_file(note, "save note", limit=64 * 1024).decode("utf-8"))["renames"]
-        done = []
-        for tmp_name, final_name in pairs:
-            if Path(tmp_name).name != tmp_name or Path(final_name).name != final_name:
-                raise ValueError("a note naming another directory")
-            tmp, final = program.with_name(tmp_name), program.with_name(final_name)
-            if tmp.is_file():
-                os.replace(tmp, final)
-                done.append(final.name)
-        note.unlink()
-    except (OSError, ValueError, KeyError, TypeError, RRLError) as error:
-        return f"{note}: a SAVE was interrupted and could not be completed ({error}); remove the note"
-    if done:
-        return f"completed the SAVE of {program} that was interrupted: {' and '.join(done)} renamed into place"
-    return None
 
 
 def save_pair(program: Path, program_text: str, cell_path: Path, cell_text: str) -> None:
@@ -419,15 +295,11 @@ def _save(session: TeachSession, path: Path | None, out: Output) -> None:
     text = cell_toml(session.cell, locations, tools, target)
     old_journal = session.journal()
     save_pair(target, session.program_text(), cell_path, text)
-    session.path = target
-    session.program_dirty = False
-    session.unsaved.clear()
+    session.saved_as(target)
     old_journal.remove()
     session.journal().remove()
     if session.cell_option is None:  # the same cell, now under its new name
-        saved = load_cell(cell_path)
-        session.cell = saved
-        session.controller.cell = saved
+        session.adopt_cell(load_cell(cell_path))
     n = len(session.buffer)
     out.add(f"saved {target} ({n} line{'s' if n != 1 else ''}) and {cell_path} "
             f"({len(locations)} location{'s' if len(locations) != 1 else ''}, {len(tools)} tool{'s' if len(tools) != 1 else ''})")
@@ -521,11 +393,8 @@ def _listl(session: TeachSession, _: None, out: Output) -> None:
 
 
 def _reset(session: TeachSession, _: None, out: Output) -> None:
-    if session.fault is None:
-        out.add("no fault to clear")
-        return
-    out.add(f"fault {session.fault.code} cleared")
-    session.fault = None
+    fault = session.clear_fault()
+    out.add("no fault to clear" if fault is None else f"fault {fault.code} cleared")
 
 
 def _exit(session: TeachSession, _: None, out: Output) -> None:
@@ -636,3 +505,8 @@ def parse_command(text: str) -> tuple[MonitorCommand, Any]:
 def run_command(session: TeachSession, text: str, out: Output) -> None:
     command, args = parse_command(text)
     command.run(session, args, out)
+
+
+#: The table the session dispatches command lines to (rrl.repl.session.Monitor).
+MONITOR = Monitor(frozenset(COMMANDS), parse_command, run_command)
+register_monitor(MONITOR)

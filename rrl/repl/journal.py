@@ -21,6 +21,8 @@ Every file is read with :func:`rrl.files.read_user_file` and written with
 
 from __future__ import annotations
 
+import json
+import os
 import re
 from pathlib import Path
 
@@ -129,3 +131,41 @@ def read_journal_safely(journal: Journal) -> tuple[list[tuple[int, str]], str | 
         return journal.numbered_entries(), None
     except RRLError as error:
         return [], str(error)
+
+
+# ------------------------------------------------------------------ the files of a SAVE
+
+
+def cell_path_beside(program: Path) -> Path:
+    stem = program.name[: -len(program.suffix)] if program.suffix else program.name
+    return program.with_name(stem + ".cell.toml")
+
+
+def intent_path(program: Path) -> Path:
+    """The note a SAVE leaves while it renames its two files (``.P.rrl.saving``)."""
+    return program.with_name(f".{program.name}.saving")
+
+
+def finish_interrupted_save(program: Path) -> str | None:
+    """Complete a SAVE of ``program`` that was killed between its renames: every
+    temporary file its note names is complete (fsynced before the note was written), so
+    the renames are done now. A sentence saying what was done, or None."""
+    note = intent_path(program)
+    if not note.is_file():
+        return None
+    try:
+        pairs = json.loads(read_user_file(note, "save note", limit=64 * 1024).decode("utf-8"))["renames"]
+        done = []
+        for tmp_name, final_name in pairs:
+            if Path(tmp_name).name != tmp_name or Path(final_name).name != final_name:
+                raise ValueError("a note naming another directory")
+            tmp, final = program.with_name(tmp_name), program.with_name(final_name)
+            if tmp.is_file():
+                os.replace(tmp, final)
+                done.append(final.name)
+        note.unlink()
+    except (OSError, ValueError, KeyError, TypeError, RRLError) as error:
+        return f"{note}: a SAVE was interrupted and could not be completed ({error}); remove the note"
+    if done:
+        return f"completed the SAVE of {program} that was interrupted: {' and '.join(done)} renamed into place"
+    return None

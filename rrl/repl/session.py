@@ -32,15 +32,20 @@ from typing import Callable, Iterator
 import numpy as np
 
 from rrl.cell import Cell, cell_for_program
-from rrl.errors import Diagnostic, RobotFault, RRLError, Source, SourceError, Span, render, render_diagnostic
-from rrl.lang import ast, parse_line
+from rrl.errors import (
+    Diagnostic, RobotFault, RRLError, Source, SourceError, Span, UsageError, render, render_diagnostic,
+)
+from rrl.lang import ast, parse, parse_line, read_source
 from rrl.lang.parser import STATEMENT_KEYWORDS
-from rrl.robot.pose import matrix_to_pose
+from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim import motions
 from rrl.sim.controller import Controller, Motion, StopRequested
 from rrl.sim.interpreter import Interpreter
 from rrl.sim.run import RunResult, execute
-from rrl.repl.journal import Journal, journal_path, read_journal_safely, remove_leftovers, rescue_path
+from rrl.repl.journal import (
+    Journal, cell_path_beside, finish_interrupted_save, intent_path, journal_path, read_journal_safely,
+    remove_leftovers, rescue_path,
+)
 
 MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
 PROGRESS_EVERY_S = 1.0  # a motion reports its pose every second of robot time
@@ -129,8 +134,7 @@ def unknown_word(text: str, start: int, *, numbered: bool) -> None:
     no statement and no monitor command and is not a variable being assigned: the
     message names the nearest statements and (at the prompt) commands apart, and the
     command of this monitor for a word of another robot monitor (VAL's EDIT, STEP)."""
-    from rrl.repl.commands import COMMANDS
-
+    COMMANDS = monitor().names
     m = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)[ \t]*(=?)").match(text, start)
     if m is None or m.group(2):
         return
@@ -212,8 +216,87 @@ class _TeachController(Controller):
         return super().run(_Watched(motion, self.on_tick))
 
 
+@dataclasses.dataclass(frozen=True)
+class Monitor:
+    """The monitor commands a session dispatches command lines to. The table lives in
+    :mod:`rrl.repl.commands`, which imports this module and registers it
+    (:func:`register_monitor`); this module never imports it: one way."""
+
+    names: frozenset[str]  # the command words, upper case
+    parse: Callable[[str], object]  # check a command line without doing it: CommandError if bad
+    run: Callable[["TeachSession", str, "Output"], None]  # do it
+
+
+_MONITOR: list[Monitor] = []
+
+
+def register_monitor(table: Monitor) -> None:
+    """Make ``table`` the monitor commands of every session (rrl.repl.commands does, and
+    the package rrl.repl imports it, so a session always has them)."""
+    _MONITOR[:] = [table]
+
+
+def monitor() -> Monitor:
+    """The registered monitor commands."""
+    if not _MONITOR:  # rrl.repl imports rrl.repl.commands: only a broken install gets here
+        raise RuntimeError("rrl.repl.commands is not loaded: import rrl.repl")
+    return _MONITOR[0]
+
+
 def location_sort_key(name: str) -> tuple[int, int, str]:
     return (0, int(name), "") if name.isdigit() else (1, 0, name)
+
+
+LABEL = re.compile(r"[ \t]*([0-9]+)(?=[ \t]|$)")
+NUMBERING_STEPS = (10, 5, 2, 1)  # LOAD numbers lines 10, 20, ... or, for a long file, closer
+
+
+def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], int]:
+    """The program buffer of a file: (line number -> statement text, numbering step;
+    0 when the file's own labels are kept).
+
+    When every non-blank line starts with a label and the labels increase (1 to
+    MAX_LINE), the labels are the line numbers. Otherwise the lines are numbered 10,
+    20, ... (5, 2 or 1 apart for files of more than 9 999 lines: the widest step that
+    fits) and the targets of GOTO and IF ... THEN GOTO follow their lines. Blank
+    lines are dropped; a lone label becomes the comment ``*`` (it labels the next
+    statement, as before).
+    """
+    rows: list[tuple[int, int | None, str]] = []  # (physical line, label, text)
+    for i, text in enumerate(source.lines, 1):
+        if not text.strip():
+            continue
+        m = LABEL.match(text)
+        rows.append((i, int(m.group(1)) if m else None, text))
+    labels = [label for _, label, _ in rows]
+    keep = all(label is not None and 1 <= label <= MAX_LINE for label in labels) and all(
+        a < b for a, b in zip(labels, labels[1:])  # type: ignore[operator]
+    )
+    if keep:
+        return {label: _strip_label(text) for _, label, text in rows}, 0  # type: ignore[misc]
+    if len(rows) > MAX_LINE:
+        raise UsageError(f"{source.name}: {len(rows)} lines; a program in the teach session has at most "
+                         f"{MAX_LINE} (its line numbers are 1 to {MAX_LINE}): rrl run runs it")
+    # The widest step that fits leaves room to insert lines between two (VAL's 10, 20, ...).
+    step = next(k for k in NUMBERING_STEPS if len(rows) * k <= MAX_LINE)
+    number_of_line = {i: (k + 1) * step for k, (i, _, _) in enumerate(rows)}
+    number_of_label = {label: number_of_line[i] for i, label, _ in rows if label is not None}
+    jumps = {line.statement.span.line: line.statement for line in program.lines
+             if isinstance(line.statement, (ast.Goto, ast.IfGoto))}
+    buffer: dict[int, str] = {}
+    for i, label, text in rows:
+        jump = jumps.get(i)
+        if jump is not None and jump.label in number_of_label:
+            s = jump.label_span
+            text = text[: s.column - 1] + str(number_of_label[jump.label]) + text[s.end_column - 1 :]
+        buffer[number_of_line[i]] = _strip_label(text) if label is not None else text.strip()
+    return buffer, step
+
+
+def _strip_label(text: str) -> str:
+    m = LABEL.match(text)
+    rest = text[m.end():].strip() if m else text.strip()
+    return rest or "*"
 
 
 class TeachSession:
@@ -271,12 +354,8 @@ class TeachSession:
         return out.text()
 
     def _start(self, out: Output) -> None:
-        from rrl.repl import commands
-
         out.add(f"rrl teach session: virtual RIKO 106, cell {self.cell.source}. HELP lists the commands.")
         if self.start_program is not None:
-            from rrl.repl.commands import cell_path_beside, finish_interrupted_save, intent_path
-
             out.add(finish_interrupted_save(self.start_program) or "")
             # While a note of an unfinished save is there, its temporary files are the
             # new pair: they are kept for the user (the message above names the note).
@@ -285,7 +364,7 @@ class TeachSession:
                                          intent_path(self.start_program)):
                 out.add(f"removed {path}: left by a save that was killed before it ended")
             try:
-                commands.load_program(self, self.start_program, out, missing_ok=True)
+                self.load(self.start_program, out, missing_ok=True)
             except RRLError as error:
                 out.add(render(error))
                 out.add("starting with an empty program")
@@ -327,12 +406,10 @@ class TeachSession:
     def diagnose(self, text: str) -> tuple[Source, Diagnostic] | None:
         """The first error of a typed line without running it (for the validator of the
         terminal); None when the line is acceptable."""
-        from rrl.repl import commands
-
         try:
             kind = self.classify(text)
             if kind == "command":
-                commands.parse_command(text)
+                monitor().parse(text)
             elif kind == "numbered":
                 self._parse_numbered(text)
             elif kind == "statement":
@@ -352,15 +429,13 @@ class TeachSession:
     @staticmethod
     def classify(text: str) -> str:
         """"empty", "numbered" (starts with a line number), "command" or "statement"."""
-        from rrl.repl.commands import COMMANDS
-
         if not text.strip():
             return "empty"
         stripped = text.strip(BLANKS)
         if stripped[0] in DIGITS:
             return "numbered"
         first = stripped.split(None, 1)[0] if stripped.split() else ""
-        if first.upper() in COMMANDS:
+        if first.upper() in monitor().names:
             return "command"
         return "statement"
 
@@ -423,16 +498,75 @@ class TeachSession:
                 out.add(f"the taught locations stay in the journal {self.journal().path}: the next rrl repl offers them")
         self.finished = True
 
+    # ------------------------------------------------------------ changes of state (the commands')
+
+    def new_program(self) -> None:
+        """NEW: an empty buffer with no file name; taught locations stay."""
+        self.buffer = {}
+        self.path = None
+        self.program_dirty = False
+
+    def saved_as(self, target: Path) -> None:
+        """SAVE wrote the buffer to ``target`` and every location and tool to its cell:
+        nothing is unsaved, and ``target`` is the program's name from now on."""
+        self.path = target
+        self.program_dirty = False
+        self.unsaved.clear()
+
+    def adopt_cell(self, cell: Cell) -> None:
+        """The same cell, read back from the file SAVE wrote: its new name, nothing else."""
+        self.cell = cell
+        self.controller.cell = cell
+
+    def clear_fault(self) -> RobotFault | None:
+        """RESET: the active fault is cleared (motions are allowed again); it, or None."""
+        fault, self.fault = self.fault, None
+        return fault
+
+    def load(self, path: Path, out: Output, *, missing_ok: bool = False) -> None:
+        """LOAD: the program at ``path`` into the buffer, and its cell (unless --cell);
+        ``missing_ok``: a file that does not exist yet is the name SAVE writes."""
+        if missing_ok and not path.exists():
+            self.path = path
+            out.add(f"new program {path}")
+            return
+        source = read_source(path)
+        program = parse(source)  # a file with syntax errors is not loaded
+        buffer, renumbered = number_lines(source, program)
+        cell = cell_for_program(path, self.cell_option)
+        self.buffer = buffer
+        self.path = path
+        self.program_dirty = False
+        if cell.source != self.cell.source:
+            self.switch_cell(cell)
+            out.add(f"cell {cell.source}")
+        how = ""
+        if renumbered:
+            first = ", ".join(str(renumbered * k) for k in (1, 2, 3))
+            how = f", numbered {first}, ... (GOTO targets follow)"
+            if renumbered == 1:
+                how += "; no room to insert lines between them"
+        out.add(f"loaded {path}: {len(buffer)} line{'s' if len(buffer) != 1 else ''}{how}")
+
+    def switch_cell(self, cell: Cell) -> None:
+        """Another cell: a controller in it holding the current joint angles; its locations
+        are the cell's and those taught in the session."""
+        self.restart(cell)
+        c = self.controller
+        c.locations = {name: pose_to_matrix(pose) for name, pose in cell.locations.items()}
+        c.locations.update({name: pose.copy() for name, pose in self.taught.items()})
+        old = self.origins
+        self.origins = {name: "cell" for name in cell.locations}
+        self.origins.update({name: old.get(name, "HERE") for name in self.taught})
+
     # ------------------------------------------------------------ dispatch
 
     def _dispatch(self, text: str, out: Output) -> None:
-        from rrl.repl import commands
-
         kind = self.classify(text)
         if kind == "empty":
             return
         if kind == "command":
-            commands.run_command(self, text, out)
+            monitor().run(self, text, out)
         elif kind == "numbered":
             self._edit_line(text, out)
         else:
