@@ -175,3 +175,20 @@ def test_the_session_run_prints_the_summary_of_rrl_run(tmp_path: Path, capsys: p
     session.execute(f"LOAD {program}")
     out = session.execute("RUN")
     assert out.endswith("\n" + summary)
+
+
+def test_the_examples_of_docs_api_md_run(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """docs/api.md says its examples run: each ```python block, from the repository's top."""
+    import re
+
+    monkeypatch.chdir(ROOT)
+    page = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", page, re.DOTALL)
+    assert len(blocks) == 3
+    for block in blocks:
+        exec(compile(block, "docs/api.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.startswith("robot time ")
+    assert "0.5 N/mm: peak fy " in out and "8 N/mm: peak fy " in out
+    assert "bad.rrl:1:6: error: FSEL takes 6 values, got 3\n    1 | FSEL 0 1 0\n" in out
+    assert out.rstrip().endswith("E_UNREACHABLE False")
