@@ -513,3 +513,27 @@ def test_design_cache_off_and_unwritable(tmp_path, monkeypatch):
     monkeypatch.setenv("HOME", "relative/home")
     assert fd.design_cache_dir() is None  # never a cache in the working directory
     fd.clear_design_memory()
+
+
+# --- start-up: the workpiece's profile table without scipy.interpolate --------------
+
+
+def test_pchip_table_is_scipy_pchip_to_the_bit():
+    from scipy.interpolate import PchipInterpolator
+
+    from rrl.world.workpiece import SurfaceProfile, paper_profile, pchip_table
+
+    rng = np.random.default_rng(7)
+    paper = paper_profile()
+    cases = [np.array(paper.points_mm)]
+    for n in (2, 3, 4, 7, 30):
+        for _ in range(8):
+            xk = np.cumsum(rng.uniform(0.1, 30.0, n))
+            yk = rng.normal(size=n) * rng.choice([0.0, 1.0, 10.0])
+            cases.append(np.c_[xk, np.round(yk) if rng.random() < 0.3 else yk])  # flats and extrema too
+    for pts in cases:
+        x = SurfaceProfile.from_points(pts).table_x_mm
+        curve = PchipInterpolator(pts[:, 0], pts[:, 1])
+        height, slope = pchip_table(pts[:, 0], pts[:, 1], x)
+        assert np.array_equal(height, curve(x)) and np.array_equal(slope, curve.derivative()(x))
+    assert np.array_equal(paper.table_h_mm, PchipInterpolator(cases[0][:, 0], cases[0][:, 1])(paper.table_x_mm))

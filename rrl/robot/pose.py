@@ -13,7 +13,6 @@ import math
 from typing import Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 MM = 1e-3  # metres per millimetre
 
@@ -201,6 +200,8 @@ class PoseInterpolation:
         self._p0 = T0[:3, 3].tolist()
         self._p1 = T1[:3, 3].tolist()
         self._R0 = T0[:3, :3].tolist()
+        from scipy.spatial.transform import Rotation  # only for straight moves: a plain run never imports it
+
         R0 = Rotation.from_matrix(T0[:3, :3])
         self._relative = (R0.inv() * Rotation.from_matrix(T1[:3, :3])).as_rotvec().tolist()
 
