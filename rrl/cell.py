@@ -943,7 +943,7 @@ def _append_in_place(table: Any, key: str, item: Any) -> None:
     body = getattr(container, "body", None)
     insert_at = getattr(container, "_insert_at", None)  # tomlkit has no public insert
     keyed = [i for i, (k, _) in enumerate(body or []) if k is not None]
-    if insert_at is None or not keyed:
+    if insert_at is None or not keyed or keyed[-1] + 1 >= len(body or []):  # nothing after the last key
         table.add(key, item)
         return
     insert_at(keyed[-1] + 1, key, item)

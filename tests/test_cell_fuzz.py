@@ -155,3 +155,48 @@ def test_the_highest_damping_in_range_has_a_design_where_099_has_none(pi_zero: f
     with pytest.raises(ValueError, match="no gain below the critical one"):
         design_force_loop(1.0, 0.99, pi_zero=pi_zero)
     assert design_force_loop(1.0, BOUNDS["force.damping"].high, pi_zero=pi_zero).design_loop_gain > 0.0
+
+
+# ------------------------------------------------------------------ SAVE's writer
+
+_NAMES = st.from_regex(r"[A-Za-z][A-Za-z0-9_]{0,6}", fullmatch=True).filter(
+    lambda n: n.upper() not in {"TO", "IF", "FOR", "END", "FS", "SIG", "TCP", "HOME", "MOVE", "TIME", "WAIT", "HERE"}
+)
+_POSES = st.lists(st.floats(-360, 360, allow_nan=False).map(lambda v: round(v, 3)), min_size=6, max_size=6)
+_COMMENTS = st.sampled_from(["", "   # mine", "  # ünïcode — kept"])
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    written=st.dictionaries(_NAMES, st.tuples(_POSES, _COMMENTS), max_size=4),
+    taught=st.dictionaries(_NAMES, _POSES, max_size=3),
+    stiffness=st.sampled_from([None, 2.0, 4]),
+)
+def test_save_over_a_users_file_says_what_the_session_holds_and_keeps_its_comments(
+    tmp_path_factory: pytest.TempPathFactory, written: dict[str, Any], taught: dict[str, Any], stiffness: Any
+) -> None:
+    from pathlib import Path
+
+    from rrl.cell import cell_toml, load_cell
+
+    folder: Path = tmp_path_factory.mktemp("save")
+    written = {n: v for n, v in written.items() if n.upper() not in {t.upper() for t in written if t != n}}
+    lines = ["# the user's cell", "[locations]"]
+    lines += [f"{name} = [{', '.join(repr(v) for v in pose)}]{comment}" for name, (pose, comment) in written.items()]
+    if stiffness is not None:
+        lines += ["", "[workpiece]  # measured", f"stiffness = {stiffness}"]
+    user = "\n".join(lines) + "\n"
+    (folder / "job.cell.toml").write_text(user, encoding="utf-8")
+    cell = load_cell(folder / "job.cell.toml", [("workpiece.width", 50.0)])  # a change the session made
+    locations = dict(cell.locations) | {name.upper(): tuple(pose) for name, pose in taught.items()}
+    tools = {int(n): t for n, t in cell.data["tools"].items()}
+    text = cell_toml(cell, locations, tools, folder / "job.rrl")
+    (folder / "job.cell.toml").write_text(text, encoding="utf-8")
+    saved = load_cell(folder / "job.cell.toml")
+    assert saved.locations.keys() == locations.keys()
+    for name, pose in locations.items():
+        assert saved.locations[name] == pytest.approx(pose, abs=1e-6)
+    assert saved.workpiece.width_mm == 50.0
+    assert saved.workpiece.stiffness_n_per_mm == (1.0 if stiffness is None else float(stiffness))
+    for comment in {c for _, c in written.values() if c} | {"# the user's cell"}:
+        assert comment.strip() in text
