@@ -327,6 +327,17 @@ def test_help_without_its_text_says_how_to_get_it(monkeypatch: pytest.MonkeyPatc
     assert "(not available: rrl/data/no-such-file.md is missing" in session.execute("HELP")
 
 
+def test_help_of_a_checkout_without_symbolic_links_says_the_text_is_missing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where git wrote the link as a file holding its target's name, HELP says the text is
+    missing instead of listing no statement."""
+    from rrl.repl import commands
+
+    monkeypatch.setattr(commands, "language_text", lambda: "../../docs/language.md")
+    session = TeachSession()
+    session.start()
+    assert "no help text: rrl/data/language.md is missing from this installation" in session.execute("HELP MOVE")
+
+
 WHEEL_SKIP = "RRL_SKIP_WHEEL_TEST"
 
 

@@ -430,8 +430,11 @@ def language_sections(text: str) -> dict[str, str]:
 
 
 def _help_sections() -> dict[str, str] | None:
+    """The statement sections HELP prints; None when the text is missing or holds none
+    (a checkout without symbolic links has the link's target name in its place)."""
     text = language_text()
-    return None if text is None else language_sections(text)
+    sections = None if text is None else language_sections(text)
+    return sections or None
 
 
 def no_help_text() -> str:
