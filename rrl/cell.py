@@ -9,6 +9,12 @@ ranges live (docs/cell.md shows them, tests/test_cell.py checks the page against
 The tables ``tools``, ``locations`` and the array ``signals.input`` are open-ended and
 checked entry by entry.
 
+The sections are the simulation's own parameter classes: :data:`SECTIONS` maps each
+section to its class (``[workpiece]`` is WorkpieceParams, ``[sensor]`` SensorParams)
+and each key to its field, and one loop (``_Builder.section``) checks and fills them.
+Writing a cell, the teach session's SAVE, is here too (:func:`cell_toml`, with tomlkit:
+a user's file keeps its comments).
+
 Every error is a ConfigError naming the layer the offending value came from (the
 file's path, ``<default cell>``, ``--set`` or ``overrides=``), the key and what is
 allowed. The tree is kept with the layer of every value so a value is blamed on the
@@ -740,7 +746,9 @@ class _Builder:
         try:
             return cls(**values, **extra)
         except ValueError as exc:  # a value the ranges let through: BOUNDS needs tightening
-            raise self.error(name, f"the simulated {name} refuses this cell: {exc}") from None
+            latest = self.origins.latest(*(f"{name}.{key}" for key, _ in fields))
+            raise ConfigError(f"the simulated {name} refuses this cell: {exc}", file=self.origins.layer(latest),
+                              key=name) from None  # fmt: skip
 
     def tools(self) -> dict[int, Tool]:
         return {

@@ -560,3 +560,16 @@ def test_workpiece_and_cell_agree_on_stiffness_zero() -> None:
     with pytest.raises(ConfigError, match=r"key 'workpiece\.stiffness': must be in 0\.001 \.\. 100000 N/mm, got 0"):
         load_cell(None, [("workpiece.stiffness", 0)])
     assert WorkpieceParams(stiffness_n_per_mm=BOUNDS["workpiece.stiffness"].low).stiffness_n_per_mm == 0.001
+
+
+def test_a_value_the_ranges_let_through_but_the_simulation_refuses_names_its_layer(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from rrl.cell import Bound
+
+    monkeypatch.setitem(BOUNDS, "workpiece.width", Bound(-10, 10_000, "mm"))  # a range too wide, on purpose
+    with pytest.raises(ConfigError) as caught:
+        load_cell(None, [("workpiece.width", -1.0)])
+    assert str(caught.value) == (
+        "overrides=: key 'workpiece': the simulated workpiece refuses this cell: workpiece width must be > 0 mm"
+    )
