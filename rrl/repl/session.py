@@ -39,7 +39,7 @@ from rrl.lang import ast, parse, parse_line, read_source
 from rrl.lang.parser import STATEMENT_KEYWORDS
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim import motions
-from rrl.sim.controller import Controller, Motion, StopRequested
+from rrl.sim.controller import Controller, StopRequested
 from rrl.sim.interpreter import Interpreter
 from rrl.sim.run import RunResult, execute
 from rrl.repl.journal import (
@@ -192,30 +192,6 @@ class Output:
         return "\n".join(self.lines)
 
 
-@dataclasses.dataclass
-class _Watched:
-    """A motion whose every 10 ms step is reported to ``watcher`` (progress display)."""
-
-    motion: Motion
-    watcher: Callable[[Controller], None]
-
-    def tick(self, c: Controller) -> bool:
-        done = self.motion.tick(c)
-        self.watcher(c)
-        return done
-
-
-class _TeachController(Controller):
-    """The Controller of ``rrl run`` with an observer of each 10 ms step."""
-
-    on_tick: Callable[[Controller], None] | None = None
-
-    def run(self, motion: Motion) -> None:
-        if self.on_tick is None:
-            return super().run(motion)
-        return super().run(_Watched(motion, self.on_tick))
-
-
 @dataclasses.dataclass(frozen=True)
 class Monitor:
     """The monitor commands a session dispatches command lines to. The table lives in
@@ -322,7 +298,7 @@ class TeachSession:
         self.cell_option = Path(cell) if cell is not None else None
         self.start_program = Path(program) if program is not None else None
         self.cell: Cell = cell_for_program(self.start_program, self.cell_option)
-        self.controller: _TeachController = _TeachController(self.cell)
+        self.controller = Controller(self.cell)
         self.interpreter = Interpreter(self.controller)
         self.ask = ask
         self.progress = progress
@@ -516,7 +492,7 @@ class TeachSession:
     def adopt_cell(self, cell: Cell) -> None:
         """The same cell, read back from the file SAVE wrote: its new name, nothing else."""
         self.cell = cell
-        self.controller.cell = cell
+        self.controller.adopt_cell(cell)
 
     def clear_fault(self) -> RobotFault | None:
         """RESET: the active fault is cleared (motions are allowed again); it, or None."""
@@ -553,8 +529,8 @@ class TeachSession:
         are the cell's and those taught in the session."""
         self.restart(cell)
         c = self.controller
-        c.locations = {name: pose_to_matrix(pose) for name, pose in cell.locations.items()}
-        c.locations.update({name: pose.copy() for name, pose in self.taught.items()})
+        locations = {name: pose_to_matrix(pose) for name, pose in cell.locations.items()}
+        c.set_locations(locations | {name: pose.copy() for name, pose in self.taught.items()})
         old = self.origins
         self.origins = {name: "cell" for name in cell.locations}
         self.origins.update({name: old.get(name, "HERE") for name in self.taught})
@@ -689,9 +665,7 @@ class TeachSession:
         """Every command starts the robot clock at 0 (as ``rrl run`` does) with an empty
         log: times printed are times since the command started."""
         c = self.controller
-        c.tick = 0
-        c.log_rows.clear()
-        c.stop_requested = False
+        c.new_command()
         self.interpreter.trace.clear()
         self.interpreter.ftracks.clear()
 
@@ -702,7 +676,7 @@ class TeachSession:
         self.begin_command()
         c = self.controller
         if watch:
-            c.on_tick = self._progress_watcher(out)
+            c.watch(self._progress_watcher(out))
         try:
             action()
             return True
@@ -711,8 +685,8 @@ class TeachSession:
         except StopRequested:
             self.user_stop(out)
         finally:
-            c.on_tick = None
-            c.stop_requested = False
+            c.watch(None)
+            c.cancel_stop()
         return False
 
     def run_program(self, program: ast.Program, source: Source, out: Output) -> RunResult | None:
@@ -946,11 +920,11 @@ class TeachSession:
             presses += 1
             if presses > 1:
                 raise KeyboardInterrupt
-            self.controller.stop_requested = True
+            self.controller.request_stop()
 
         previous = signal.signal(signal.SIGINT, on_sigint)
         try:
             yield
         finally:
             signal.signal(signal.SIGINT, previous)
-            self.controller.stop_requested = False
+            self.controller.cancel_stop()

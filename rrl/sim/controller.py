@@ -24,40 +24,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple, Protocol, Self
+from collections.abc import Callable
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from rrl.cell import Cell
-from rrl.control.adapt import AdaptationSettings, StiffnessAdaptation
-from rrl.control.design import design_force_loop
-from rrl.control.force import HybridForceLaw, Selection
+from rrl.control.force import Selection
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
-from rrl.robot.pose import MM, matrix_to_pose, matrix_to_rpy_many, pose_to_matrix, tool_frame_motion
-from rrl.sim.frame import FrameStepper
+from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix, tool_frame_motion
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
+from rrl.sim.frame import FrameStepper
+from rrl.sim.log import LOG_COLUMNS, LogStore, log_arrays
+from rrl.sim.loop import build_force_loop
+from rrl.sim.world import build_sensor, build_workpiece
 from rrl.world.workpiece import Contact
-from rrl.sim.world import build_sensor, build_workpiece, rotational_stiffness_per_n_per_m, tool_face
 
-LOG_COLUMNS: tuple[str, ...] = (
-    "t", "line",
-    "x", "y", "z", "roll", "pitch", "yaw",
-    "q1", "q2", "q3", "q4", "q5", "q6",
-    "fx", "fy", "fz", "mx", "my", "mz",
-    "f_contact", "contact",
-    "kf_x", "kf_y", "kf_z", "kf_roll", "kf_pitch", "kf_yaw",
-)  # fmt: skip
+__all__ = ["LOG_COLUMNS", "Controller", "LogStore", "Motion", "ProgramState", "StopRequested", "TickCallback"]
 
 IK_FAULT = {"unreachable": "E_UNREACHABLE", "joint_limit": "E_JOINT_LIMIT", "singular": "E_SINGULAR"}
-
-# The contact threshold is at least this many rms of the measured force's noise.
-CONTACT_NOISE_SIGMAS = 5.0
-
-# Gains are logged in the user's units: mm/N for translations, deg/Nm for rotations.
-_GAIN_TO_USER = np.array([1e3, 1e3, 1e3, math.degrees(1.0), math.degrees(1.0), math.degrees(1.0)])
-
 
 class Motion(Protocol):
     """What the main CPU runs every 10 ms until it reports that it is done."""
@@ -78,96 +65,61 @@ class StopRequested(Exception):
     """A user stop (Ctrl-C in the teach session): the robot holds where it is."""
 
 
+TickCallback = Callable[["Controller"], None]
+
+
+@dataclasses.dataclass
+class ProgramState:
+    """What the program has set on the robot and a controlled stop keeps: the tool,
+    the locations, the speeds, the force selection and the signals. The interpreter
+    changes it as statements run; the controller reads it (and sets inputs from the
+    cell's input events). Poses are 4x4 in metres."""
+
+    tool_number: int
+    tool: np.ndarray
+    locations: dict[str, np.ndarray]
+    max_speed_mm_s: float = 250.0  # MAXSP
+    max_speed_deg_s: float = 45.0
+    speed_percent: float = 100.0  # SPEED
+    selection: Selection | None = None  # FSEL
+    outputs: dict[int, bool] = dataclasses.field(default_factory=dict)
+    inputs: dict[int, bool] = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def of_cell(cls, cell: Cell) -> ProgramState:
+        """At the start of a run: tool 1 and the cell's locations, default speeds."""
+        return cls(1, pose_to_matrix(cell.tools[1].pose), {k: pose_to_matrix(v) for k, v in cell.locations.items()})
+
+    def copy(self) -> ProgramState:
+        return dataclasses.replace(
+            self,
+            tool=self.tool.copy(),
+            locations={name: pose.copy() for name, pose in self.locations.items()},
+            outputs=dict(self.outputs),
+            inputs=dict(self.inputs),
+        )
+
+
 def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-class LogStore:
-    """The 10 ms log in bounded memory (docs/controller.md, "Output").
-
-    Every main-CPU sample is kept, as a tuple of references (cheap in the 10 ms loop),
-    until ``CHUNK_ROWS`` of them are packed into one float array of ``width`` columns.
-    The store holds at most ``max_rows`` rows: when packing would pass that, it keeps
-    every second row it has and from then on logs every second sample, so a run of any
-    length is logged from its start to its end at 10 ms x 2^k, with at most ``max_rows``
-    rows (``interval`` says the present k)."""
-
-    MAX_ROWS = 65_536  # 655.36 s at 10 ms: the default limits.run_time (600 s) whole
-    CHUNK_ROWS = 1_024
-
-    def __init__(self, n_channels: int, max_rows: int | None = None, chunk_rows: int | None = None) -> None:
-        self.n_channels = n_channels
-        self.width = 2 + 12 + 6 + n_channels + 2 + 6  # tick line | R p | q | channels | f contact | gains
-        self.max_rows = self.MAX_ROWS if max_rows is None else max_rows
-        self.chunk_rows = min(self.CHUNK_ROWS if chunk_rows is None else chunk_rows, self.max_rows // 2)
-        self.clear()
-
-    def clear(self) -> None:
-        self._packed: list[np.ndarray] = []
-        self._packed_rows = 0
-        self._pending: list[tuple] = []
-        self.stride = 1  # samples per logged row
-        self._sample = 0  # samples offered since the start
-
-    @property
-    def interval(self) -> int:
-        """Main-CPU periods between two logged rows."""
-        return self.stride
-
-    def __len__(self) -> int:
-        return self._packed_rows + len(self._pending)
-
-    def append(self, row: tuple) -> None:
-        sample = self._sample
-        self._sample = sample + 1
-        if sample % self.stride:
-            return
-        pending = self._pending
-        pending.append(row)
-        if len(pending) >= self.chunk_rows:
-            self._pack()
-
-    def _pack(self) -> None:
-        if not self._pending:
-            return
-        self._packed.append(self._rows_to_array(self._pending))
-        self._packed_rows += len(self._pending)
-        self._pending = []
-        while self._packed_rows > self.max_rows:
-            # keep every second row: samples 0, 2s, 4s, ... of the present stride s
-            everything = np.concatenate(self._packed)[:: 2]
-            self._packed = [everything]
-            self._packed_rows = len(everything)
-            self.stride *= 2
-
-    def _rows_to_array(self, rows: list[tuple]) -> np.ndarray:
-        ticks, lines, poses, qs, channels, f_contact, contact, gains = zip(*rows)
-        out = np.empty((len(rows), self.width))
-        T = np.array(poses)
-        out[:, 0] = ticks
-        out[:, 1] = lines
-        out[:, 2:11] = T[:, :3, :3].reshape(len(rows), 9)
-        out[:, 11:14] = T[:, :3, 3]
-        out[:, 14:20] = np.array(qs)
-        c = 20 + self.n_channels
-        out[:, 20:c] = np.array(channels)
-        out[:, c] = f_contact
-        out[:, c + 1] = contact
-        out[:, c + 2 :] = np.array(gains)
-        return out
-
-    def array(self) -> np.ndarray:
-        """Every kept row, packed (n_rows, width)."""
-        blocks = list(self._packed)
-        if self._pending:
-            blocks.append(self._rows_to_array(self._pending))
-        return np.concatenate(blocks) if blocks else np.zeros((0, self.width))
-
-
 class Controller:
-    """One virtual RIKO 106 in one cell. Internal units SI; see docs/design.md."""
+    """One virtual RIKO 106 in one cell. Internal units SI; see docs/design.md.
 
-    def __init__(self, cell: Cell, arm: Arm | None = None) -> None:
+    ``program``: the program state to start with (default: that of a fresh run in
+    ``cell``, :meth:`ProgramState.of_cell`); ``start_deg``: the joint angles (deg) the
+    robot holds at rest at the start (default: the cell's home). The controller owns
+    its fields: other modules read them and act through its methods."""
+
+    def __init__(
+        self,
+        cell: Cell,
+        arm: Arm | None = None,
+        *,
+        program: ProgramState | None = None,
+        start_deg: tuple[float, ...] | None = None,
+    ) -> None:
         self.cell = cell
         self.arm = arm if arm is not None else Arm()
         self.rng = np.random.default_rng(cell.seed)
@@ -176,57 +128,49 @@ class Controller:
             n_joints=6, tick_s=TICK_S, max_ticks=MAIN_TICKS,
         )  # fmt: skip
         self.tick = 0
-        q_home = np.radians(np.asarray(cell.home_deg, dtype=float))
-        self.home_q = q_home
-        self.servos.reset(q_home)
+        self.home_q = np.radians(np.asarray(cell.home_deg, dtype=float))
+        q_start = self.home_q if start_deg is None else np.radians(np.asarray(start_deg, dtype=float))
+        self.servos.reset(q_start)
         self._frames = FrameStepper(self.servos)
         # largest joint step per 10 ms set point (rad), with room for rounding
         self._joint_speed_limits = (self.arm.limits.velocity_rad_s * MAIN_PERIOD_S * (1.0 + 1e-9)).tolist()
-        self.q_cmd = q_home.copy()
+        self.q_cmd = q_start.copy()
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
-        self._setpoints = [q_home.copy(), q_home.copy(), q_home.copy()]
-        self._previous_setpoint = q_home.tolist()  # q_m as floats, for the speed check
+        self._setpoints = [q_start.copy(), q_start.copy(), q_start.copy()]
+        self._previous_setpoint = q_start.tolist()  # q_m as floats, for the speed check
         self._last_step: _FastSolve | None = None
-        self._axis_q = q_home.copy()
-        self.servos.command(q_home, np.zeros(6))
+        self._axis_q = q_start.copy()
+        self.servos.command(q_start, np.zeros(6))
 
-        self.tool_number = 1
-        self.tool = pose_to_matrix(cell.tools[1].pose)
-        self.T_cmd = self.arm.tcp(q_home, self.tool)
-        self.locations: dict[str, np.ndarray] = {k: pose_to_matrix(v) for k, v in cell.locations.items()}
-        self.max_speed_mm_s = 250.0
-        self.max_speed_deg_s = 45.0
-        self.speed_percent = 100.0
+        # The sensor's load and the contact face are those of the cell's tool 1, and so
+        # is the pose the start-up contact is evaluated at (set_tool below then moves the
+        # TCP to the program's tool).
+        self.program = ProgramState.of_cell(cell)
+        self.T_cmd = self.arm.tcp(q_start, self.tool)
 
         self.sensor = build_sensor(cell, cell.tools[1], self.rng)
         self.workpiece = build_workpiece(cell, cell.tools[1])
         self.calibrated = False
-        self.selection: Selection | None = None
-        loop_gain, k_design = self._design()
-        # Contact is sensed where the force rises clear of the sensor's noise: a threshold
-        # inside the noise would let noise end the free-space speed limit before contact.
-        threshold = max(cell.force.contact_threshold_n, CONTACT_NOISE_SIGMAS * self._force_noise()[0])
-        self.force_law = HybridForceLaw(
-            loop_gain / k_design, cell.force.pi_zero, self._speed_limits(), MAIN_PERIOD_S,
-            threshold, cell.force.contact_speed_limit_mm_s * MM,
-        )
+        self.force_law, self.adaptation = build_force_loop(cell)
         self.adaptive = cell.force.adaptive
-        self.adaptation = StiffnessAdaptation(
-            loop_gain, k_design, self._force_noise(), np.array([1e-6] * 3 + [1e-5] * 3),
-            MAIN_PERIOD_S, cell.sensor.filter_pole_rad_s, AdaptationSettings(forgetting=cell.force.forgetting),
-        )  # fmt: skip
 
-        self.inputs: dict[int, bool] = {}
-        self.outputs: dict[int, bool] = {}
         self._fired: set[int] = set()  # cell input events already applied
         self.line = 0  # physical source line of the executing statement (for the log)
         self.log_rows = LogStore(len(cell.sensor.channels))
         self.stop_requested = False
+        self._on_tick: TickCallback | None = None
+
+        # The plant-advance strategy, chosen once (docs/controller.md, "Timing"): linear
+        # servos step a whole period as one map (rrl.sim.frame); friction or backlash
+        # step event by event; fine_contact also evaluates contact on every plant step.
+        self.fine_contact = cell.controller.fine_contact
+        self._advance_plant = (
+            self._advance_period_map if not self.fine_contact and self.servos.is_linear else self._advance_events
+        )
 
         # Pose and Jacobian at the last main tick: the plant linearises the TCP around them.
-        self.fine_contact = cell.controller.fine_contact
-        self._q_ref = q_home.copy()
-        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(q_home, self.tool)
+        self._q_ref = q_start.copy()
+        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(q_start, self.tool)
         self.T_act = self._T_ref
         self.contact = self.workpiece.contact(self._T_ref)
         self._tau = self._joint_torque(self.contact, self._T_ref[:3, :3], self._J_ref)
@@ -236,29 +180,85 @@ class Controller:
         self.raw = self.sensor.sample()
         self._force_limit_n = max(cell.force.max_contact_force_n, self.contact.normal_force_n)
         self._saturated_at_start = self.sensor.saturated(self.raw) is not None
+        if program is not None:
+            self.program = program
+            self.set_tool(program.tool_number, program.tool)
 
-    # ------------------------------------------------------------ set-up
+    # ------------------------------------------------------------ the program's state
 
-    def _design(self) -> tuple[float, np.ndarray]:
-        """The root-locus design at the design stiffness: the dimensionless loop gain
-        K_0 = K_f k, and the design stiffness of each direction (N/m, Nm/rad). The
-        default gains are K_0 / k; the adaptation keeps K_f k_hat = K_0."""
-        f = self.cell.force
-        design = design_force_loop(f.design_stiffness_n_per_mm, f.damping, pi_zero=f.pi_zero)
-        k_lin = f.design_stiffness_n_per_mm * 1e3  # N/m
-        k_rot = rotational_stiffness_per_n_per_m(tool_face(self.cell.tools[1])) * k_lin  # Nm/rad
-        return design.design_loop_gain, np.array([k_lin] * 3 + [k_rot] * 3)
+    @property
+    def tool(self) -> np.ndarray:
+        """The active tool frame in the flange frame (4x4, m); change it with set_tool."""
+        return self.program.tool
 
-    def _force_noise(self) -> np.ndarray:
-        """rms of one sensor sample per direction: noise and quantisation (N, Nm)."""
-        s = self.cell.sensor
-        force = math.sqrt(s.noise_n**2 + s.resolution_n**2 / 12.0)
-        torque = math.sqrt(s.noise_nm**2 + s.resolution_nm**2 / 12.0)
-        return np.array([force] * 3 + [torque] * 3)
+    @property
+    def tool_number(self) -> int:
+        return self.program.tool_number
 
-    def _speed_limits(self) -> np.ndarray:
-        f = self.cell.force
-        return np.array([f.speed_limit_mm_s * MM] * 3 + [math.radians(f.speed_limit_rot_deg_s)] * 3)
+    @property
+    def locations(self) -> dict[str, np.ndarray]:
+        return self.program.locations
+
+    @property
+    def selection(self) -> Selection | None:
+        return self.program.selection
+
+    @property
+    def speed_percent(self) -> float:
+        return self.program.speed_percent
+
+    @property
+    def max_speed_mm_s(self) -> float:
+        return self.program.max_speed_mm_s
+
+    @property
+    def max_speed_deg_s(self) -> float:
+        return self.program.max_speed_deg_s
+
+    @property
+    def inputs(self) -> dict[int, bool]:
+        return self.program.inputs
+
+    @property
+    def outputs(self) -> dict[int, bool]:
+        return self.program.outputs
+
+    # ------------------------------------------------------------ the teach session's hooks
+
+    def new_command(self) -> None:
+        """The robot clock back to 0 with an empty log and no stop pending (every teach
+        session command starts so, as ``rrl run`` does)."""
+        self.tick = 0
+        self.log_rows.clear()
+        self.stop_requested = False
+
+    def request_stop(self) -> None:
+        """A user stop: :meth:`run` raises StopRequested before the next 10 ms period."""
+        self.stop_requested = True
+
+    def cancel_stop(self) -> None:
+        self.stop_requested = False
+
+    def watch(self, callback: TickCallback | None) -> None:
+        """Call ``callback`` after every 10 ms step of a motion (after the motion's step,
+        before the main CPU's checks of its set point); None stops watching."""
+        self._on_tick = callback
+
+    def executing(self, line: int) -> None:
+        """The physical source line of the statement now executing (logged with every
+        10 ms row)."""
+        self.line = line
+
+    def set_locations(self, locations: dict[str, np.ndarray]) -> None:
+        """The program's locations replaced by ``locations`` (4x4, m), as the teach
+        session's switch to another cell makes them."""
+        self.program.locations = locations
+
+    def adopt_cell(self, cell: Cell) -> None:
+        """``cell`` is this controller's cell under another name (the teach session's
+        SAVE of the cell to a new file): limits and messages now refer to it; nothing
+        is rebuilt."""
+        self.cell = cell
 
     # ------------------------------------------------------------ time
 
@@ -280,21 +280,29 @@ class Controller:
             # short statements use up robot time as surely as one long one.
             if self.tick >= limit_ticks:
                 raise self.fault("E_TIMEOUT", f"the program ran past the cell's time limit of {self.cell.limits.run_time_s:g} s")
-            self._advance_plant_to_next_main_tick()
+            self._advance_plant()
             self._main_cpu_begin()
             done = motion.tick(self)
+            if self._on_tick is not None:
+                self._on_tick(self)
             self._main_cpu_end()
             if done:
                 return
 
     # ------------------------------------------------------------ plant and axis computer
 
-    def _advance_plant_to_next_main_tick(self) -> None:
-        target = self.tick + MAIN_TICKS - self.tick % MAIN_TICKS
-        if not self.fine_contact and self.servos.is_linear and self.tick % MAIN_TICKS == 0:
-            self._axis_q = self._frames.advance(self.tick, self._setpoints[0], self._setpoints[1], self._tau)
-            self.tick = target
-            return
+    # Every period starts at a main tick: the clock moves only here, a whole period at a
+    # time, and new_command() sets it back to 0.
+
+    def _advance_period_map(self) -> None:
+        """Linear servos, contact held over the period: the period as one map."""
+        self._axis_q = self._frames.advance(self.tick, self._setpoints[0], self._setpoints[1], self._tau)
+        self.tick += MAIN_TICKS
+
+    def _advance_events(self) -> None:
+        """Event by event: the axis computer's samples and the plant between them
+        (friction and backlash are not linear; fine_contact senses on every step)."""
+        target = self.tick + MAIN_TICKS
         fine = self.fine_contact
         while self.tick < target:
             if self.tick % AXIS_TICKS == 0:
@@ -441,31 +449,19 @@ class Controller:
         self._previous_setpoint = q_list
         self._log()
 
-    def restarted(self, cell: Cell | None = None) -> Self:
-        """The same robot after a controlled stop: a new controller of this class, in
-        ``cell`` (default: this one's), holding the present joint angles at rest.
-        Locations, tool, speeds, force selection and signal states carry over; the robot
+    def restarted(self, cell: Cell | None = None) -> Controller:
+        """The same robot after a controlled stop: a new controller in ``cell`` (default:
+        this one's), holding the present joint angles at rest. The program's state
+        (tool, locations, speeds, force selection, signals) carries over; the robot
         clock, the sensor calibration, the force loop and the log start afresh; HOME
         stays the cell's home."""
-        cell = self.cell if cell is None else cell
         here = tuple(float(v) for v in np.degrees(self.servos.q))
-        new = type(self)(dataclasses.replace(cell, home_deg=here), self.arm)
-        new.cell = cell
-        new.home_q = np.radians(np.asarray(cell.home_deg, dtype=float))
-        new.locations = {name: pose.copy() for name, pose in self.locations.items()}
-        new.set_tool(self.tool_number, self.tool.copy())
-        new.max_speed_mm_s = self.max_speed_mm_s
-        new.max_speed_deg_s = self.max_speed_deg_s
-        new.speed_percent = self.speed_percent
-        new.selection = self.selection
-        new.outputs = dict(self.outputs)
-        new.inputs = dict(self.inputs)
-        return new
+        return type(self)(self.cell if cell is None else cell, self.arm, program=self.program.copy(), start_deg=here)
 
     def rearm_inputs(self) -> None:
         """All inputs off and every cell input event pending again, as at the start of
         a run (the teach session's RUN on a controller that has run before)."""
-        self.inputs.clear()
+        self.program.inputs.clear()
         self._fired.clear()
 
     def _update_inputs(self) -> None:
@@ -477,7 +473,7 @@ class Controller:
             else:
                 due = self.workpiece.along_x_mm(self.T_act) >= event.workpiece_x_mm  # type: ignore[operator]
             if due:
-                self.inputs[event.signal] = event.on
+                self.program.inputs[event.signal] = event.on
                 self._fired.add(i)
 
     def _log(self) -> None:
@@ -532,38 +528,12 @@ class Controller:
     def set_tool(self, number: int, pose: np.ndarray) -> None:
         """TCP n: the commanded and the actual pose are now those of this tool frame (the
         actual one at the last main tick's joint angles, as the next tick would see it)."""
-        self.tool_number = number
-        self.tool = pose
+        self.program.tool_number = number
+        self.program.tool = pose
         self.T_cmd = self.arm.tcp(self.q_cmd, self.tool)
         self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, self.tool)
         self.T_act = self._T_ref
 
     def log_arrays(self) -> dict[str, np.ndarray]:
-        """The log: one array per LOG_COLUMNS name, one row per logged main-CPU sample
-        (every 10 ms, or every 10 ms x ``log_rows.interval`` in a long run)."""
-        rows = self.log_rows.array()
-        n = len(rows)
-        if n == 0:
-            return {name: np.zeros(0) for name in LOG_COLUMNS}
-        out: dict[str, np.ndarray] = {}
-        out["t"] = rows[:, 0] * TICK_S
-        out["line"] = rows[:, 1].copy()
-        rpy = np.degrees(matrix_to_rpy_many(rows[:, 2:11].reshape(n, 3, 3)))
-        for i, name in enumerate(("x", "y", "z")):
-            out[name] = rows[:, 11 + i] / MM
-        for i, name in enumerate(("roll", "pitch", "yaw")):
-            out[name] = rpy[:, i]
-        q = np.degrees(rows[:, 14:20])
-        for j in range(6):
-            out[f"q{j + 1}"] = q[:, j]
-        c = 20 + self.log_rows.n_channels
-        wrench = np.zeros((n, 6))
-        wrench[:, list(self.sensor.channel_component)] = rows[:, 20:c]
-        for i, name in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
-            out[name] = wrench[:, i]
-        out["f_contact"] = rows[:, c].copy()
-        out["contact"] = rows[:, c + 1].copy()
-        g = rows[:, c + 2 :] * _GAIN_TO_USER
-        for i, name in enumerate(("kf_x", "kf_y", "kf_z", "kf_roll", "kf_pitch", "kf_yaw")):
-            out[name] = g[:, i]
-        return {name: out[name] for name in LOG_COLUMNS}
+        """The log: one array per LOG_COLUMNS name (rrl.sim.log.log_arrays)."""
+        return log_arrays(self.log_rows, self.sensor.channel_component)

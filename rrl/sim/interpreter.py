@@ -207,25 +207,26 @@ class Interpreter:
     def execute(self, s: ast.Statement) -> int | str | None:
         """Execute one statement. Returns a label to jump to, "END", or None."""
         c = self.c
-        c.line = s.span.line
+        c.executing(s.span.line)
         self._trace(s)
         if isinstance(s, ast.Ftrack) and c.selection is None:
             raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
         args = self.arguments(s)
+        program = c.program  # the program's state: what its statements set
         match s:
             case ast.Maxsp():
-                c.max_speed_mm_s, c.max_speed_deg_s = args
+                program.max_speed_mm_s, program.max_speed_deg_s = args
             case ast.Speed():
-                c.speed_percent = args[0]
+                program.speed_percent = args[0]
             case ast.Tcp():
                 c.set_tool(s.tool, pose_to_matrix(args))
             case ast.Point():
                 if s.copy_of is not None:
-                    c.locations[s.location.name] = self.location(s.copy_of).copy()
+                    program.locations[s.location.name] = self.location(s.copy_of).copy()
                 else:
-                    c.locations[s.location.name] = pose_to_matrix(args)
+                    program.locations[s.location.name] = pose_to_matrix(args)
             case ast.Here():
-                c.locations[s.location.name] = c.T_act.copy()
+                program.locations[s.location.name] = c.T_act.copy()
             case ast.Move(straight=False):
                 q = c.solve(self.location(s.target))
                 c.run(motions.JointMove(q, c.speed_percent / 100.0))
@@ -246,14 +247,14 @@ class Interpreter:
                             "E_PROGRAM", f"FSEL channel {abs(value)}: the sensor has {c.sensor.n_channels} channels",
                             span=span, time_s=c.time_s,
                         )
-                c.selection = Selection(tuple(s.selection))
+                program.selection = Selection(tuple(s.selection))
             case ast.Ftrack():
                 self._ftrack(s, args)
             case ast.Delay():
                 if args[0] > 0:
                     c.run(motions.Hold(args[0]))
             case ast.Signal():
-                c.outputs[s.signal] = s.on
+                program.outputs[s.signal] = s.on
             case ast.WaitSignal():
                 c.run(motions.WaitSignal(s.signal, s.on, c.cell.limits.ftrack_timeout_s))
             case ast.Goto():
