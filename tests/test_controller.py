@@ -174,10 +174,15 @@ def test_fast_solve_seeds_from_the_last_step_and_survives_a_bad_prediction() -> 
     for target in path:
         c.q_cmd = c.solve(target, fast=True)
         assert np.linalg.norm(pose_error(target, c.arm.tcp(c.q_cmd, tool))) < 1e-7
-    last = c._last_step
+    last = c.last_fast_solve
     assert last is not None and last.q is c.q_cmd and last.target is path[-1]
     # a prediction far off (a corrupted J^-1) must not change the answer, only the speed
-    c._last_step = last._replace(jacobian_inverse=1e3 * np.ones((6, 6)))
+    ik_step = c.arm.ik_step
+    bad = 1e3 * np.ones((6, 6))
+    c.arm.ik_step = lambda target, tool, seed: ik_step(target, tool, seed)._replace(jacobian_inverse=bad)
+    c.q_cmd = c.solve(offset_in_tool(path[-1], [0.05, 0.0, 0.0, 0.0, 0.0, 0.0]), fast=True)
+    c.arm.ik_step = ik_step
+    assert c.last_fast_solve is not None and c.last_fast_solve.jacobian_inverse is bad
     target = offset_in_tool(path[-1], [0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     q = c.solve(target, fast=True)
     assert np.linalg.norm(pose_error(target, c.arm.tcp(q, tool))) < 1e-7
@@ -259,3 +264,46 @@ def test_long_delay_logs_the_whole_run_within_the_bound(monkeypatch: pytest.Monk
     assert len(log["t"]) <= 512 and c.log_rows.interval == 8
     assert log["t"][0] == pytest.approx(0.01) and log["t"][-1] == pytest.approx(30.0, abs=8 * 0.01)
     assert np.allclose(np.diff(log["t"]), 0.08)
+
+
+def test_a_force_loop_the_designer_cannot_place_is_the_cells_error_naming_the_force_keys() -> None:
+    import dataclasses
+
+    from rrl.errors import ConfigError
+
+    cell = default_cell()
+    # damping 1.0 is outside rrl.cell's range; built directly, it reaches the designer
+    cell = dataclasses.replace(cell, force=dataclasses.replace(cell.force, damping=1.0))
+    with pytest.raises(ConfigError) as caught:
+        Controller(cell)
+    message = str(caught.value)
+    assert "key 'force'" in message and "the force loop cannot be designed for this cell" in message
+    assert "damping must lie in (0, 1), got 1.0" in message
+    assert "force.design_stiffness, force.damping, force.pi_zero" in message
+    assert caught.value.exit_code == 1
+
+
+def test_watch_calls_back_after_every_10_ms_step_until_unwatched() -> None:
+    from rrl.sim import motions
+
+    c = Controller(default_cell())
+    seen: list[float] = []
+    c.watch(lambda controller: seen.append(controller.time_s))
+    c.run(motions.Hold(0.1))
+    assert seen == pytest.approx([MAIN_PERIOD_S * k for k in range(1, 11)], abs=1e-12)
+    c.watch(None)
+    c.run(motions.Hold(0.1))
+    assert len(seen) == 10
+
+
+def test_restarted_is_a_fresh_controller_with_a_copy_of_the_program_state() -> None:
+    c = Controller(default_cell())
+    interpreter = Interpreter(c)
+    for text in ("MAXSP = 120 30", "FSEL 0 1 0 0 0 0", "SIGNAL 3", "POINT 9 = 500 0 300 0 0 0"):
+        interpreter.execute(parse_line(text).statement)
+    new = c.restarted()
+    assert new.program is not c.program and new.program.locations is not c.program.locations
+    assert (new.max_speed_mm_s, new.max_speed_deg_s) == (120.0, 30.0)
+    assert new.selection is c.selection and new.outputs == {3: True}
+    new.program.outputs[3] = False  # the old controller's state is its own
+    assert c.outputs == {3: True}

@@ -42,7 +42,7 @@ from rrl.sim.loop import build_force_loop
 from rrl.sim.world import build_sensor, build_workpiece
 from rrl.world.workpiece import Contact
 
-__all__ = ["LOG_COLUMNS", "Controller", "LogStore", "Motion", "ProgramState", "StopRequested", "TickCallback"]
+__all__ = ["LOG_COLUMNS", "Controller", "FastSolve", "LogStore", "Motion", "ProgramState", "StopRequested", "TickCallback"]
 
 IK_FAULT = {"unreachable": "E_UNREACHABLE", "joint_limit": "E_JOINT_LIMIT", "singular": "E_SINGULAR"}
 
@@ -52,8 +52,8 @@ class Motion(Protocol):
     def tick(self, controller: "Controller") -> bool: ...
 
 
-class _FastSolve(NamedTuple):
-    """The last fast IK solve, to seed the next (Controller.solve)."""
+class FastSolve(NamedTuple):
+    """A fast IK solve of a 10 ms set point, kept to seed the next (Controller.solve)."""
 
     q: np.ndarray
     target: np.ndarray
@@ -138,7 +138,8 @@ class Controller:
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_start.copy(), q_start.copy(), q_start.copy()]
         self._previous_setpoint = q_start.tolist()  # q_m as floats, for the speed check
-        self._last_step: _FastSolve | None = None
+        # the last set point's fast solve (None after any other solve): read it, never set it
+        self.last_fast_solve: FastSolve | None = None
         self._axis_q = q_start.copy()
         self.servos.command(q_start, np.zeros(6))
 
@@ -504,15 +505,15 @@ class Controller:
         else:
             seed = self.q_cmd if near is None else near
             predicted: IKResult | None = None
-            last = self._last_step
+            last = self.last_fast_solve
             if near is None and last is not None and last.q is self.q_cmd and last.tool is self.tool:
                 twist = tool_frame_motion(last.target, target) if step is None else step
                 predicted = self.arm.ik_step(target, self.tool, seed + np.dot(last.jacobian_inverse, twist))
             result = predicted if predicted is not None and predicted.ok else self.arm.ik_step(target, self.tool, seed)
             q, J_inv = result.q, result.jacobian_inverse
-            self._last_step = None
+            self.last_fast_solve = None
             if result.ok and q is not None and J_inv is not None:
-                self._last_step = _FastSolve(q, target, self.tool, J_inv)
+                self.last_fast_solve = FastSolve(q, target, self.tool, J_inv)
         if not result.ok or result.q is None:
             code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
             where = "[" + " ".join(f"{round(v, 1) + 0.0:.1f}" for v in matrix_to_pose(target)) + "]"
