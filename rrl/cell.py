@@ -975,7 +975,7 @@ def _update_cell(doc: Any, settings: Mapping[str, Any], default: Mapping[str, An
             elif value != defaults.get(key):
                 table[key] = value
 
-    sync(doc, {k: v for k, v in settings.items()}, default)
+    sync(doc, settings, default)
     if "tools" not in doc:
         doc["tools"] = tomlkit.table(is_super_table=True)
     template = default["tools"]["1"]

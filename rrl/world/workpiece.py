@@ -210,7 +210,7 @@ class WorkpieceParams:
     """
 
     pose: tuple[float, ...] | np.ndarray = (450.0, 0.0, 300.0, 0.0, 0.0, 0.0)
-    profile: SurfaceProfile = field(default_factory=lambda: paper_profile())
+    profile: SurfaceProfile = field(default_factory=paper_profile)
     stiffness_n_per_mm: float = 1.0
     stiffness_gradient_n_per_mm_per_mm: float = 0.0
     width_mm: float = 60.0
