@@ -537,3 +537,62 @@ def test_pchip_table_is_scipy_pchip_to_the_bit():
         height, slope = pchip_table(pts[:, 0], pts[:, 1], x)
         assert np.array_equal(height, curve(x)) and np.array_equal(slope, curve.derivative()(x))
     assert np.array_equal(paper.table_h_mm, PchipInterpolator(cases[0][:, 0], cases[0][:, 1])(paper.table_x_mm))
+
+
+# --- the start-up cache of other numbers (the servo's step maps) --------------------
+
+
+def test_cached_arrays_come_back_to_the_bit_and_damage_is_computed_again(design_cache, monkeypatch):
+    from rrl.control.servo import JointServos
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return (np.linspace(0.0, 1.0, 7) / 3.0, np.array([[math.pi, -0.0], [1e-300, 2.0**-1074]]))
+
+    first = fd.cached_arrays("probe", ("x", 1.5), compute)
+    again = fd.cached_arrays("probe", ("x", 1.5), compute)
+    assert len(calls) == 1 and all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(first, again, strict=True))
+    assert np.signbit(again[1][0, 1])  # -0.0 stays -0.0
+    other = fd.cached_arrays("probe", ("x", 1.5000000000000002), compute)  # other inputs, another file
+    assert len(calls) == 2 and len(list(design_cache.glob("probe-*.npz"))) == 2 and np.array_equal(other[0], first[0])
+    for path in design_cache.glob("probe-*.npz"):
+        path.write_bytes(b"PK\x03\x04 not a zip")
+    fd.cached_arrays("probe", ("x", 1.5), compute)
+    assert len(calls) == 3  # damaged: computed again
+    monkeypatch.setattr(os, "getuid", lambda: -5)  # every file is now another user's
+    fd.cached_arrays("probe", ("x", 1.5), compute)
+    assert len(calls) == 4
+
+
+def test_cached_arrays_without_cache_just_compute(monkeypatch):
+    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, "off")
+    assert fd.cached_arrays("probe", (1,), lambda: (np.ones(2),))[0].tolist() == [1.0, 1.0]
+
+
+def test_plain_run_imports_only_pinocchio_and_gives_the_same_trace_cold_and_warm(tmp_path):
+    """`rrl run` of a short program: with the start-up cache (design, servo maps) warm,
+    no scipy and no matplotlib is imported, and the trace is the one of a cold start."""
+    import subprocess
+    import sys
+
+    program = tmp_path / "p.rrl"
+    program.write_text("HOME\nDELAY 0.1\nHOME\n", encoding="utf-8")
+    code = (
+        "import sys\nfrom rrl.cli import main\nstatus = main(sys.argv[1:])\n"
+        "heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'matplotlib'))\n"
+        "print('HEAVY', ' '.join(heavy), file=sys.stderr)\nsys.exit(status)\n"
+    )
+    env = dict(os.environ, RRL_DESIGN_CACHE=str(tmp_path / "cache"))
+
+    def run() -> tuple[str, list[str]]:
+        done = subprocess.run([sys.executable, "-c", code, "run", str(program)], env=env, capture_output=True,
+                              text=True, check=True)  # fmt: skip
+        heavy = next(line for line in done.stderr.splitlines() if line.startswith("HEAVY")).split()[1:]
+        return done.stdout, heavy
+
+    cold, cold_heavy = run()
+    warm, warm_heavy = run()
+    assert "scipy.linalg" in cold_heavy  # the cold start computed the design and the servo maps
+    assert warm_heavy == [] and warm == cold and "HOME" in warm

@@ -669,6 +669,48 @@ def _store_design(path: Path, inputs: tuple, design: ForceLoopDesign) -> None:
         pass
 
 
+def cached_arrays(
+    kind: str, inputs: tuple, compute: Callable[[], tuple[np.ndarray, ...]]
+) -> tuple[np.ndarray, ...]:
+    """``compute()`` (float arrays), from the start-up cache when it holds them for
+    ``inputs``, else computed and stored. The design cache's rules (directory, names,
+    ownership, anything damaged is computed again) for other start-up numbers: the servo's
+    step maps (rrl.control.servo), whose matrix exponentials need scipy.linalg. The file
+    is numpy's .npz, loaded without pickles; the arrays come back as computed, to the bit."""
+    import io
+    import zipfile
+
+    from rrl.errors import RRLError
+    from rrl.files import atomic_write, read_user_file
+
+    directory = design_cache_dir()
+    if directory is None:
+        return compute()
+    digest = hashlib.sha256(f"{_made_of()}\n{kind}\n{_inputs_text(inputs)}".encode()).hexdigest()[:24]
+    path = directory / f"{kind}-{digest}.npz"
+    if _owned(path):
+        try:
+            with np.load(io.BytesIO(read_user_file(path, f"{kind} cache", limit=1 << 22)), allow_pickle=False) as stored:
+                if str(stored["inputs"]) == _inputs_text(inputs):
+                    count = int(stored["count"])
+                    arrays = tuple(np.array(stored[f"a{i}"], dtype=float) for i in range(count))
+                    return arrays
+        except (RRLError, ValueError, TypeError, KeyError, OSError, EOFError, zipfile.BadZipFile):
+            pass  # damaged or of another format: computed again below
+    arrays = compute()
+    if path.exists() and not _owned(path):
+        return arrays
+    buffer = io.BytesIO()
+    named = {f"a{i}": np.asarray(a, dtype=float) for i, a in enumerate(arrays)}
+    np.savez(buffer, inputs=np.array(_inputs_text(inputs)), count=np.array(len(arrays)), **named)  # type: ignore[arg-type]  # numpy's stubs take the keywords as one positional array
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        atomic_write(path, buffer.getvalue())
+    except (OSError, RRLError):
+        pass
+    return arrays
+
+
 def clear_design_memory() -> None:
     """Forget the designs this process has made (the cache files stay): the next design is
     read from the cache or computed."""

@@ -30,7 +30,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from rrl.sim.clock import TICK_S  # the base tick, defined once
 
@@ -178,6 +177,8 @@ def continuous_poles(p: ServoParams) -> np.ndarray:
 
 def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: (Φ, Γ) = expm([[A, B], [0, 0]] dt) blocks."""
+    from scipy.linalg import expm  # here, not at start-up: a run takes its step maps from the cache
+
     nx, nu = b.shape
     m = np.zeros((nx + nu, nx + nu))
     m[:nx, :nx] = a
@@ -196,7 +197,17 @@ def torque_equilibrium(p: ServoParams, tau_ext: np.ndarray | float) -> np.ndarra
 
 @functools.lru_cache(maxsize=16)
 def _step_matrices(params: ServoParams, tick_s: float, max_ticks: int) -> tuple[np.ndarray, ...]:
-    """Per step length k = 0..max_ticks the (7, 7) map of a state row [x, u, τ, q_d, q̇_d]."""
+    """Per step length k = 0..max_ticks the (7, 7) map of a state row [x, u, τ, q_d, q̇_d]
+    (from the start-up cache: computing them needs scipy.linalg, a third of a second)."""
+    from rrl.control.design import cached_arrays
+
+    steps = cached_arrays("servo", (params, tick_s, max_ticks), lambda: _compute_steps(params, tick_s, max_ticks))
+    for m in steps:
+        m.flags.writeable = False
+    return steps
+
+
+def _compute_steps(params: ServoParams, tick_s: float, max_ticks: int) -> tuple[np.ndarray, ...]:
     a, b = plant_matrices(params)
     steps = []
     for k in range(max_ticks + 1):

@@ -24,7 +24,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
 # --- Constants of the virtual RIKO 106 (see docs/robot.md) -------------------------------
 
@@ -233,6 +232,8 @@ class Arm:
         return self._sigma_min_of(J)
 
     def _sigma_min_of(self, J: np.ndarray) -> float:
+        from scipy.linalg import lapack  # here, not at start-up: a plain run needs no scipy.linalg
+
         if JACOBIAN_LENGTH_SCALE_M != 1.0:
             J = self._row_scale[:, None] * J
         return float(lapack.dgesvd(J, compute_uv=0)[1][-1])
@@ -289,6 +290,8 @@ class Arm:
         Reaches the target within 1e-7 m / 1e-7 rad for such targets, on the branch of
         q_near (no restarts). A target further away may fail with "unreachable".
         """
+        from scipy.linalg import lapack  # here, not at start-up: a plain run needs no scipy.linalg
+
         self._use_tool(np.asarray(tool, dtype=float))
         model, data, frame = self._model, self._data, self._tcp_id
         # Newton on the error log6(T^-1 T_target) (TCP frame) with the LOCAL Jacobian:
@@ -354,6 +357,8 @@ class Arm:
 
         The tool must already be set (_use_tool). Error and Jacobian as in ik_step.
         """
+        from scipy.linalg import lapack  # here, not at start-up: a plain run needs no scipy.linalg
+
         model, data, frame = self._model, self._data, self._tcp_id
         q = np.array(start, dtype=float)
         W = self._row_scale
