@@ -6,6 +6,9 @@ Prints the best of ``--repeat`` wall times, each command in a fresh Python proce
   without (the arm is Pinocchio's);
 - ``rrl run`` of a one-line program (``HOME``), its trace to a pipe;
 - ``rrl check programs/deburr.rrl``;
+- the same ``rrl run`` with an empty start-up cache (``RRL_DESIGN_CACHE`` a new
+  directory each time: the design and the servo's step maps computed, scipy.linalg
+  imported), what the first run after an installation or an upgrade costs;
 
 and the ratio of each to the floor (issue 11, item 7: a whole ``rrl run`` of one line
 within 2.5 times the floor). The parser tables come from the user's cache (one run
@@ -23,6 +26,7 @@ imports (none is the goal).
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -46,12 +50,16 @@ _RRL_MAIN = "from rrl.cli import main\nstatus = main(sys.argv[1:])\n"
 _HEAVY = ("scipy", "matplotlib")
 
 
-def best_s(command: list[str], repeat: int) -> float:
-    """The shortest wall time of ``repeat`` runs of ``command`` (its output discarded)."""
+def best_s(command: list[str], repeat: int, cold_cache_in: Path | None = None) -> float:
+    """The shortest wall time of ``repeat`` runs of ``command`` (its output discarded);
+    with ``cold_cache_in``, each run gets a new, empty start-up cache directory there."""
     best = float("inf")
-    for _ in range(repeat):
+    for n in range(repeat):
+        env = None
+        if cold_cache_in is not None:
+            env = dict(os.environ, RRL_DESIGN_CACHE=str(cold_cache_in / f"cache{n}"))
         start = time.perf_counter()
-        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=env)
         best = min(best, time.perf_counter() - start)
     return best
 
@@ -90,11 +98,13 @@ def main() -> int:
         floor = best_s([sys.executable, "-c", "import numpy, pinocchio"], args.repeat)
         run_s = best_s(run, args.repeat)
         check_s = best_s(check, args.repeat)
+        cold_s = best_s(run, args.repeat, cold_cache_in=Path(tmp))
         reference = min(reference, reference_s())
         print(f"machine reference            {reference:7.3f} s  (benchmarks/machine.py, best of 2)")
         print(f"import numpy, pinocchio      {floor:7.3f} s  best of {args.repeat}")
         print(f"rrl run (HOME, one line)     {run_s:7.3f} s  {run_s / floor:5.2f} x the imports")
         print(f"rrl check programs/deburr.rrl{check_s:7.3f} s  {check_s / floor:5.2f} x the imports")
+        print(f"rrl run, empty start-up cache{cold_s:7.3f} s  {cold_s / floor:5.2f} x the imports")
         if args.imports:
             names = heavy_imports(args.tree, "run", str(home))
             tops = sorted({name for name in names if name.count(".") <= 1})
