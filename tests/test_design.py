@@ -21,8 +21,14 @@ from rrl.errors import UsageError
 
 
 def polys(**kw):
-    return fd.open_loop_polys(kw.get("delay_samples"), kw.get("model", "physical"), kw.get("pi_zero", 0.997),
-                               None, 0.01, kw.get("filter_pole_rad_s"))
+    return fd.open_loop_polys(
+        kw.get("delay_samples"),
+        kw.get("model", "physical"),
+        kw.get("pi_zero", 0.997),
+        None,
+        0.01,
+        kw.get("filter_pole_rad_s"),
+    )
 
 
 CELL_PI_ZERO = default_cell().force.pi_zero
@@ -48,8 +54,16 @@ def test_paper_model_reproduces_printed_root_locus():
     assert d.design_loop_gain / d.critical_loop_gain == pytest.approx(0.455, abs=0.015)
 
 
-@pytest.mark.parametrize("kw", [{}, {"model": "paper"}, {"delay_samples": 1, "filter_pole_rad_s": 70.0},
-                                {"delay_samples": 4}, {"pi_zero": CELL_PI_ZERO}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"model": "paper"},
+        {"delay_samples": 1, "filter_pole_rad_s": 70.0},
+        {"delay_samples": 4},
+        {"pi_zero": CELL_PI_ZERO},
+    ],
+)
 def test_critical_gain_is_marginal(kw):
     num, den = polys(**kw)
     crit = fd.critical_loop_gain(num, den)
@@ -82,15 +96,17 @@ def test_gains_per_unit_stiffness():
 @pytest.mark.parametrize("pi_zero", [fd.PAPER_PI_ZERO, CELL_PI_ZERO])
 def test_default_design_properties(pi_zero):
     d = fd.default_design() if pi_zero == fd.PAPER_PI_ZERO else fd.design_force_loop(pi_zero=pi_zero)
-    assert (d.stiffness_n_per_mm, d.damping, d.delay_samples, d.model, d.pi_zero) == (1.0, 0.5, 2, "physical",
-                                                                                     pi_zero)
+    assert (d.stiffness_n_per_mm, d.damping, d.delay_samples, d.model, d.pi_zero) == (1.0, 0.5, 2, "physical", pi_zero)
     num, den = polys(pi_zero=pi_zero)
     assert abs(max_pole(num, den, d.critical_loop_gain) - 1.0) < 1e-6
     assert dominant_damping(d.design_poles) == pytest.approx(0.5, abs=0.01)
     assert max_pole(num, den, d.design_loop_gain) < 1.0
     assert 0.0 < d.design_loop_gain < d.critical_loop_gain
-    np.testing.assert_allclose(np.sort_complex(np.array(d.design_poles)),
-                               np.sort_complex(np.roots(np.polyadd(den, d.design_loop_gain * num))), atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort_complex(np.array(d.design_poles)),
+        np.sort_complex(np.roots(np.polyadd(den, d.design_loop_gain * num))),
+        atol=1e-9,
+    )
 
 
 def test_default_design_is_cached_and_uses_the_paper_pi_zero():
@@ -164,7 +180,8 @@ def test_open_and_closed_loop_objects():
 
 def test_root_locus_branches():
     gains, poles = fd.root_locus(np.array([0.0, 0.5, 1.0]))
-    num, den = polys()
+    _, den = polys()
+    assert gains.tolist() == [0.0, 0.5, 1.0]
     np.testing.assert_allclose(np.sort_complex(poles[0]), np.sort_complex(np.roots(den)), atol=1e-9)
     assert poles.shape == (3, len(den) - 1)
 
@@ -202,11 +219,13 @@ def run_cli(*argv: str) -> str:
 def table_row(text, label):
     """The numbers of the summary line that starts with label."""
     line = next(ln for ln in text.splitlines() if ln.strip().startswith(label))
-    return [math.nan if x == "n/a" else float(x) for x in line.strip()[len(label):].split()]
+    return [math.nan if x == "n/a" else float(x) for x in line.strip()[len(label) :].split()]
 
 
-@pytest.mark.parametrize("argv, pi_zero", [((), CELL_PI_ZERO), (("--pi-zero", "0.997"), 0.997),
-                                           (("--pi-zero", "0.95", "--stiffness", "2"), 0.95)])
+@pytest.mark.parametrize(
+    "argv, pi_zero",
+    [((), CELL_PI_ZERO), (("--pi-zero", "0.997"), 0.997), (("--pi-zero", "0.95", "--stiffness", "2"), 0.95)],
+)
 def test_cli_text_summary(argv, pi_zero):
     text = run_cli(*argv)
     stiffness = float(argv[argv.index("--stiffness") + 1]) if "--stiffness" in argv else 1.0
@@ -215,9 +234,11 @@ def test_cli_text_summary(argv, pi_zero):
     assert f"PI zero {pi_zero:g}," in text
     crit = table_row(text, "critical (unstable)")
     design = table_row(text, "design (zeta 0.5)")
-    expected = [(d.critical_loop_gain, d.critical_gain_mm_per_n, d.critical_gain_rad_per_n),
-                (d.design_loop_gain, d.design_gain_mm_per_n, d.design_gain_rad_per_n)]
-    for got, want in zip((crit, design), expected):
+    expected = [
+        (d.critical_loop_gain, d.critical_gain_mm_per_n, d.critical_gain_rad_per_n),
+        (d.design_loop_gain, d.design_gain_mm_per_n, d.design_gain_rad_per_n),
+    ]
+    for got, want in zip((crit, design), expected, strict=True):
         assert got == pytest.approx(want, abs=1e-4, rel=1e-5)
 
 
@@ -326,7 +347,7 @@ def test_first_order_hold_and_ss_to_tf_are_scipy_signal_to_the_bit(dt):
     for a, b, c, d in systems + list(_random_systems(8)):
         ours = fd.first_order_hold(a, b, c, d, dt)
         theirs = signal.cont2discrete((a, b, c, d), dt, method="foh")[:4]
-        for mine, scipys in zip(ours, theirs):
+        for mine, scipys in zip(ours, theirs, strict=True):
             assert mine.shape == scipys.shape and np.array_equal(mine, scipys)
         num, den = fd.ss_to_tf(*ours)
         s_num, s_den = signal.ss2tf(*theirs)
@@ -543,8 +564,6 @@ def test_pchip_table_is_scipy_pchip_to_the_bit():
 
 
 def test_cached_arrays_come_back_to_the_bit_and_damage_is_computed_again(design_cache, monkeypatch):
-    from rrl.control.servo import JointServos
-
     calls = []
 
     def compute():
@@ -553,7 +572,9 @@ def test_cached_arrays_come_back_to_the_bit_and_damage_is_computed_again(design_
 
     first = fd.cached_arrays("probe", ("x", 1.5), compute)
     again = fd.cached_arrays("probe", ("x", 1.5), compute)
-    assert len(calls) == 1 and all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(first, again, strict=True))
+    assert len(calls) == 1 and all(
+        np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(first, again, strict=True)
+    )
     assert np.signbit(again[1][0, 1])  # -0.0 stays -0.0
     other = fd.cached_arrays("probe", ("x", 1.5000000000000002), compute)  # other inputs, another file
     assert len(calls) == 2 and len(list(design_cache.glob("probe-*.npz"))) == 2 and np.array_equal(other[0], first[0])

@@ -34,9 +34,10 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -315,8 +316,8 @@ def open_loop_polys(
         gd = np.array(PAPER_G_DEN)
     else:
         gn, gd = servo_force_plant_z(params, sample_s=sample_s, filter_pole_rad_s=filter_pole_rad_s)
-    num = np.polymul([1.0, -pi_zero], gn)
-    den = np.polymul(np.polymul([1.0, -1.0], gd), np.r_[1.0, np.zeros(d)])
+    num = np.asarray(np.polymul([1.0, -pi_zero], gn))  # an ndarray already: asarray is for the type
+    den = np.asarray(np.polymul(np.polymul([1.0, -1.0], gd), np.r_[1.0, np.zeros(d)]))
     return _trim(num), _trim(den)
 
 
@@ -327,7 +328,7 @@ def _closed_loop_poles(num: np.ndarray, den: np.ndarray, gain: float) -> np.ndar
     return np.roots(np.polyadd(den, gain * num))
 
 
-def _max_pole_magnitude(num, den, gain) -> float:
+def _max_pole_magnitude(num: np.ndarray, den: np.ndarray, gain: float) -> float:
     return float(np.max(np.abs(_closed_loop_poles(num, den, gain))))
 
 
@@ -345,7 +346,7 @@ def critical_loop_gain(num: np.ndarray, den: np.ndarray) -> float:
     """Smallest L > 0 at which a closed-loop pole of the open loop num/den (from
     :func:`open_loop_polys`) reaches the unit circle."""
 
-    def g(w):
+    def g(w: float | np.ndarray) -> np.ndarray:
         z = np.exp(1j * np.asarray(w))
         return np.polyval(num, z) / np.polyval(den, z)
 
@@ -368,7 +369,7 @@ def critical_loop_gain(num: np.ndarray, den: np.ndarray) -> float:
     raise ValueError("the force loop has no stable gain range (no critical gain found)")
 
 
-def _design_gain(num, den, critical: float, damping: float, sample_s: float) -> float:
+def _design_gain(num: np.ndarray, den: np.ndarray, critical: float, damping: float, sample_s: float) -> float:
     """Loop gain in (0, critical) at which the dominant complex pair has ``damping``."""
 
     def f(gain: float) -> float:
@@ -477,9 +478,24 @@ def design_force_loop(
     )
 
 
+# The inputs of a design, in this order: stiffness N/mm, damping, delay samples, model,
+# PI zero, servo parameters, sample s, filter pole rad/s, lever m.
+DesignInputs = tuple[float, float, int, str, float, ServoParams, float, float, float]
+
+
 @functools.lru_cache(maxsize=64)
-def _design_cached(stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever):
-    inputs = (stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever)
+def _design_cached(
+    stiffness: float,
+    damping: float,
+    delay: int,
+    model: str,
+    pi_zero: float,
+    params: ServoParams,
+    sample_s: float,
+    filter_pole: float,
+    lever: float,
+) -> ForceLoopDesign:
+    inputs: DesignInputs = (stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever)
     path = design_cache_path(inputs)
     stored = _load_design(path, inputs) if path is not None else None
     if stored is not None:
@@ -490,7 +506,17 @@ def _design_cached(stiffness, damping, delay, model, pi_zero, params, sample_s, 
     return design
 
 
-def _compute_design(stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever):
+def _compute_design(
+    stiffness: float,
+    damping: float,
+    delay: int,
+    model: str,
+    pi_zero: float,
+    params: ServoParams,
+    sample_s: float,
+    filter_pole: float,
+    lever: float,
+) -> ForceLoopDesign:
     num, den = open_loop_polys(delay, model, pi_zero, params, sample_s, filter_pole)
     critical = critical_loop_gain(num, den)
     design = _design_gain(num, den, critical, damping, sample_s)
@@ -607,13 +633,16 @@ def _encode(value: object) -> object:
 def _decode_like(example: object, value: object) -> object:
     """``value`` (from JSON) as the type of ``example``; raises on anything else."""
     if isinstance(example, complex):
-        assert isinstance(value, dict) and set(value) == {"re", "im"}
+        if not (isinstance(value, dict) and set(value) == {"re", "im"}):
+            raise ValueError("a complex number is stored as {re, im}")
         return complex(float(value["re"]), float(value["im"]))
     if isinstance(example, float):
-        assert isinstance(value, str)
+        if not isinstance(value, str):
+            raise ValueError("a float is stored as its repr")
         return float(value)
-    if isinstance(example, bool) or isinstance(example, int) or isinstance(example, str):
-        assert type(value) is type(example)
+    if isinstance(example, (bool, int, str)):
+        if type(value) is not type(example):
+            raise ValueError(f"expected {type(example).__name__}, got {type(value).__name__}")
         return value
     raise TypeError(f"no decoding for {type(example).__name__}")
 
@@ -638,7 +667,7 @@ def _load_design(path: Path, inputs: tuple) -> ForceLoopDesign | None:
             else:
                 kwargs[f.name] = _decode_like(_FIELD_EXAMPLES[f.name], value)
         return ForceLoopDesign(**kwargs)  # type: ignore[arg-type]  # each value checked against its field
-    except (RRLError, ValueError, TypeError, KeyError, AssertionError, AttributeError, UnicodeDecodeError):
+    except (RRLError, ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError):
         return None
 
 
@@ -669,9 +698,7 @@ def _store_design(path: Path, inputs: tuple, design: ForceLoopDesign) -> None:
         pass
 
 
-def cached_arrays(
-    kind: str, inputs: tuple, compute: Callable[[], tuple[np.ndarray, ...]]
-) -> tuple[np.ndarray, ...]:
+def cached_arrays(kind: str, inputs: tuple, compute: Callable[[], tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
     """``compute()`` (float arrays), from the start-up cache when it holds them for
     ``inputs``, else computed and stored. The design cache's rules (directory, names,
     ownership, anything damaged is computed again) for other start-up numbers: the servo's
@@ -690,7 +717,9 @@ def cached_arrays(
     path = directory / f"{kind}-{digest}.npz"
     if _owned(path):
         try:
-            with np.load(io.BytesIO(read_user_file(path, f"{kind} cache", limit=1 << 22)), allow_pickle=False) as stored:
+            with np.load(
+                io.BytesIO(read_user_file(path, f"{kind} cache", limit=1 << 22)), allow_pickle=False
+            ) as stored:
                 if str(stored["inputs"]) == _inputs_text(inputs):
                     count = int(stored["count"])
                     arrays = tuple(np.array(stored[f"a{i}"], dtype=float) for i in range(count))

@@ -32,29 +32,45 @@ DELAY_RANGE_SAMPLES = (0, 20)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of `rrl design`."""
     parser.add_argument(
-        "--stiffness", type=float, default=1.0, metavar="N_PER_MM",
-        help="environment stiffness the loop is designed for, N/mm, %g to %g (default 1)" % STIFFNESS_RANGE_N_PER_MM,
+        "--stiffness",
+        type=float,
+        default=1.0,
+        metavar="N_PER_MM",
+        help="environment stiffness the loop is designed for, N/mm, {:g} to {:g} (default 1)".format(
+            *STIFFNESS_RANGE_N_PER_MM
+        ),
     )
     parser.add_argument(
-        "--zeta", type=float, default=0.5,
+        "--zeta",
+        type=float,
+        default=0.5,
         help="damping of the dominant closed-loop pole pair, in (0, 1) (default 0.5)",
     )
     parser.add_argument(
-        "--delay", type=int, default=None, metavar="SAMPLES",
-        help="force-loop delay in 10 ms samples, %d to %d (default: 2 for the physical model, "
-        "none beyond the printed G(z) for the paper model)" % DELAY_RANGE_SAMPLES,
+        "--delay",
+        type=int,
+        default=None,
+        metavar="SAMPLES",
+        help="force-loop delay in 10 ms samples, {:d} to {:d} (default: 2 for the physical model, "
+        "none beyond the printed G(z) for the paper model)".format(*DELAY_RANGE_SAMPLES),
     )
     parser.add_argument(
-        "--model", choices=fd.MODELS, default="physical",
+        "--model",
+        choices=fd.MODELS,
+        default="physical",
         help="physical: the joint model of rrl.control.servo; paper: the paper's printed G(z)",
     )
     parser.add_argument(
-        "--pi-zero", type=float, default=None, metavar="ZETA_PI",
+        "--pi-zero",
+        type=float,
+        default=None,
+        metavar="ZETA_PI",
         help="zero of the PI force law, eq. (9), in [0, 1) (default: the built-in cell's force.pi_zero "
         "for the physical model, the paper's 0.997 for the paper model)",
     )
-    parser.add_argument("--plot", metavar="OUT.png", default=None,
-                        help="draw the discrete root locus to a file (.png, .pdf or .svg)")
+    parser.add_argument(
+        "--plot", metavar="OUT.png", default=None, help="draw the discrete root locus to a file (.png, .pdf or .svg)"
+    )
     parser.add_argument("--json", action="store_true", help="print the design as JSON")
 
 
@@ -71,8 +87,10 @@ def _validate(args: argparse.Namespace) -> None:
     if args.delay is not None and args.delay < 0:
         raise UsageError(f"--delay must be 0 or more samples, got {args.delay}")
     if args.delay is not None and args.delay > DELAY_RANGE_SAMPLES[1]:
-        raise UsageError(f"--delay must be at most {DELAY_RANGE_SAMPLES[1]} samples "
-                         f"({DELAY_RANGE_SAMPLES[1] * fd.SAMPLE_S:g} s), got {args.delay}")
+        raise UsageError(
+            f"--delay must be at most {DELAY_RANGE_SAMPLES[1]} samples "
+            f"({DELAY_RANGE_SAMPLES[1] * fd.SAMPLE_S:g} s), got {args.delay}"
+        )
 
 
 def _fmt_roots(values: tuple[complex, ...]) -> str:
@@ -119,11 +137,18 @@ def plot_root_locus(d: fd.ForceLoopDesign, path: str | OutputTarget) -> None:
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    kw = dict(delay_samples=d.delay_samples, model=d.model, pi_zero=d.pi_zero, sample_s=d.sample_s)
-    if d.model == "physical":
-        kw["filter_pole_rad_s"] = d.filter_pole_rad_s
+    def locus(gains: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return fd.root_locus(
+            gains,
+            delay_samples=d.delay_samples,
+            model=d.model,
+            pi_zero=d.pi_zero,
+            sample_s=d.sample_s,
+            filter_pole_rad_s=d.filter_pole_rad_s if d.model == "physical" else None,
+        )
+
     gains = np.r_[0.0, np.geomspace(d.critical_loop_gain * 1e-4, d.critical_loop_gain * 1.6, 1500)]
-    _, branches = fd.root_locus(gains, **kw)
+    _, branches = locus(gains)
     fig = Figure(figsize=(6.4, 6.0))
     ax = fig.add_subplot(1, 1, 1)
     t = np.linspace(0.0, 2.0 * np.pi, 400)
@@ -136,10 +161,15 @@ def plot_root_locus(d: fd.ForceLoopDesign, path: str | OutputTarget) -> None:
         ax.plot(b.real, b.imag, color="tab:blue", lw=1.0)
     ax.plot([p.real for p in d.poles], [p.imag for p in d.poles], "x", color="k", label="open-loop poles")
     ax.plot([z.real for z in d.zeros], [z.imag for z in d.zeros], "o", mfc="none", color="k", label="zeros")
-    _, crit = fd.root_locus(np.array([d.critical_loop_gain]), **kw)
+    _, crit = locus(np.array([d.critical_loop_gain]))
     ax.plot(crit[0].real, crit[0].imag, "s", color="tab:red", label=f"critical L = {d.critical_loop_gain:.3f}")
-    ax.plot([p.real for p in d.design_poles], [p.imag for p in d.design_poles], "D", color="tab:orange",
-            label=f"design L = {d.design_loop_gain:.3f}")
+    ax.plot(
+        [p.real for p in d.design_poles],
+        [p.imag for p in d.design_poles],
+        "D",
+        color="tab:orange",
+        label=f"design L = {d.design_loop_gain:.3f}",
+    )
     ax.set_aspect("equal")
     ax.set_xlim(-1.3, 1.3)
     ax.set_ylim(-1.3, 1.3)
@@ -148,8 +178,11 @@ def plot_root_locus(d: fd.ForceLoopDesign, path: str | OutputTarget) -> None:
     ax.set_title(f"force loop root locus ({d.model}, {d.stiffness_n_per_mm:g} N/mm, delay {d.delay_samples})")
     ax.grid(True, lw=0.3)
     ax.legend(loc="lower left", fontsize=7)
-    target = path if isinstance(path, OutputTarget) else output_target(path, "--plot", "plot", formats=PLOT_FORMATS,
-                                                                         example="locus.png")
+    target = (
+        path
+        if isinstance(path, OutputTarget)
+        else output_target(path, "--plot", "plot", formats=PLOT_FORMATS, example="locus.png")
+    )
     if target.discard:
         return
     # savefig raises OSError for the file, which replacing turns into a UsageError.

@@ -10,8 +10,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Iterable
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +29,7 @@ PAPER_DESIGN_RAD_PER_N = 0.06
 PAPER_K_SE_N_PER_RAD = 350.0
 
 
-def _roots(values) -> str:
+def _roots(values: Iterable[complex] | np.ndarray) -> str:
     vals = sorted((complex(v) for v in values), key=lambda v: (-abs(v), v.imag))
     out = []
     for v in vals:
@@ -36,10 +38,16 @@ def _roots(values) -> str:
     return ", ".join(out)
 
 
-def _plant_poles_zeros(**kw) -> tuple[np.ndarray, np.ndarray]:
+def _plant_poles_zeros(**kw: Any) -> tuple[np.ndarray, np.ndarray]:
     """Poles and zeros of the force loop without the PI controller (what eq. 7 prints)."""
-    num, den = fd.open_loop_polys(kw.pop("delay_samples", None), kw.pop("model", "physical"),
-                                   1e-300, kw.pop("params", None), fd.SAMPLE_S, kw.pop("filter_pole_rad_s", None))
+    num, den = fd.open_loop_polys(
+        kw.pop("delay_samples", None),
+        kw.pop("model", "physical"),
+        1e-300,
+        kw.pop("params", None),
+        fd.SAMPLE_S,
+        kw.pop("filter_pole_rad_s", None),
+    )
     # pi_zero ~ 0 puts the PI zero at the origin; drop it and the PI pole at 1.
     zeros = list(np.roots(num))
     zeros.pop(int(np.argmin(np.abs(zeros))))
@@ -56,15 +64,17 @@ def _cell_pi_zero() -> float:
 # which feeds the input sample k through to the output at k; it needs at least one
 # sample of delay. The paper-like chain therefore takes one: FOH plus one sample has
 # relative degree 1, like the printed G(z) of eq. 7 (ZOH, no extra delay).
-VARIANTS = (
+VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("this model (default)", {}),
     ("PI zero of the built-in cell", {"pi_zero": None}),
     ("delay 1 sample", {"delay_samples": 1}),
     ("delay 3 samples", {"delay_samples": 3}),
     ("no anti-alias filter", {"filter_pole_rad_s": math.inf}),
     ("K_u = 0 (no feed-forward)", {"params": replace(paper_joint3(), k_u=0.0)}),
-    ("paper-like: K_u = 0, a = 70 rad/s, delay 1 sample",
-     {"params": replace(paper_joint3(), k_u=0.0), "filter_pole_rad_s": 70.0, "delay_samples": 1}),
+    (
+        "paper-like: K_u = 0, a = 70 rad/s, delay 1 sample",
+        {"params": replace(paper_joint3(), k_u=0.0), "filter_pole_rad_s": 70.0, "delay_samples": 1},
+    ),
 )
 
 
@@ -74,25 +84,36 @@ def tables() -> str:
     s_ours = continuous_poles(p)
     paper_poles = np.roots(fd.PAPER_G_DEN)
     s_paper = [np.log(complex(z)) / fd.SAMPLE_S for z in paper_poles if z.real > 0]
-    out = ["**Continuous poles of the closed position loop (roots of W(s), 1/s)**", "",
-           "| | poles |", "|---|---|",
-           f"| this model (W(s) from the table) | {', '.join(f'{x.real:.2f}' for x in s_ours)} |",
-           f"| paper (printed G(z) poles mapped by s = ln z / T_s) | "
-           f"{', '.join(f'{x.real:.1f}' for x in sorted(s_paper, key=lambda v: -v.real))} (and z = -0.0083) |",
-           ""]
+    out = [
+        "**Continuous poles of the closed position loop (roots of W(s), 1/s)**",
+        "",
+        "| | poles |",
+        "|---|---|",
+        f"| this model (W(s) from the table) | {', '.join(f'{x.real:.2f}' for x in s_ours)} |",
+        f"| paper (printed G(z) poles mapped by s = ln z / T_s) | "
+        f"{', '.join(f'{x.real:.1f}' for x in sorted(s_paper, key=lambda v: -v.real))} (and z = -0.0083) |",
+        "",
+    ]
 
-    out += ["**Discrete force-loop plant, FOH → G1 → filter → delay, without the PI controller "
-            "(z-plane, T_s = 0.01 s)**", "", "| model | poles | zeros |", "|---|---|---|"]
+    out += [
+        "**Discrete force-loop plant, FOH → G1 → filter → delay, without the PI controller (z-plane, T_s = 0.01 s)**",
+        "",
+        "| model | poles | zeros |",
+        "|---|---|---|",
+    ]
     for name, kw in VARIANTS[:1] + VARIANTS[-1:]:
         poles, zeros = _plant_poles_zeros(**dict(kw))
         out.append(f"| {name} | {_roots(poles)} | {_roots(zeros)} |")
     out.append(f"| paper, printed G(z) (eq. 7) | {_roots(paper_poles)} | {_roots(np.roots(fd.PAPER_G_NUM))} |")
     out.append("")
 
-    out += ["**Force gains, PI zero 0.997 (the paper's) unless stated, dominant damping 0.5** (loop gain L = K k, dimensionless; "
-            "K in mm/N at 1 N/mm equals L; rad/N at K_se = 350 N/rad)", "",
-            "| model | critical L | ζ = 0.5 L | ratio | critical rad/N | ζ = 0.5 rad/N |",
-            "|---|---|---|---|---|---|"]
+    out += [
+        "**Force gains, PI zero 0.997 (the paper's) unless stated, dominant damping 0.5** "
+        "(loop gain L = K k, dimensionless; K in mm/N at 1 N/mm equals L; rad/N at K_se = 350 N/rad)",
+        "",
+        "| model | critical L | ζ = 0.5 L | ratio | critical rad/N | ζ = 0.5 rad/N |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, kw in VARIANTS:
         kw = dict(kw)
         if "pi_zero" in kw and kw["pi_zero"] is None:
