@@ -46,7 +46,7 @@ def _feed(a: StiffnessAdaptation, x: np.ndarray, force: np.ndarray, noise: np.nd
     mask = np.zeros(6, dtype=bool)
     mask[Y] = True
     out = []
-    for xi, fi in zip(x, force):
+    for xi, fi in zip(x, force, strict=True):
         pos, f = np.zeros(6), np.zeros(6)
         pos[Y], f[Y] = xi, fi
         a.update(f, pos, mask)
@@ -54,8 +54,15 @@ def _feed(a: StiffnessAdaptation, x: np.ndarray, force: np.ndarray, noise: np.nd
     return np.array(out)
 
 
-def _contact(k: float, n: int, rng: np.random.Generator, f0: float = 40.0, noise: float = NOISE_N,
-             amp_m: float = 2e-3, hz: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+def _contact(
+    k: float,
+    n: int,
+    rng: np.random.Generator,
+    f0: float = 40.0,
+    noise: float = NOISE_N,
+    amp_m: float = 2e-3,
+    hz: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """An oscillating press: x moves by ±amp about the point where F = f0; F = k x - F0."""
     t = np.arange(n) * TS
     x = f0 / k + amp_m * np.sin(2 * np.pi * hz * t)
@@ -125,7 +132,7 @@ def test_identification_only_in_a_window_after_onset() -> None:
     mask[Y] = True
     x, f, e = _contact(4000.0, 200, rng)
     identifying = []
-    for xi, fi in zip(x, _sensed(f) + e):
+    for xi, fi in zip(x, _sensed(f) + e, strict=True):
         pos, fv = np.zeros(6), np.zeros(6)
         pos[Y], fv[Y] = xi, fi
         a.update(fv, pos, mask)
@@ -142,7 +149,7 @@ def test_covariance_stays_bounded() -> None:
     mask = np.zeros(6, dtype=bool)
     mask[Y] = True
     x, f, e = _contact(4000.0, 1000, rng, amp_m=1e-3, hz=5.0)
-    for xi, fi in zip(x, _sensed(f) + e):
+    for xi, fi in zip(x, _sensed(f) + e, strict=True):
         pos, fv = np.zeros(6), np.zeros(6)
         pos[Y], fv[Y] = xi, fi
         a.update(fv, pos, mask)
@@ -164,7 +171,7 @@ def _two_events(k1: float, k2: float, forgetting: float) -> tuple[np.ndarray, in
     """Event at k1, a quiet spell, then an event at k2: returns k_hat and the index
     where the second event starts."""
     rng = np.random.default_rng(7)
-    x1, f1, e1 = _contact(k1, 60, rng, amp_m=10.0 / k1)
+    x1, f1, _ = _contact(k1, 60, rng, amp_m=10.0 / k1)
     quiet = 40
     xq = np.full(quiet, x1[-1])
     fq = k1 * xq

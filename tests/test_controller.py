@@ -17,7 +17,7 @@ from rrl.sim.interpreter import Interpreter
 
 
 def test_clock_has_no_rounding_between_rates() -> None:
-    assert AXIS_TICKS * TICK_S == pytest.approx(0.0016) and MAIN_TICKS * TICK_S == pytest.approx(0.01)
+    assert pytest.approx(0.0016) == AXIS_TICKS * TICK_S and pytest.approx(0.01) == MAIN_TICKS * TICK_S
     events = [t for t in range(201) if t % AXIS_TICKS == 0 or t % MAIN_TICKS == 0]
     axis = [t for t in events if t % AXIS_TICKS == 0]
     main = [t for t in events if t % MAIN_TICKS == 0]
@@ -129,8 +129,13 @@ def test_diverging_state_is_fault_e_diverged() -> None:
 def test_holding_after_ftrack_keeps_contact() -> None:
     """After an FTRACK the robot holds its last commanded pose: a tool in contact stays."""
     c = Controller(default_cell())
-    for text in ("APPRO TO 1 FOR 0 -10 0", "CALIBRATE FS", "FSEL 0 1 0 0 0 0",
-                 "FTRACK 0 40 0 0 0 0 UNTIL TIME 2", "DELAY 1"):
+    for text in (
+        "APPRO TO 1 FOR 0 -10 0",
+        "CALIBRATE FS",
+        "FSEL 0 1 0 0 0 0",
+        "FTRACK 0 40 0 0 0 0 UNTIL TIME 2",
+        "DELAY 1",
+    ):
         _execute(text, c)
     log = c.log_arrays()
     held = log["t"] > log["t"][-1] - 1.0
@@ -228,7 +233,7 @@ def _log_row(i: int) -> tuple:
 def test_log_store_is_bounded_and_covers_the_whole_run() -> None:
     import tracemalloc
 
-    from rrl.sim.controller import LogStore
+    from rrl.sim.log import LogStore
 
     def fill(samples: int) -> tuple[LogStore, int]:
         store = LogStore(3, max_rows=2_048, chunk_rows=256)
@@ -254,7 +259,7 @@ def test_log_store_is_bounded_and_covers_the_whole_run() -> None:
 
 
 def test_long_delay_logs_the_whole_run_within_the_bound(monkeypatch: pytest.MonkeyPatch) -> None:
-    from rrl.sim.controller import LogStore
+    from rrl.sim.log import LogStore
 
     monkeypatch.setattr(LogStore, "MAX_ROWS", 512)
     monkeypatch.setattr(LogStore, "CHUNK_ROWS", 128)

@@ -8,8 +8,8 @@ before committing them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
@@ -24,8 +24,12 @@ def _expected_path(program: Path) -> Path:
 
 
 @pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.relative_to(ROOT).as_posix())
-def test_run_output(program: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-                    golden: Callable[[Path, str], None]) -> None:
+def test_run_output(
+    program: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    golden: Callable[[Path, str], None],
+) -> None:
     monkeypatch.chdir(ROOT)
     code = main(["run", program.relative_to(ROOT).as_posix()])
     captured = capsys.readouterr()

@@ -59,33 +59,60 @@ def test_division_by_a_computed_zero_names_the_dividend() -> None:
     ("program", "message", "column"),
     [
         ("t = 0 - 1\nDELAY t\n", "DELAY -1 s is out of range: 0 <= DELAY <= 1e+06 s", 7),
-        ("t = 1e300\nDELAY t\n",
-         "DELAY 1e+300 s is out of range: 0 <= DELAY <= 1e+06 s (beyond it is absurd: eleven days)", 7),
+        (
+            "t = 1e300\nDELAY t\n",
+            "DELAY 1e+300 s is out of range: 0 <= DELAY <= 1e+06 s (beyond it is absurd: eleven days)",
+            7,
+        ),
         ("v = 0\nMAXSP = 100 v\n", "MAXSP rotational speed 0 deg/s is out of range: 0 < v_rot <= 36000 deg/s", 13),
         ("p = 0 - 5\nSPEED = p\n", "SPEED -5 % is out of range: 0 < SPEED <= 100 % (percent of MAXSP)", 9),
-        ("x = 1e300\nPOINT 2 = x 0 300 -90 0 0\n",
-         "POINT x 1e+300 mm is out of range: it must lie between -100000 and 100000 mm "
-         "(beyond it is absurd: over a hundred times the arm's reach)", 11),
-        ("d = 1e9\nAPPRO TO 1 FOR 0 d 0\n",
-         "APPRO offset dy 1e+09 mm is out of range: it must lie between -100000 and 100000 mm "
-         "(beyond it is absurd: over a hundred times the arm's reach)", 18),
-        ("a = 5000\nTCP 1 = 0 350 0 a 0 0\n",
-         "TCP roll 5000 deg is out of range: it must lie between -3600 and 3600 deg "
-         "(beyond it is absurd: ten turns)", 17),
-        ("t = 0 - 1\nFSEL 0 1 0 0 0 0\nFTRACK 0 10 0 0 0 0 UNTIL TIME t\n",
-         "UNTIL TIME -1 s is out of range: 0 < UNTIL TIME <= 1e+06 s", 32),
-        ("f = 1e300\nFSEL 0 1 0 0 0 0\nFTRACK 0 f 0 0 0 0 UNTIL TIME 1\n",
-         "FTRACK force along y 1e+300 N is out of range: it must lie between -300 and 300 N "
-         "(the force sensor's range, cell key sensor.range)", 10),
-        ("m = 30\nFSEL 0 1 0 0 2 0\nFTRACK 0 10 0 0 m 0 UNTIL TIME 1\n",
-         "FTRACK torque about pitch 30 Nm is out of range: it must lie between -20 and 20 Nm "
-         "(the force sensor's range, cell key sensor.range_torque)", 17),
-        ("v = 2000\nMAXSP = 1000 40\nFSEL 0 1 0 0 0 0\nFTRACK v 30 0 0 0 0 UNTIL TIME 1\n",
-         "FTRACK speed along x 2000 mm/s is out of range: it must lie between -1000 and 1000 mm/s "
-         "(the MAXSP translational speed in force here)", 8),
-        ("w = 60\nFSEL 0 0 0 0 0 0\nFTRACK 0 0 0 w 0 0 UNTIL TIME 1\n",
-         "FTRACK speed about roll 60 deg/s is out of range: it must lie between -45 and 45 deg/s "
-         "(the MAXSP rotational speed in force here)", 14),
+        (
+            "x = 1e300\nPOINT 2 = x 0 300 -90 0 0\n",
+            "POINT x 1e+300 mm is out of range: it must lie between -100000 and 100000 mm "
+            "(beyond it is absurd: over a hundred times the arm's reach)",
+            11,
+        ),
+        (
+            "d = 1e9\nAPPRO TO 1 FOR 0 d 0\n",
+            "APPRO offset dy 1e+09 mm is out of range: it must lie between -100000 and 100000 mm "
+            "(beyond it is absurd: over a hundred times the arm's reach)",
+            18,
+        ),
+        (
+            "a = 5000\nTCP 1 = 0 350 0 a 0 0\n",
+            "TCP roll 5000 deg is out of range: it must lie between -3600 and 3600 deg "
+            "(beyond it is absurd: ten turns)",
+            17,
+        ),
+        (
+            "t = 0 - 1\nFSEL 0 1 0 0 0 0\nFTRACK 0 10 0 0 0 0 UNTIL TIME t\n",
+            "UNTIL TIME -1 s is out of range: 0 < UNTIL TIME <= 1e+06 s",
+            32,
+        ),
+        (
+            "f = 1e300\nFSEL 0 1 0 0 0 0\nFTRACK 0 f 0 0 0 0 UNTIL TIME 1\n",
+            "FTRACK force along y 1e+300 N is out of range: it must lie between -300 and 300 N "
+            "(the force sensor's range, cell key sensor.range)",
+            10,
+        ),
+        (
+            "m = 30\nFSEL 0 1 0 0 2 0\nFTRACK 0 10 0 0 m 0 UNTIL TIME 1\n",
+            "FTRACK torque about pitch 30 Nm is out of range: it must lie between -20 and 20 Nm "
+            "(the force sensor's range, cell key sensor.range_torque)",
+            17,
+        ),
+        (
+            "v = 2000\nMAXSP = 1000 40\nFSEL 0 1 0 0 0 0\nFTRACK v 30 0 0 0 0 UNTIL TIME 1\n",
+            "FTRACK speed along x 2000 mm/s is out of range: it must lie between -1000 and 1000 mm/s "
+            "(the MAXSP translational speed in force here)",
+            8,
+        ),
+        (
+            "w = 60\nFSEL 0 0 0 0 0 0\nFTRACK 0 0 0 w 0 0 UNTIL TIME 1\n",
+            "FTRACK speed about roll 60 deg/s is out of range: it must lie between -45 and 45 deg/s "
+            "(the MAXSP rotational speed in force here)",
+            14,
+        ),
     ],
 )
 def test_a_computed_value_out_of_range_is_a_fault_at_its_argument(program: str, message: str, column: int) -> None:
@@ -126,8 +153,9 @@ def test_the_checkers_start_up_maxsp_and_sensor_range_are_the_controllers() -> N
     assert (cell.sensor.range_n, cell.sensor.range_nm) == values.DEFAULT_SENSOR_RANGE
 
 
-def test_the_teach_sessions_run_checks_constant_forces_against_its_cell(tmp_path: Path,
-                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_teach_sessions_run_checks_constant_forces_against_its_cell(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from rrl.repl.session import TeachSession
 
     monkeypatch.chdir(tmp_path)
@@ -182,7 +210,20 @@ def test_the_trace_keeps_its_last_lines_and_says_how_many_came_before(monkeypatc
     assert len(seen) == 1 + 2 * 100  # on_trace receives every line
     assert len(result.trace) == 41
     assert result.trace[0].split() == [
-        "...", "161", "earlier", "lines", "of", "the", "trace", "are", "not", "kept", "(the", "last", "40", "follow)"
+        "...",
+        "161",
+        "earlier",
+        "lines",
+        "of",
+        "the",
+        "trace",
+        "are",
+        "not",
+        "kept",
+        "(the",
+        "last",
+        "40",
+        "follow)",
     ]
     assert result.trace[1:] == seen[-40:]
 
@@ -254,7 +295,7 @@ def _program(draw: st.DrawFn) -> str:
 class _CapturedStdout:
     """File descriptor 1 redirected to a file: catches what C libraries (LAPACK) print."""
 
-    def __enter__(self) -> "_CapturedStdout":
+    def __enter__(self) -> _CapturedStdout:
         sys.stdout.flush()
         self._file = tempfile.TemporaryFile()
         self._saved = os.dup(1)

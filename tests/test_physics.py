@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import rrl
-from rrl.control.design import design_force_loop
 from rrl.cell import default_cell
+from rrl.control.design import design_force_loop
 
 PRESS = """\
 APPRO TO 1 FOR 0 -10 0
@@ -52,14 +52,14 @@ def test_deburring_tracks_the_shape_change(deburr: rrl.RunResult) -> None:
 
     rows = _ftrack_rows(deburr, 13)
     window = rows["t"] > deburr.ftracks[0].settled_s
-    t, x, z = rows["t"][window], rows["x"][window], rows["z"][window]
+    x, z = rows["x"][window], rows["z"][window]
     face_x = ToolFace(radius_mm=default_cell().tools[1].face_radius_mm).points_mm()[:, 0]
     work_x = x - default_cell().workpiece.pose[0]  # workpiece X of the TCP, mm
     surface = paper_profile().height_mm(work_x[:, None] + face_x[None, :]).mean(axis=1)
     smooth = np.convolve(z, np.ones(50) / 50, mode="same")[50:-50]  # 0.5 s mean: the force noise
     surface = surface[50:-50]
     assert np.ptp(surface) > 1.5  # mm: the shape change is under the tool in this window
-    slope, offset = np.polyfit(surface, smooth, 1)
+    slope, _ = np.polyfit(surface, smooth, 1)
     assert slope == pytest.approx(1.0, abs=0.3)
     assert np.corrcoef(surface, smooth)[0, 1] > 0.8
 
@@ -147,7 +147,9 @@ def test_zero_torque_loops_are_stable_without_their_rate_limit() -> None:
     that lags the turn and drove these loops unstable (E_SPEED_LIMIT 0.3 s into the
     approach)."""
     ideal = ["sensor.noise=0", "sensor.noise_torque=0", "sensor.resolution=0", "sensor.resolution_torque=0"]
-    result = rrl.run_file("programs/deburr.rrl", overrides=ideal + ["force.speed_limit_rot=1000", "force.adaptive=false"])
+    result = rrl.run_file(
+        "programs/deburr.rrl", overrides=[*ideal, "force.speed_limit_rot=1000", "force.adaptive=false"]
+    )
     assert result.ok, result.faults
     rows = _ftrack_rows(result, 13)
     for name in ("roll", "pitch", "yaw"):

@@ -38,11 +38,13 @@ def step_response_simple_poles(num, den, t):
 
 def open_loop_polys(p: ServoParams):
     """q/u = N(s) / (s D(s)) and q/τ = n² R / D(s) with the position loop open."""
-    d = np.array([
-        p.inertia * p.resistance,
-        p.damping * p.resistance + p.k_i * p.k_b + p.k_i * p.k_v * p.k_t,
-        p.k_i * p.k_vi * p.k_t,
-    ])
+    d = np.array(
+        [
+            p.inertia * p.resistance,
+            p.damping * p.resistance + p.k_i * p.k_b + p.k_i * p.k_v * p.k_t,
+            p.k_i * p.k_vi * p.k_t,
+        ]
+    )
     n_u = p.gear * p.k_i * np.array([p.k_v, p.k_vi])
     return n_u, d
 
@@ -93,7 +95,7 @@ def test_poles_of_state_space_are_roots_of_w():
 def test_g1_dc_gain_is_one_and_g2_dc_gain_zero():
     num, den = g1_tf(P)
     assert np.polyval(num, 0.0) / np.polyval(den, 0.0) == pytest.approx(1.0, rel=1e-14)
-    num2, den2 = g2_tf(P)
+    num2, _ = g2_tf(P)
     assert np.polyval(num2, 0.0) == 0.0
 
 
@@ -194,7 +196,7 @@ def test_long_advance_equals_chunks():
 
 
 def run_digital_loop(servos, q_d, tau, seconds):
-    for _ in range(int(round(seconds / 0.0016))):
+    for _ in range(round(seconds / 0.0016)):
         servos.command(q_d, np.zeros_like(q_d))
         servos.advance(4, tau)
 

@@ -38,8 +38,8 @@ direction, torque directions are identified on their own.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -197,8 +197,11 @@ class StiffnessAdaptation:
             else:
                 quiet_count[i] += 1
             use = (
-                excited and window_left[i] > 0 and abs(dx) > psi_min[i]
-                and abs(fi) > force_min[i] and not (translational and i >= 3)
+                excited
+                and window_left[i] > 0
+                and abs(dx) > psi_min[i]
+                and abs(fi) > force_min[i]
+                and not (translational and i >= 3)
             )  # fmt: skip  (torque directions follow the force direction: docstring)
             identifying[i] = use
             if use and learning:

@@ -144,7 +144,7 @@ class HybridForceLaw:
         new_list = new.tolist()
         if new_list == self._gains_list:
             return  # the adaptation passes its gains every 10 ms; mostly they are unchanged
-        for i, (old_k, new_k) in enumerate(zip(self._gains_list, new_list)):
+        for i, (old_k, new_k) in enumerate(zip(self._gains_list, new_list, strict=True)):
             self._integral[i] += (old_k - new_k) * self._previous_error[i]
         self.gains = new
 

@@ -42,14 +42,24 @@ from rrl.sim.loop import build_force_loop
 from rrl.sim.world import build_sensor, build_workpiece
 from rrl.world.workpiece import Contact
 
-__all__ = ["LOG_COLUMNS", "Controller", "FastSolve", "LogStore", "Motion", "ProgramState", "StopRequested", "TickCallback"]
+__all__ = [
+    "LOG_COLUMNS",
+    "Controller",
+    "FastSolve",
+    "LogStore",
+    "Motion",
+    "ProgramState",
+    "StopRequested",
+    "TickCallback",
+]
 
 IK_FAULT = {"unreachable": "E_UNREACHABLE", "joint_limit": "E_JOINT_LIMIT", "singular": "E_SINGULAR"}
+
 
 class Motion(Protocol):
     """What the main CPU runs every 10 ms until it reports that it is done."""
 
-    def tick(self, controller: "Controller") -> bool: ...
+    def tick(self, controller: Controller) -> bool: ...
 
 
 class FastSolve(NamedTuple):
@@ -123,10 +133,10 @@ class Controller:
         self.cell = cell
         self.arm = arm if arm is not None else Arm()
         self.rng = np.random.default_rng(cell.seed)
-        self.servos = JointServos(
-            paper_joint3(coulomb_friction=cell.joints.coulomb_friction_nm, backlash=math.radians(cell.joints.backlash_deg)),
-            n_joints=6, tick_s=TICK_S, max_ticks=MAIN_TICKS,
-        )  # fmt: skip
+        joint = paper_joint3(
+            coulomb_friction=cell.joints.coulomb_friction_nm, backlash=math.radians(cell.joints.backlash_deg)
+        )
+        self.servos = JointServos(joint, n_joints=6, tick_s=TICK_S, max_ticks=MAIN_TICKS)
         self.tick = 0
         self.home_q = np.radians(np.asarray(cell.home_deg, dtype=float))
         q_start = self.home_q if start_deg is None else np.radians(np.asarray(start_deg, dtype=float))
@@ -280,7 +290,9 @@ class Controller:
             # Checked before every period, not only while a motion is unfinished: many
             # short statements use up robot time as surely as one long one.
             if self.tick >= limit_ticks:
-                raise self.fault("E_TIMEOUT", f"the program ran past the cell's time limit of {self.cell.limits.run_time_s:g} s")
+                raise self.fault(
+                    "E_TIMEOUT", f"the program ran past the cell's time limit of {self.cell.limits.run_time_s:g} s"
+                )
             self._advance_plant()
             self._main_cpu_begin()
             done = motion.tick(self)
@@ -337,9 +349,7 @@ class Controller:
         v += [-(a * mx + b * my + c * mz) for a, b, c in rows]
         v0, v1, v2, v3, v4, v5 = v
         J0, J1, J2, J3, J4, J5 = J.tolist()
-        return np.array(
-            [J0[j] * v0 + J1[j] * v1 + J2[j] * v2 + J3[j] * v3 + J4[j] * v4 + J5[j] * v5 for j in range(6)]
-        )
+        return np.array([J0[j] * v0 + J1[j] * v1 + J2[j] * v2 + J3[j] * v3 + J4[j] * v4 + J5[j] * v5 for j in range(6)])
 
     def _fine_plant(self, ticks: int) -> None:
         """``controller.fine_contact``: contact and sensor filter on every plant step.
@@ -383,7 +393,7 @@ class Controller:
         # math.isfinite on six floats: np.all(np.isfinite()) costs several numpy calls
         if not all(map(math.isfinite, q.tolist())):
             raise self.fault("E_DIVERGED", "the simulation diverged (joint state not finite)")
-        T, J = self.arm.tcp_and_jacobian(q, self.tool)
+        T, J = self.arm.tcp_and_jacobian(q, self.program.tool)
         self._sense_contact(T, J)
         self._q_ref = q
         self._T_ref, self._J_ref = T, J
@@ -428,7 +438,7 @@ class Controller:
                 f"joint {j + 1} would reach {math.degrees(value):.1f} deg, its limit is {math.degrees(limit):.1f} deg",
             )
         # A joint move at 100 % runs its slowest joint exactly at the limit: allow rounding.
-        for j, (a, b, vmax) in enumerate(zip(q_list, self._previous_setpoint, self._joint_speed_limits)):
+        for j, (a, b, vmax) in enumerate(zip(q_list, self._previous_setpoint, self._joint_speed_limits, strict=True)):
             if abs(a - b) > vmax:
                 speed, limit = abs(a - b) / MAIN_PERIOD_S, self.arm.limits.velocity_rad_s[j]
                 raise self.fault(
@@ -500,20 +510,21 @@ class Controller:
         prediction changes speed, never whether a pose is reached. ``step``: that motion
         ([dp m, dtheta rad] in the last target's tool frame) when the caller made the
         target from it (the force loop), else it is worked out."""
+        tool = self.program.tool
         if not fast:
-            result: IKResult = self.arm.ik(target, self.tool, self.q_cmd if near is None else near)
+            result: IKResult = self.arm.ik(target, tool, self.q_cmd if near is None else near)
         else:
             seed = self.q_cmd if near is None else near
             predicted: IKResult | None = None
             last = self.last_fast_solve
-            if near is None and last is not None and last.q is self.q_cmd and last.tool is self.tool:
+            if near is None and last is not None and last.q is self.q_cmd and last.tool is tool:
                 twist = tool_frame_motion(last.target, target) if step is None else step
-                predicted = self.arm.ik_step(target, self.tool, seed + np.dot(last.jacobian_inverse, twist))
-            result = predicted if predicted is not None and predicted.ok else self.arm.ik_step(target, self.tool, seed)
+                predicted = self.arm.ik_step(target, tool, seed + np.dot(last.jacobian_inverse, twist))
+            result = predicted if predicted is not None and predicted.ok else self.arm.ik_step(target, tool, seed)
             q, J_inv = result.q, result.jacobian_inverse
             self.last_fast_solve = None
             if result.ok and q is not None and J_inv is not None:
-                self.last_fast_solve = FastSolve(q, target, self.tool, J_inv)
+                self.last_fast_solve = FastSolve(q, target, tool, J_inv)
         if not result.ok or result.q is None:
             code = IK_FAULT.get(result.reason or "unreachable", "E_UNREACHABLE")
             where = "[" + " ".join(f"{round(v, 1) + 0.0:.1f}" for v in matrix_to_pose(target)) + "]"
@@ -531,8 +542,8 @@ class Controller:
         actual one at the last main tick's joint angles, as the next tick would see it)."""
         self.program.tool_number = number
         self.program.tool = pose
-        self.T_cmd = self.arm.tcp(self.q_cmd, self.tool)
-        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, self.tool)
+        self.T_cmd = self.arm.tcp(self.q_cmd, pose)
+        self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, pose)
         self.T_act = self._T_ref
 
     def log_arrays(self) -> dict[str, np.ndarray]:

@@ -16,8 +16,8 @@ bounds").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -79,7 +79,8 @@ class FtrackSummary:
                 f"  mean error {d.mean_error:+8.3f} {d.unit:<2}  rms error {d.rms_error:7.3f} {d.unit}"
             )
         if self.contact_lost:
-            rows.append(f"  contact lost {self.contact_lost} time{'s' if self.contact_lost != 1 else ''} after the first contact")
+            times = "time" if self.contact_lost == 1 else "times"
+            rows.append(f"  contact lost {self.contact_lost} {times} after the first contact")
         return "\n".join(rows)
 
 
@@ -134,8 +135,8 @@ class Interpreter:
         """Run from the first line to END or the end; a fault propagates, located."""
         self._source_line = program.source.line_text
         if program.lines and all(line.label is not None for line in program.lines):
-            steps = {line.statement.span.line: line.label for line in program.lines}
-            self._step = lambda n: steps.get(n, n)  # type: ignore[return-value]
+            steps = {line.statement.span.line: line.label for line in program.lines if line.label is not None}
+            self._step = lambda n: steps.get(n, n)
         else:
             self._step = lambda n: n
         state = self.state
@@ -157,7 +158,9 @@ class Interpreter:
                         f"{STATEMENTS_PER_PERIOD} statements ran without the robot time advancing "
                         f"({where}): the main CPU runs at most {STATEMENTS_PER_PERIOD} "
                         "between two 10 ms periods; a loop needs a motion or a DELAY > 0",
-                        source=program.source, span=line.statement.span, time_s=self.c.time_s,
+                        source=program.source,
+                        span=line.statement.span,
+                        time_s=self.c.time_s,
                     )
                 try:
                     target = self.execute(line.statement)
@@ -202,7 +205,7 @@ class Interpreter:
         dropped = (self._trace_dropped if marked else 0) + lines - keep
         self._trace_dropped = dropped
         self._trace_marker = f"{'...':>9}    {dropped} earlier lines of the trace are not kept (the last {keep} follow)"
-        trace[:] = [self._trace_marker] + trace[-keep:]
+        trace[:] = [self._trace_marker, *trace[-keep:]]
 
     def execute(self, s: ast.Statement) -> int | str | None:
         """Execute one statement. Returns a label to jump to, "END", or None."""
@@ -241,11 +244,13 @@ class Interpreter:
             case ast.Calibrate():
                 c.run(motions.Calibrate(c.cell.controller.calibrate_time_s))
             case ast.Fsel():
-                for value, span in zip(s.selection, s.value_spans):
+                for value, span in zip(s.selection, s.value_spans, strict=True):
                     if value and abs(value) > c.sensor.n_channels:
                         raise RobotFault(
-                            "E_PROGRAM", f"FSEL channel {abs(value)}: the sensor has {c.sensor.n_channels} channels",
-                            span=span, time_s=c.time_s,
+                            "E_PROGRAM",
+                            f"FSEL channel {abs(value)}: the sensor has {c.sensor.n_channels} channels",
+                            span=span,
+                            time_s=c.time_s,
                         )
                 program.selection = Selection(tuple(s.selection))
             case ast.Ftrack():
@@ -275,11 +280,7 @@ class Interpreter:
         # 10 ms by the motion itself.
         c.solve(target)
         fraction = c.speed_percent / 100.0
-        c.run(
-            motions.LinearMove(
-                target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction)
-            )
-        )
+        c.run(motions.LinearMove(target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction)))
 
     def _ftrack(self, s: ast.Ftrack, args: list[float]) -> None:
         c = self.c
@@ -288,7 +289,11 @@ class Interpreter:
         until_s = args[6] if isinstance(s.until, ast.UntilTime) else None
         limits = c.cell.limits
         motion = motions.ForceTrack(
-            c.selection, np.array(args[:6]), until_signal, until_s, limits.ftrack_timeout_s,
+            c.selection,
+            np.array(args[:6]),
+            until_signal,
+            until_s,
+            limits.ftrack_timeout_s,
             limits.contact_lost_time_s,
         )
         start = c.time_s
@@ -343,7 +348,9 @@ class Interpreter:
                 return e.value
             case ast.Variable():
                 if e.name not in self.state.variables:
-                    raise RobotFault("E_PROGRAM", f"variable {e.name} has no value yet", span=e.span, time_s=self.c.time_s)
+                    raise RobotFault(
+                        "E_PROGRAM", f"variable {e.name} has no value yet", span=e.span, time_s=self.c.time_s
+                    )
                 return self.state.variables[e.name]
             case ast.Negate():
                 return -self.value(e.operand)
@@ -367,4 +374,4 @@ def _compare(a: float, op: str, b: float) -> bool:
     return {"=": a == b, "<>": a != b, "<": a < b, ">": a > b, "<=": a <= b, ">=": a >= b}[op]
 
 
-__all__ = ["Interpreter", "FtrackSummary", "summarise_ftrack", "STATEMENTS_PER_PERIOD", "TRACE_KEPT"]
+__all__ = ["STATEMENTS_PER_PERIOD", "TRACE_KEPT", "FtrackSummary", "Interpreter", "summarise_ftrack"]

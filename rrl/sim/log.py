@@ -82,13 +82,13 @@ class LogStore:
         self._pending = []
         while self._packed_rows > self.max_rows:
             # keep every second row: samples 0, 2s, 4s, ... of the present stride s
-            everything = np.concatenate(self._packed)[:: 2]
+            everything = np.concatenate(self._packed)[::2]
             self._packed = [everything]
             self._packed_rows = len(everything)
             self.stride *= 2
 
     def _rows_to_array(self, rows: list[tuple]) -> np.ndarray:
-        ticks, lines, poses, qs, channels, f_contact, contact, gains = zip(*rows)
+        ticks, lines, poses, qs, channels, f_contact, contact, gains = zip(*rows, strict=True)
         out = np.empty((len(rows), self.width))
         T = np.array(poses)
         out[:, 0] = ticks

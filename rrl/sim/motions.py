@@ -157,7 +157,7 @@ class ForceTrack:
     _last_contact_pose: np.ndarray | None = None
     _ramp_periods: int = 0  # position on the speed ramp: 0 at rest .. _RAMP_PERIODS at full speed
     _stopping: bool = False
-    _previous_pose: np.ndarray | None = None
+    _previous_pose: np.ndarray = field(default_factory=lambda: np.eye(4))  # set at the start
     _travel: list[float] = field(default_factory=lambda: [0.0] * 6)  # actual motion, tool frame, integrated
     _mask: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=bool))
     _force_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
@@ -195,12 +195,14 @@ class ForceTrack:
             self._stopping = True
         if self.until_s is None and self.elapsed_s >= self.timeout_s:
             what = f"input {self.until_signal} never came on" if self.until_signal is not None else "no end condition"
-            raise c.fault("E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout")
+            raise c.fault(
+                "E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout"
+            )
         increment = c.force_law.step(c.channels).tolist()
         self._watch_contact(c)
         scale = self._advance_ramp()
         twist = [0.0] * 6
-        for i, (k, v) in enumerate(zip(DIRECTION_COMPONENT, self._velocity)):
+        for i, (k, v) in enumerate(zip(DIRECTION_COMPONENT, self._velocity, strict=True)):
             twist[k] = v * scale + increment[i]
         c.T_cmd = move_in_tool(c.T_cmd, twist)
         c.q_cmd = c.solve(c.T_cmd, fast=True, step=twist)

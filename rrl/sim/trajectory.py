@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
 RAMP_S = 0.25  # duration of each sin^2 speed ramp, s
 
 
@@ -24,7 +23,7 @@ class Profile:
     rate: float  # ds/dt at cruise
 
     @staticmethod
-    def for_move(length: float, speed: float, ramp_s: float = RAMP_S) -> "Profile":
+    def for_move(length: float, speed: float, ramp_s: float = RAMP_S) -> Profile:
         """Profile for a move of ``length`` (any unit) at peak ``speed`` (unit/s)."""
         if length <= 0.0 or speed <= 0.0:
             return Profile(0.0, 0.0, 0.0)
