@@ -312,3 +312,14 @@ def test_restarted_is_a_fresh_controller_with_a_copy_of_the_program_state() -> N
     assert new.selection is c.selection and new.outputs == {3: True}
     new.program.outputs[3] = False  # the old controller's state is its own
     assert c.outputs == {3: True}
+
+
+def test_put_location_sets_and_forgets_a_program_location() -> None:
+    c = Controller(default_cell())
+    pose = np.eye(4)
+    c.put_location("P9", pose)
+    assert c.locations["P9"] is pose and c.program.locations["P9"] is pose
+    c.put_location("P9", None)
+    assert "P9" not in c.locations
+    c.put_location("P9", None)  # forgetting an unknown location is no error
+    assert "P9" not in c.locations

@@ -793,10 +793,7 @@ class TeachSession:
         try:
             self._refuse_taught(f"location {name}", values, span)
         except CommandError:
-            if old_pose is None:
-                c.locations.pop(name, None)
-            else:
-                c.locations[name] = old_pose
+            c.put_location(name, old_pose)
             raise
         self.taught[name] = pose
         self.origins[name] = how
@@ -862,10 +859,7 @@ class TeachSession:
                     try:
                         self._refuse_taught(f"location {name}", matrix_to_pose(pose), None)
                     except CommandError:
-                        if before is not None and before[1] is not None:
-                            self.controller.locations[name] = before[1]
-                        else:
-                            self.controller.locations.pop(name, None)
+                        self.controller.put_location(name, before[1] if before is not None else None)
                         raise
                     if before is not None and before[2] == "cell":
                         replaced.append(f"{name} (was {pose_numbers(matrix_to_pose(before[1]))})")

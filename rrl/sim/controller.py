@@ -265,6 +265,14 @@ class Controller:
         session's switch to another cell makes them."""
         self.program.locations = locations
 
+    def put_location(self, name: str, pose: np.ndarray | None) -> None:
+        """The program's location ``name`` set to ``pose`` (4x4, m), or forgotten with
+        None: the teach session putting back what a refused HERE or POINT replaced."""
+        if pose is None:
+            self.program.locations.pop(name, None)
+        else:
+            self.program.locations[name] = pose
+
     def adopt_cell(self, cell: Cell) -> None:
         """``cell`` is this controller's cell under another name (the teach session's
         SAVE of the cell to a new file): limits and messages now refer to it; nothing
