@@ -554,6 +554,15 @@ class Controller:
         self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, pose)
         self.T_act = self._T_ref
 
+    def calibrate_sensor(self, zero: np.ndarray) -> None:
+        """CALIBRATE FS's end: ``zero`` (the mean raw reading at rest, out of contact) is
+        the sensor's zero at the present orientation; readings are compensated from the
+        next sample on, and calibration activates the adaptation (paper, sec. 3) when
+        the cell's force.adaptive is on."""
+        self.sensor.calibrate(zero, self.T_act[:3, :3])
+        self.calibrated = True
+        self.adaptation.active = self.adaptive
+
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The log: one array per LOG_COLUMNS name (rrl.sim.log.log_arrays)."""
         return log_arrays(self.log_rows, self.sensor.channel_component)

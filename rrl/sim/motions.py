@@ -102,9 +102,7 @@ class Calibrate:
         self.readings.append(c.raw.copy())
         if len(self.readings) * MAIN_PERIOD_S < self.duration_s - 1e-9:
             return False
-        c.sensor.calibrate(np.mean(self.readings, axis=0), c.T_act[:3, :3])
-        c.calibrated = True
-        c.adaptation.active = c.adaptive  # calibration activates the adaptation (paper, sec. 3)
+        c.calibrate_sensor(np.mean(self.readings, axis=0))
         return True
 
 
