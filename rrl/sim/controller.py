@@ -17,7 +17,12 @@ The set point computed at main tick m is interpolated from m+1 to m+2: together 
 the sensor sample this is the paper's 0.02 s delay in the force feedback loop.
 
 Motions (rrl.sim.motions) are objects the main CPU calls every 10 ms; the interpreter
-runs one at a time with :meth:`Controller.run`.
+runs one at a time with :meth:`Controller.run`, and they set the period's set point
+(``q_cmd``, ``T_cmd``). What the program has set (tool, locations, speeds, FSEL,
+signals) is a :class:`ProgramState`, the interpreter's to change. The cell's sensor,
+workpiece and force loop are built by rrl.sim.world and rrl.sim.loop, the log is a
+rrl.sim.log.LogStore. Everything else here is the controller's own: other modules read
+it and act through its methods (:meth:`Controller.watch` for a per-period callback).
 """
 
 from __future__ import annotations
