@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from rrl import cache
 from rrl.cell import default_cell
 from rrl.control import design as fd
 from rrl.control import design_cli, model_table
@@ -316,114 +317,12 @@ def test_model_table_updates_block(tmp_path):
     assert f"| {dp.critical_loop_gain:.2f} (printed-G units) | {dp.design_loop_gain:.2f} (printed-G units) |" in text
 
 
-# --- start-up: the designer without scipy.signal and scipy.optimize (issue 11, item 7) ---
+# --- start-up: scipy only on a cache miss (issue 11, item 7) -----------------------
 
 
-def _plant_state_space(filter_pole_rad_s: float):
-    """The designer's continuous plant (hold input to filtered position), as it builds it."""
-    from rrl.control.servo import position_loop_ss
-
-    a_cl, b_cl, c_cl = position_loop_ss(paper_joint3())
-    if not math.isfinite(filter_pole_rad_s):
-        return a_cl, b_cl[:, None], c_cl[None, :], np.zeros((1, 1))
-    a = np.zeros((4, 4))
-    a[:3, :3] = a_cl
-    a[3, :3] = filter_pole_rad_s * c_cl
-    a[3, 3] = -filter_pole_rad_s
-    return a, np.r_[b_cl, 0.0][:, None], np.array([[0.0, 0.0, 0.0, 1.0]]), np.zeros((1, 1))
-
-
-def _random_systems(count: int):
-    rng = np.random.default_rng(11)
-    for n in range(count):
-        size = 2 + n % 4
-        a = rng.normal(size=(size, size)) - 2.0 * np.eye(size)
-        yield a, rng.normal(size=(size, 1)), rng.normal(size=(1, size)), rng.normal(size=(1, 1))
-
-
-@pytest.mark.parametrize("dt", [0.01, 0.0016, 0.3])
-def test_first_order_hold_and_ss_to_tf_are_scipy_signal_to_the_bit(dt):
-    systems = [_plant_state_space(50.0), _plant_state_space(70.0), _plant_state_space(math.inf)]
-    for a, b, c, d in systems + list(_random_systems(8)):
-        ours = fd.first_order_hold(a, b, c, d, dt)
-        theirs = signal.cont2discrete((a, b, c, d), dt, method="foh")[:4]
-        for mine, scipys in zip(ours, theirs, strict=True):
-            assert mine.shape == scipys.shape and np.array_equal(mine, scipys)
-        num, den = fd.ss_to_tf(*ours)
-        s_num, s_den = signal.ss2tf(*theirs)
-        assert np.array_equal(num, s_num[0]) and np.array_equal(den, s_den)
-
-
-def _brent_cases():
-    num, den = polys(pi_zero=0.997)
-
-    def imag_of_loop(w: float) -> float:
-        z = np.exp(1j * np.asarray(w))
-        return float((np.polyval(num, z) / np.polyval(den, z)).imag)
-
-    crit = fd.critical_loop_gain(num, den)
-
-    def damping_minus_half(gain: float) -> float:
-        poles = np.roots(np.polyadd(den, gain * num))
-        return dominant_damping(poles) - 0.5 if np.any(poles.imag > 1e-9) else 0.5
-
-    return [
-        (lambda x: x * x - 2.0, 0.0, 2.0, 2e-12, 8.9e-16),
-        (lambda x: math.cos(x) - x, 0.0, 1.0, 1e-15, 1e-15),
-        (lambda x: (x - 0.3) ** 3 + (x - 0.3), -1.0, 2.0, 1e-14, 1e-13),
-        (lambda x: math.exp(x) - 1e6, 0.0, 50.0, 1e-15, 1e-15),
-        (lambda x: 1.0 if x > 0.7 else -1.0, 0.0, 1.0, 1e-14, 1e-13),  # a step: bisection only
-        (lambda x: x - 0.25, 0.25, 1.0, 1e-14, 1e-13),  # a root at an end
-        (imag_of_loop, 0.5, 2.0, 1e-15, 1e-15),  # the phase crossover of the design's loop
-        (damping_minus_half, crit * 0.02, crit * 0.9, 1e-14, 1e-13),
-    ]
-
-
-def test_brent_root_is_scipy_brentq_to_the_bit():
-    from scipy import optimize
-
-    for f, a, b, xtol, rtol in _brent_cases():
-        assert f(a) * f(b) <= 0.0  # a bracket
-        assert fd.brent_root(f, a, b, xtol, rtol) == optimize.brentq(f, a, b, xtol=xtol, rtol=rtol)
-    # A triple root takes more than the 100 steps of both; given 200 both end on the same x.
-    cube = lambda x: (x - 0.3) ** 3  # noqa: E731
-    with pytest.raises(ValueError, match="did not converge in 100 steps"):
-        fd.brent_root(cube, -1.0, 2.0, 1e-14, 1e-13)
-    assert fd.brent_root(cube, -1.0, 2.0, 1e-14, 1e-13, maxiter=200) == optimize.brentq(
-        cube, -1.0, 2.0, xtol=1e-14, rtol=1e-13, maxiter=200
-    )
-
-
-def test_brent_root_refuses_a_bracket_without_sign_change_and_nan():
-    with pytest.raises(ValueError, match="must have different signs"):
-        fd.brent_root(lambda x: x * x + 1.0, -1.0, 1.0, 1e-12, 1e-12)
-    with pytest.raises(ValueError, match="is NaN; solver cannot continue"):
-        fd.brent_root(lambda x: math.nan if x > 0.1 else -1.0, 0.0, 1.0, 1e-12, 1e-12)
-
-
-def test_brent_root_fuzz_matches_brentq():
-    from hypothesis import given, settings
-    from hypothesis import strategies as st
-    from scipy import optimize
-
-    finite = st.floats(-10.0, 10.0, allow_nan=False)
-
-    @settings(max_examples=60, deadline=None)
-    @given(c0=finite, c1=finite, c2=finite, c3=finite, a=st.floats(-5.0, 0.0), width=st.floats(0.01, 10.0))
-    def check(c0, c1, c2, c3, a, width):
-        def f(x: float) -> float:
-            return ((c3 * x + c2) * x + c1) * x + c0
-
-        b = a + width
-        if not f(a) * f(b) < 0.0:
-            return
-        assert fd.brent_root(f, a, b, 1e-14, 1e-13) == optimize.brentq(f, a, b, xtol=1e-14, rtol=1e-13)
-
-    check()
-
-
-def test_design_numbers_come_without_scipy_signal_and_optimize():
-    """The designer (what every run calls) imports neither: they cost half a second."""
+def test_a_cached_design_needs_no_scipy_and_is_the_computed_one_to_the_bit(tmp_path):
+    """In a fresh process with a warm cache the designer imports no scipy at all (scipy.signal
+    with scipy.stats cost half a second); the cold process computed it with scipy."""
     import subprocess
     import sys
 
@@ -431,13 +330,22 @@ def test_design_numbers_come_without_scipy_signal_and_optimize():
         "import sys\n"
         "from rrl.control.design import design_force_loop\n"
         "d = design_force_loop(1.0, 0.5, pi_zero=0.9)\n"
-        "heavy = sorted(m for m in sys.modules if m.split('.')[:2] in (['scipy', 'signal'], ['scipy', 'optimize'],"
-        " ['scipy', 'stats']) or m.startswith('matplotlib'))\n"
-        "print(repr(d.design_loop_gain), heavy)\n"
+        "heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'matplotlib'))\n"
+        "print(repr(d), '|', ' '.join(heavy))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(" ", 1)
-    assert out[1].strip() == "[]"
-    assert float(out[0]) == fd.design_force_loop(1.0, 0.5, pi_zero=0.9).design_loop_gain
+    env = dict(os.environ, RRL_CACHE=str(tmp_path / "cache"))
+
+    def design_in_a_new_process() -> tuple[str, list[str]]:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+        shown, heavy = out.stdout.rsplit("|", 1)
+        return shown.strip(), heavy.split()
+
+    cold, cold_heavy = design_in_a_new_process()
+    warm, warm_heavy = design_in_a_new_process()
+    assert "scipy.signal" in cold_heavy and "scipy.optimize" in cold_heavy  # computed by scipy
+    assert warm_heavy == []
+    fd.clear_design_memory()
+    assert warm == cold == repr(fd.design_force_loop(1.0, 0.5, pi_zero=0.9))
 
 
 def test_open_loop_is_still_a_scipy_dlti():
@@ -459,7 +367,7 @@ def _same_design(a: fd.ForceLoopDesign, b: fd.ForceLoopDesign) -> bool:
 def design_cache(tmp_path, monkeypatch):
     """A fresh cache directory, and no design left over in this process's memory."""
     directory = tmp_path / "cache"
-    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, str(directory))
+    monkeypatch.setenv(cache.CACHE_ENV, str(directory))
     fd.clear_design_memory()
     yield directory
     fd.clear_design_memory()
@@ -518,46 +426,22 @@ def test_design_cache_of_another_user_is_neither_used_nor_replaced(design_cache,
 
 
 def test_design_cache_off_and_unwritable(tmp_path, monkeypatch):
-    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, "off")
-    assert fd.design_cache_dir() is None
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
+    assert cache.cache_dir() is None
     fd.clear_design_memory()
     assert fd.design_force_loop(pi_zero=0.9).design_loop_gain > 0.0
     blocker = tmp_path / "file"
     blocker.write_text("", encoding="utf-8")
-    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, str(blocker / "cache"))  # cannot be made: a file is in the way
+    monkeypatch.setenv(cache.CACHE_ENV, str(blocker / "cache"))  # cannot be made: a file is in the way
     fd.clear_design_memory()
     assert fd.design_force_loop(pi_zero=0.9).design_loop_gain > 0.0  # no cache, no error
-    monkeypatch.delenv(fd.DESIGN_CACHE_ENV)
+    monkeypatch.delenv(cache.CACHE_ENV)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert fd.design_cache_dir() == tmp_path / "xdg" / "rrl"
+    assert cache.cache_dir() == tmp_path / "xdg" / "rrl"
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", "relative/home")
-    assert fd.design_cache_dir() is None  # never a cache in the working directory
+    assert cache.cache_dir() is None  # never a cache in the working directory
     fd.clear_design_memory()
-
-
-# --- start-up: the workpiece's profile table without scipy.interpolate --------------
-
-
-def test_pchip_table_is_scipy_pchip_to_the_bit():
-    from scipy.interpolate import PchipInterpolator
-
-    from rrl.world.workpiece import SurfaceProfile, paper_profile, pchip_table
-
-    rng = np.random.default_rng(7)
-    paper = paper_profile()
-    cases = [np.array(paper.points_mm)]
-    for n in (2, 3, 4, 7, 30):
-        for _ in range(8):
-            xk = np.cumsum(rng.uniform(0.1, 30.0, n))
-            yk = rng.normal(size=n) * rng.choice([0.0, 1.0, 10.0])
-            cases.append(np.c_[xk, np.round(yk) if rng.random() < 0.3 else yk])  # flats and extrema too
-    for pts in cases:
-        x = SurfaceProfile.from_points(pts).table_x_mm
-        curve = PchipInterpolator(pts[:, 0], pts[:, 1])
-        height, slope = pchip_table(pts[:, 0], pts[:, 1], x)
-        assert np.array_equal(height, curve(x)) and np.array_equal(slope, curve.derivative()(x))
-    assert np.array_equal(paper.table_h_mm, PchipInterpolator(cases[0][:, 0], cases[0][:, 1])(paper.table_x_mm))
 
 
 # --- the start-up cache of other numbers (the servo's step maps) --------------------
@@ -588,7 +472,7 @@ def test_cached_arrays_come_back_to_the_bit_and_damage_is_computed_again(design_
 
 
 def test_cached_arrays_without_cache_just_compute(monkeypatch):
-    monkeypatch.setenv(fd.DESIGN_CACHE_ENV, "off")
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
     assert fd.cached_arrays("probe", (1,), lambda: (np.ones(2),))[0].tolist() == [1.0, 1.0]
 
 
@@ -605,7 +489,7 @@ def test_plain_run_imports_only_pinocchio_and_gives_the_same_trace_cold_and_warm
         "heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'matplotlib'))\n"
         "print('HEAVY', ' '.join(heavy), file=sys.stderr)\nsys.exit(status)\n"
     )
-    env = dict(os.environ, RRL_DESIGN_CACHE=str(tmp_path / "cache"))
+    env = dict(os.environ, RRL_CACHE=str(tmp_path / "cache"))
 
     def run() -> tuple[str, list[str]]:
         done = subprocess.run([sys.executable, "-c", code, "run", str(program)], env=env, capture_output=True,

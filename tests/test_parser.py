@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from rrl import cache
 from rrl.errors import Source, SourceError, Span
 from rrl.lang import ast
 from rrl.lang import parser
@@ -439,10 +440,10 @@ def test_parsing_from_threads_needs_no_lock() -> None:
 @pytest.fixture
 def fresh_parser(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
     """Each use builds or loads the parser anew; the normal one is restored afterwards."""
-    parser._parser.cache_clear()
+    parser.forget_parser()
     yield monkeypatch
     monkeypatch.undo()
-    parser._parser.cache_clear()
+    parser.forget_parser()
 
 
 def _deburr_ok() -> None:
@@ -451,11 +452,11 @@ def _deburr_ok() -> None:
 
 
 def test_cache_is_written_then_loaded(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
-    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path / "cache"))
+    fresh_parser.setenv(cache.CACHE_ENV, str(tmp_path / "cache"))
     _deburr_ok()
     (cached,) = (tmp_path / "cache").glob("parser-*.lark")
     assert cached.stat().st_size > 1000
-    parser._parser.cache_clear()
+    parser.forget_parser()
     import lark.lark
 
     built = []
@@ -468,8 +469,8 @@ def test_cache_is_written_then_loaded(tmp_path: Path, fresh_parser: pytest.Monke
 
 
 def test_damaged_cache_is_rebuilt(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
-    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path))
-    path = parser._cache_path()
+    fresh_parser.setenv(cache.CACHE_ENV, str(tmp_path))
+    path = parser.parser_cache_path()
     assert path is not None
     path.write_bytes(b"\x80\x05not a pickle at all")
     _deburr_ok()
@@ -479,62 +480,64 @@ def test_damaged_cache_is_rebuilt(tmp_path: Path, fresh_parser: pytest.MonkeyPat
 def test_unwritable_cache_directory_is_no_error(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
-    fresh_parser.setenv("RRL_PARSER_CACHE", str(blocker / "cache"))  # cannot be made: a file is in the way
+    fresh_parser.setenv(cache.CACHE_ENV, str(blocker / "cache"))  # cannot be made: a file is in the way
     _deburr_ok()
-    fresh_parser.setenv("RRL_PARSER_CACHE", "off")
-    parser._parser.cache_clear()
+    fresh_parser.setenv(cache.CACHE_ENV, "off")
+    parser.forget_parser()
     _deburr_ok()
-    assert parser._cache_path() is None
+    assert parser.parser_cache_path() is None
 
 
 def test_no_absolute_home_directory_means_no_cache(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
-    fresh_parser.delenv("RRL_PARSER_CACHE", raising=False)
+    fresh_parser.delenv(cache.CACHE_ENV, raising=False)
     fresh_parser.delenv("XDG_CACHE_HOME", raising=False)
     fresh_parser.setenv("HOME", "not-a-home")  # relative: a cache there would land in the working directory
     fresh_parser.chdir(tmp_path)
-    assert parser._cache_path() is None
+    assert parser.parser_cache_path() is None
     _deburr_ok()
     assert list(tmp_path.iterdir()) == []  # nothing written where the user happens to be
     fresh_parser.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    path = parser._cache_path()
+    path = parser.parser_cache_path()
     assert path is not None and path.parent == tmp_path / "xdg" / "rrl"
 
 
 def test_a_cache_locked_for_long_is_not_waited_for(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
     fcntl = pytest.importorskip("fcntl")
-    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path))
-    path = parser._cache_path()
+    fresh_parser.setenv(cache.CACHE_ENV, str(tmp_path))
+    path = parser.parser_cache_path()
     assert path is not None
     fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o600)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)  # another start-up that stopped while building
-        with parser._exclusive(path, wait_s=0.05) as usable:
+        with parser.exclusive_cache_lock(path, wait_s=0.05) as usable:
             assert usable is False
     finally:
         os.close(fd)
-    with parser._exclusive(path, wait_s=0.05) as usable:
+    with parser.exclusive_cache_lock(path, wait_s=0.05) as usable:
         assert usable is True
 
 
 def test_cache_of_another_user_is_not_loaded(tmp_path: Path, fresh_parser: pytest.MonkeyPatch) -> None:
     if not hasattr(os, "getuid") or os.getuid() != 0:
         pytest.skip("needs to give a file to another user (root)")
-    fresh_parser.setenv("RRL_PARSER_CACHE", str(tmp_path))
+    fresh_parser.setenv(cache.CACHE_ENV, str(tmp_path))
     _deburr_ok()
-    path = parser._cache_path()
+    path = parser.parser_cache_path()
     assert path is not None
     os.chown(path, 12345, -1)
     before = path.read_bytes()
-    parser._parser.cache_clear()
-    assert not parser._owned(path)
+    parser.forget_parser()
+    assert not cache.owned(path)
     _deburr_ok()
     assert path.read_bytes() == before and path.stat().st_uid == 12345
 
 
-def test_an_edited_grammar_gets_its_own_cache_file(fresh_parser: pytest.MonkeyPatch) -> None:
-    fresh_parser.setenv("RRL_PARSER_CACHE", "/some/dir")
-    before = parser._cache_path()
-    fresh_parser.setattr(parser, "_GRAMMAR", parser._GRAMMAR + "\n// an edit\n")
-    after = parser._cache_path()
+def test_another_lark_gets_its_own_cache_file(fresh_parser: pytest.MonkeyPatch) -> None:
+    import lark
+
+    fresh_parser.setenv(cache.CACHE_ENV, "/some/dir")
+    before = parser.parser_cache_path()
+    fresh_parser.setattr(lark, "__version__", lark.__version__ + ".post1")
+    after = parser.parser_cache_path()
     assert before is not None and after is not None and before != after
-    assert before.parent == after.parent == Path("/some/dir")
+    assert before.parent == after.parent == Path("/some/dir") and before.name.startswith("parser-")

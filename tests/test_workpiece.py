@@ -261,3 +261,67 @@ def test_surface_point_and_along_x():
     np.testing.assert_allclose(p, np.array([500.0, 72.0, 200.0 + h]) * MM, atol=1e-12)
     T = pose(np.eye(3), p / MM)
     assert wp.along_x_mm(T) == pytest.approx(72.0, abs=1e-9)
+
+
+# --- the profile table from the user's cache (issue 11, item 7) ---------------------
+
+
+def _scipy_table(points: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.interpolate import PchipInterpolator
+
+    curve = PchipInterpolator(points[:, 0], points[:, 1])
+    return curve(x), curve.derivative()(x)
+
+
+def _profiles() -> list[np.ndarray]:
+    rng = np.random.default_rng(7)
+    cases = [np.array(paper_profile().points_mm)]
+    for n in (2, 3, 7):
+        xk = np.cumsum(rng.uniform(0.1, 30.0, n))
+        cases.append(np.c_[xk, rng.normal(size=n) * 10.0])
+    return cases
+
+
+@pytest.fixture
+def profile_cache(tmp_path, monkeypatch):
+    from rrl import cache
+
+    directory = tmp_path / "cache"
+    monkeypatch.setenv(cache.CACHE_ENV, str(directory))
+    return directory
+
+
+def test_cached_profile_table_is_scipy_pchip_to_the_bit(profile_cache, monkeypatch):
+    from rrl import cache
+
+    for points in _profiles():
+        computed = SurfaceProfile.from_points(points)  # cache miss: computed and stored
+        loaded = SurfaceProfile.from_points(points)  # from the file
+        height, slope = _scipy_table(points, computed.table_x_mm)
+        for profile in (computed, loaded):
+            assert np.array_equal(profile.table_h_mm, height) and np.array_equal(profile.table_slope, slope)
+    assert len(list(profile_cache.glob("profile-*.npz"))) == len(_profiles())
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
+    off = SurfaceProfile.from_points(_profiles()[0])
+    assert np.array_equal(off.table_h_mm, _scipy_table(_profiles()[0], off.table_x_mm)[0])
+
+
+def test_profile_table_cache_is_keyed_by_the_exact_points_and_grid(profile_cache):
+    points = np.array([(0.0, 0.0), (10.0, 1.0), (20.0, 0.5)])
+    SurfaceProfile.from_points(points)
+    SurfaceProfile.from_points(points, step_mm=0.1)  # another grid
+    nudged = points.copy()
+    nudged[1, 1] = np.nextafter(1.0, 2.0)  # one ulp higher: another curve
+    table = SurfaceProfile.from_points(nudged)
+    assert len(list(profile_cache.glob("profile-*.npz"))) == 3
+    assert np.array_equal(table.table_h_mm, _scipy_table(nudged, table.table_x_mm)[0])
+
+
+def test_damaged_profile_table_cache_is_computed_again(profile_cache):
+    points = np.array([(0.0, 0.0), (10.0, 1.0), (20.0, 0.5)])
+    first = SurfaceProfile.from_points(points)
+    (path,) = profile_cache.glob("profile-*.npz")
+    path.write_bytes(b"PK\x03\x04 not a zip")
+    again = SurfaceProfile.from_points(points)
+    assert np.array_equal(again.table_h_mm, first.table_h_mm) and np.array_equal(again.table_slope, first.table_slope)
+    assert path.read_bytes()[:4] == b"PK\x03\x04" and path.stat().st_size > 100  # replaced by a whole file

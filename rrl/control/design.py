@@ -28,11 +28,8 @@ damping ζ_d, with ``s = ln(z) / T_s``.
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.util
 import json
 import math
-import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
@@ -41,6 +38,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rrl import cache
 from rrl.control.servo import ServoParams, paper_joint3, position_loop_ss
 
 if TYPE_CHECKING:
@@ -180,97 +178,13 @@ def servo_force_plant_z(
         cc = np.array([[0.0, 0.0, 0.0, 1.0]])
     else:
         ac, bc, cc = a_cl, b_cl[:, None], c_cl[None, :]
-    phi, gam, c_d, d_d = first_order_hold(ac, bc, cc, np.zeros((1, 1)), sample_s)
-    zn, zd = ss_to_tf(phi, gam, c_d, d_d)
-    return _trim(zn), _trim(zd)
+    # scipy.signal (with the scipy.stats it pulls in, half a second) only when a design is
+    # computed: a start-up takes its design from the cache (see "the design cache" below).
+    from scipy import signal
 
-
-# scipy.signal is not imported for these two steps: with the scipy.stats it pulls in it
-# took half of `rrl run`'s start-up (docs/performance.md). Both do scipy.signal's
-# arithmetic in scipy.signal's order, so the design's numbers are the same to the bit
-# (tests/test_design.py compares them with cont2discrete and ss2tf).
-
-
-def first_order_hold(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(Φ, Γ, C_d, D_d) of the state-space system (A, B, C, D) under a first-order hold of
-    ``dt`` seconds (triangle hold, ramp-invariant), as ``scipy.signal.cont2discrete(...,
-    method="foh")``: the blocks of ``expm([[A dt, B dt, 0], [0, 0, I], [0, 0, 0]])``."""
-    from scipy.linalg import expm  # scipy.linalg only when a design is computed
-
-    n, m = a.shape[0], b.shape[1]
-    em = np.zeros((n + 2 * m, n + 2 * m))
-    em[:n, : n + m] = np.block([a, b]) * dt
-    em[n : n + m, n + m :] = np.eye(m)
-    ms = expm(em)
-    ms11, ms12, ms13 = ms[:n, :n], ms[:n, n : n + m], ms[:n, n + m :]
-    return ms11, ms12 - ms13 + ms11 @ ms13, c, d + c @ ms13
-
-
-def ss_to_tf(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(num, den), descending powers, of the single-input single-output system (A, B, C, D):
-    ``C (zI − A)^-1 B + D``, as ``scipy.signal.ss2tf`` (characteristic polynomials of A
-    and of A − B C)."""
-    den = np.poly(a)
-    num = np.poly(a - np.dot(b, np.atleast_2d(c[0, :]))) + (d[0] - 1) * den
-    return num, den
-
-
-def brent_root(f: Callable[[float], float], a: float, b: float, xtol: float, rtol: float, maxiter: int = 100) -> float:
-    """A root of ``f`` in [a, b] (f(a), f(b) of opposite signs) by Brent's method.
-
-    The steps of ``scipy.optimize.brentq`` (inverse quadratic extrapolation, secant,
-    bisection; stop when half the bracket is below ``(xtol + rtol |x|) / 2``), operation
-    for operation, so the roots are scipy's to the bit without importing scipy.optimize
-    (tests/test_design.py compares them). Raises ValueError for a bracket without a sign
-    change, a NaN of ``f`` or no convergence in ``maxiter`` steps.
-    """
-
-    def value(x: float) -> float:
-        fx = float(f(x))
-        if math.isnan(fx):
-            raise ValueError(f"The function value at x={x} is NaN; solver cannot continue.")
-        return fx
-
-    x_pre, x_cur = float(a), float(b)
-    f_pre, f_cur = value(x_pre), value(x_cur)
-    if f_pre * f_cur > 0.0:
-        raise ValueError("f(a) and f(b) must have different signs")
-    if f_pre == 0.0:
-        return x_pre
-    if f_cur == 0.0:
-        return x_cur
-    x_blk = f_blk = s_pre = s_cur = 0.0
-    for _ in range(maxiter):
-        if f_pre != 0.0 and f_cur != 0.0 and math.copysign(1.0, f_pre) != math.copysign(1.0, f_cur):
-            x_blk, f_blk = x_pre, f_pre
-            s_pre = s_cur = x_cur - x_pre
-        if abs(f_blk) < abs(f_cur):  # x_cur is the best estimate: the smaller |f|
-            x_pre, x_cur, x_blk = x_cur, x_blk, x_cur
-            f_pre, f_cur, f_blk = f_cur, f_blk, f_cur
-        delta = (xtol + rtol * abs(x_cur)) / 2
-        s_bis = (x_blk - x_cur) / 2
-        if f_cur == 0.0 or abs(s_bis) < delta:
-            return x_cur
-        bisect = True
-        if abs(s_pre) > delta and abs(f_cur) < abs(f_pre):
-            if x_pre == x_blk:  # secant
-                s_try = -f_cur * (x_cur - x_pre) / (f_cur - f_pre)
-            else:  # inverse quadratic extrapolation
-                d_pre = (f_pre - f_cur) / (x_pre - x_cur)
-                d_blk = (f_blk - f_cur) / (x_blk - x_cur)
-                s_try = -f_cur * (f_blk * d_blk - f_pre * d_pre) / (d_blk * d_pre * (f_blk - f_pre))
-            limit_a, limit_b = abs(s_pre), 3 * abs(s_bis) - delta
-            if 2 * abs(s_try) < (limit_a if limit_a < limit_b else limit_b):  # a short enough step
-                s_pre, s_cur = s_cur, s_try
-                bisect = False
-        if bisect:
-            s_pre = s_cur = s_bis
-        x_pre, f_pre = x_cur, f_cur
-        x_cur += s_cur if abs(s_cur) > delta else (delta if s_bis > 0 else -delta)
-        f_cur = value(x_cur)
-    raise ValueError(f"Brent's method did not converge in {maxiter} steps (last x = {x_cur!r})")
+    phi, gam, c_d, d_d, _ = signal.cont2discrete((ac, bc, cc, np.zeros((1, 1))), sample_s, method="foh")
+    zn, zd = signal.ss2tf(phi, gam, c_d, d_d)
+    return _trim(zn[0]), _trim(zd)
 
 
 def open_loop(
@@ -350,12 +264,14 @@ def critical_loop_gain(num: np.ndarray, den: np.ndarray) -> float:
         z = np.exp(1j * np.asarray(w))
         return np.polyval(num, z) / np.polyval(den, z)
 
+    from scipy import optimize  # only when a design is computed (a cache miss)
+
     # Dense near ω = 0, where the PI pole/zero pair at 1 / ζ turns the phase quickly.
     w = np.unique(np.r_[np.geomspace(1e-6, 0.1, 4000), np.linspace(0.1, math.pi, 20000)])
     im = g(w).imag
     candidates = []
     for i in np.nonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0)[0]:
-        wc = brent_root(lambda x: float(g(x).imag), w[i], w[i + 1], xtol=1e-15, rtol=1e-15)
+        wc = optimize.brentq(lambda x: float(g(x).imag), w[i], w[i + 1], xtol=1e-15, rtol=1e-15)
         re = float(g(wc).real)
         if re < 0.0:
             candidates.append(-1.0 / re)
@@ -372,6 +288,8 @@ def critical_loop_gain(num: np.ndarray, den: np.ndarray) -> float:
 def _design_gain(num: np.ndarray, den: np.ndarray, critical: float, damping: float, sample_s: float) -> float:
     """Loop gain in (0, critical) at which the dominant complex pair has ``damping``."""
 
+    from scipy import optimize  # only when a design is computed (a cache miss)
+
     def f(gain: float) -> float:
         return _dominant_damping(_closed_loop_poles(num, den, gain), sample_s) - damping
 
@@ -380,7 +298,7 @@ def _design_gain(num: np.ndarray, den: np.ndarray, critical: float, damping: flo
     for i in range(len(gains) - 1):
         a, b = values[i], values[i + 1]
         if np.isfinite(a) and np.isfinite(b) and a > 0.0 >= b:
-            g = brent_root(f, gains[i], gains[i + 1], xtol=1e-14, rtol=1e-13)
+            g = optimize.brentq(f, gains[i], gains[i + 1], xtol=1e-14, rtol=1e-13)
             if abs(f(g)) < 1e-6:
                 return float(g)
     raise ValueError(f"no gain below the critical one gives dominant damping {damping}")
@@ -552,49 +470,21 @@ def _compute_design(
 
 # --- the design cache -------------------------------------------------------------
 #
-# A design costs some 0.1 s (300 root-finds of the closed loop) and the first-order hold
-# needs scipy.linalg, whose import is a third of a second: a start-up of `rrl run` takes
-# its design from the user's cache instead. A cache file is JSON (data, never code), in
-# the user's private cache directory (the rule of rrl.lang.parser's cache), named by a
-# digest of everything the numbers come from: the inputs, the source of this module and
-# of rrl.control.servo, the Python, numpy and scipy versions. A file that is not the
-# user's own, unreadable, damaged or for other inputs is not used; the design is then
-# computed (and the file replaced when it is the user's).
+# A design costs some 0.1 s (300 root-finds of the closed loop) and needs scipy.signal,
+# scipy.optimize and scipy.linalg, whose imports are most of a start-up: `rrl run` takes
+# its design from the user's cache (rrl.cache: the directory, names and ownership rules)
+# instead. A design's file is JSON (data, never code), named by a digest of the inputs and
+# of the source of this module and of rrl.control.servo, the Python, numpy and scipy
+# versions. A file that is not the user's own, damaged or for other inputs is not used;
+# the design is then computed (and the file replaced when it is the user's).
 
-DESIGN_CACHE_ENV = "RRL_DESIGN_CACHE"
 _CACHE_FORMAT = 1
-_OFF = ("off", "0", "no", "false")
 
 
-def design_cache_dir() -> Path | None:
-    """The directory of the design cache, or None for no cache (``RRL_DESIGN_CACHE=off``).
-
-    ``RRL_DESIGN_CACHE`` names the directory; by default ``$XDG_CACHE_HOME/rrl`` or
-    ``~/.cache/rrl``; never one in the working directory (no absolute home directory:
-    no cache)."""
-    setting = os.environ.get(DESIGN_CACHE_ENV, "")
-    if setting.lower() in _OFF:
-        return None
-    if setting:
-        return Path(setting)
-    base = Path(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"))
-    return base / "rrl" if base.is_absolute() else None
-
-
-@functools.lru_cache(maxsize=1)
 def _made_of() -> str:
     """What, beside the inputs, a design's numbers depend on (the cache files' names)."""
-    parts = [f"format {_CACHE_FORMAT}", repr(tuple(sys.version_info[:3])), np.__version__]
-    scipy_spec = importlib.util.find_spec("scipy")  # the version without importing scipy
-    sources = [__file__, sys.modules[position_loop_ss.__module__].__file__]
-    if scipy_spec is not None and scipy_spec.origin:
-        sources.append(os.path.join(os.path.dirname(scipy_spec.origin), "version.py"))
-    for source in sources:
-        try:
-            parts.append(hashlib.sha256(Path(str(source)).read_bytes()).hexdigest())
-        except OSError:
-            parts.append(f"unreadable {source}")
-    return "\n".join(parts)
+    servo_source = str(sys.modules[position_loop_ss.__module__].__file__)
+    return f"format {_CACHE_FORMAT}\n" + cache.code_versions(__file__, servo_source)
 
 
 def _inputs_text(inputs: tuple) -> str:
@@ -604,20 +494,7 @@ def _inputs_text(inputs: tuple) -> str:
 def design_cache_path(inputs: tuple) -> Path | None:
     """The cache file of the design for ``inputs`` (the arguments of the computation, in
     their order), or None when there is no cache."""
-    directory = design_cache_dir()
-    if directory is None:
-        return None
-    digest = hashlib.sha256((_made_of() + "\n" + _inputs_text(inputs)).encode("utf-8")).hexdigest()[:24]
-    return directory / f"design-{digest}.json"
-
-
-def _owned(path: Path) -> bool:
-    """Whether ``path`` is a file of this user (another user's is neither used nor replaced)."""
-    try:
-        info = path.stat()
-    except OSError:
-        return False
-    return not hasattr(os, "getuid") or info.st_uid == os.getuid()
+    return cache.cache_file("design", _made_of() + "\n" + _inputs_text(inputs), "json")
 
 
 def _encode(value: object) -> object:
@@ -649,13 +526,11 @@ def _decode_like(example: object, value: object) -> object:
 
 def _load_design(path: Path, inputs: tuple) -> ForceLoopDesign | None:
     """The design stored at ``path`` for ``inputs``, or None (missing, foreign, damaged)."""
-    from rrl.errors import RRLError
-    from rrl.files import read_user_file
-
-    if not _owned(path):
+    data = cache.read(path, "design cache", 1 << 16)
+    if data is None:
         return None
     try:
-        stored = json.loads(read_user_file(path, "design cache", limit=1 << 16).decode("utf-8"))
+        stored = json.loads(data.decode("utf-8"))
         if stored.get("inputs") != _inputs_text(inputs):
             return None
         values = stored["design"]
@@ -667,7 +542,7 @@ def _load_design(path: Path, inputs: tuple) -> ForceLoopDesign | None:
             else:
                 kwargs[f.name] = _decode_like(_FIELD_EXAMPLES[f.name], value)
         return ForceLoopDesign(**kwargs)  # type: ignore[arg-type]  # each value checked against its field
-    except (RRLError, ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError):
+    except (ValueError, TypeError, KeyError, AttributeError, UnicodeDecodeError):
         return None
 
 
@@ -680,64 +555,18 @@ _FIELD_EXAMPLES: dict[str, object] = {
 
 
 def _store_design(path: Path, inputs: tuple, design: ForceLoopDesign) -> None:
-    """Write the cache file; a cache that cannot be written (a read-only home, another
-    user's file) is no error: the next start-up computes the design again."""
-    from rrl.errors import RRLError
-    from rrl.files import atomic_write
-
-    if path.exists() and not _owned(path):
-        return
     record = {
         "inputs": _inputs_text(inputs),
         "design": {f.name: _encode(getattr(design, f.name)) for f in fields(ForceLoopDesign)},
     }
-    try:
-        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        atomic_write(path, json.dumps(record, indent=1, sort_keys=True) + "\n")
-    except (OSError, RRLError):
-        pass
+    cache.write(path, json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 def cached_arrays(kind: str, inputs: tuple, compute: Callable[[], tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
-    """``compute()`` (float arrays), from the start-up cache when it holds them for
-    ``inputs``, else computed and stored. The design cache's rules (directory, names,
-    ownership, anything damaged is computed again) for other start-up numbers: the servo's
-    step maps (rrl.control.servo), whose matrix exponentials need scipy.linalg. The file
-    is numpy's .npz, loaded without pickles; the arrays come back as computed, to the bit."""
-    import io
-    import zipfile
-
-    from rrl.errors import RRLError
-    from rrl.files import atomic_write, read_user_file
-
-    directory = design_cache_dir()
-    if directory is None:
-        return compute()
-    digest = hashlib.sha256(f"{_made_of()}\n{kind}\n{_inputs_text(inputs)}".encode()).hexdigest()[:24]
-    path = directory / f"{kind}-{digest}.npz"
-    if _owned(path):
-        try:
-            with np.load(
-                io.BytesIO(read_user_file(path, f"{kind} cache", limit=1 << 22)), allow_pickle=False
-            ) as stored:
-                if str(stored["inputs"]) == _inputs_text(inputs):
-                    count = int(stored["count"])
-                    arrays = tuple(np.array(stored[f"a{i}"], dtype=float) for i in range(count))
-                    return arrays
-        except (RRLError, ValueError, TypeError, KeyError, OSError, EOFError, zipfile.BadZipFile):
-            pass  # damaged or of another format: computed again below
-    arrays = compute()
-    if path.exists() and not _owned(path):
-        return arrays
-    buffer = io.BytesIO()
-    named = {f"a{i}": np.asarray(a, dtype=float) for i, a in enumerate(arrays)}
-    np.savez(buffer, inputs=np.array(_inputs_text(inputs)), count=np.array(len(arrays)), **named)  # type: ignore[arg-type]  # numpy's stubs take the keywords as one positional array
-    try:
-        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        atomic_write(path, buffer.getvalue())
-    except (OSError, RRLError):
-        pass
-    return arrays
+    """``compute()`` (float arrays) through :func:`rrl.cache.cached_arrays`, its files
+    named also by this module's and rrl.control.servo's code: the servo's step maps, whose
+    matrix exponentials need scipy.linalg. The arrays come back as computed, to the bit."""
+    return cache.cached_arrays(kind, _made_of(), inputs, compute)
 
 
 def clear_design_memory() -> None:

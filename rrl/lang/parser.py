@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import hashlib
 import os
 import re
 import string
@@ -44,6 +43,7 @@ from typing import Any, Callable, Iterator, NamedTuple, Sequence, TypeVar
 import lark as lark_module
 from lark import Lark, Token, Transformer, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, v_args
 
+from rrl import cache as user_cache
 from rrl.errors import Diagnostic, Source, SourceError, Span, split_lines
 from rrl.lang import ast
 
@@ -541,40 +541,18 @@ class _KeywordsEverywhere:
 _OPTIONS: dict[str, Any] = {"parser": "lalr", "lexer": "contextual", "start": "line", "maybe_placeholders": False}
 
 
-def _cache_path() -> Path | None:
-    """Where the parser tables are cached, or None (``RRL_PARSER_CACHE=off``).
+def parser_cache_path() -> Path | None:
+    """Where the parser tables are cached (rrl.cache's directory), or None (``RRL_CACHE=off``).
 
-    ``RRL_PARSER_CACHE`` names the directory; by default ``$XDG_CACHE_HOME/rrl`` or
-    ``~/.cache/rrl``, private to the user: a cache file is a pickle, and loading a
-    pickle someone else wrote runs their code (lark's own ``cache=True`` uses the shared
-    temporary directory). The file name holds a digest of everything the tables are made
-    from (grammar, keywords, options, lark and Python versions), so an edited grammar
-    never meets stale tables.
+    A cache file is lark's pickle, and loading a pickle someone else wrote runs their code
+    (lark's own ``cache=True`` uses the shared temporary directory): rrl.cache's directory
+    is private to the user and another user's file is never loaded. The file name holds a
+    digest of everything the tables are made from (grammar, keywords, options, lark and
+    Python versions), so an edited grammar never meets stale tables.
     """
-    setting = os.environ.get("RRL_PARSER_CACHE", "")
-    if setting.lower() in ("off", "0", "no", "false"):
-        return None
-    if setting:
-        directory = Path(setting)
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"))
-        if not base.is_absolute():  # no home directory: never a cache in the working directory
-            return None
-        directory = base / "rrl"
     made_of = "\n".join([_GRAMMAR, repr(sorted(KEYWORDS)), repr(sorted(_OPTIONS.items())),
-                         lark_module.__version__, repr(tuple(sys.version_info[:2]))])
-    digest = hashlib.sha256(made_of.encode("utf-8")).hexdigest()[:20]
-    return directory / f"parser-{digest}.lark"
-
-
-def _owned(path: Path) -> bool:
-    """Whether the cache file ``path`` exists and is the user's own (a file of another
-    user is neither loaded nor replaced)."""
-    try:
-        info = path.stat()
-    except OSError:
-        return False
-    return not hasattr(os, "getuid") or info.st_uid == os.getuid()
+                         lark_module.__version__, repr(tuple(sys.version_info[:2]))])  # fmt: skip
+    return user_cache.cache_file("parser", made_of, "lark", digits=20)
 
 
 def _build(cache: str | bool) -> Lark:
@@ -582,7 +560,7 @@ def _build(cache: str | bool) -> Lark:
 
 
 @contextmanager
-def _exclusive(path: Path, wait_s: float = 5.0) -> Iterator[bool]:
+def exclusive_cache_lock(path: Path, wait_s: float = 5.0) -> Iterator[bool]:
     """Hold an advisory lock beside the cache file ``path``: lark writes its cache file
     in place, and the lock keeps a concurrent start-up from reading half of one. Yields
     whether the cache may be used: True when locked, or when locking is impossible here
@@ -611,24 +589,24 @@ def _exclusive(path: Path, wait_s: float = 5.0) -> Iterator[bool]:
         os.close(fd)  # releases the lock
 
 
+def forget_parser() -> None:
+    """Forget the parser this process has built or loaded: the next parse takes it from
+    the cache in :func:`parser_cache_path` (as it is set then) or builds it anew."""
+    _parser.cache_clear()
+
+
 @lru_cache(maxsize=1)
 def _parser() -> Lark:
-    """The parser, its tables from lark's cache (``cache=``) in :func:`_cache_path`.
+    """The parser, its tables from lark's cache (``cache=``) in :func:`parser_cache_path`.
 
     lark loads a cache file it can read and silently rebuilds from the grammar when it
     cannot (missing, damaged, written by another lark), and ignores a failed write
     (a read-only directory).
     """
-    path = _cache_path()
-    if path is None:
+    path = parser_cache_path()
+    if path is None or not user_cache.writable(path):  # no cache, or someone else's file: never loaded
         return _build(False)
-    try:
-        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-    except OSError:
-        return _build(False)
-    if path.exists() and not _owned(path):  # someone else's: neither loaded nor replaced
-        return _build(False)
-    with _exclusive(path) as usable:
+    with exclusive_cache_lock(path) as usable:
         return _build(str(path) if usable else False)
 
 

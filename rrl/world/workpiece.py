@@ -24,11 +24,12 @@ the face plane. docs/world.md derives the numbers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from rrl import cache
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 
 MM = 1e-3  # metres per millimetre
@@ -91,7 +92,7 @@ class SurfaceProfile:
             raise ValueError("profile table step must be > 0 mm")
         n = int(math.ceil((pts[-1, 0] - pts[0, 0]) / step_mm)) + 1
         x = np.linspace(pts[0, 0], pts[-1, 0], max(n, 2))
-        height, slope = pchip_table(pts[:, 0], pts[:, 1], x)
+        height, slope = _profile_table(pts[:, 0], pts[:, 1], x)
         return SurfaceProfile(
             points_mm=tuple((float(a), float(b)) for a, b in pts),
             table_x_mm=x,
@@ -116,40 +117,20 @@ class SurfaceProfile:
         return np.interp(x_mm, self.table_x_mm, self.table_slope)
 
 
-def pchip_table(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(h, dh/dx) at ``x`` (within [xk[0], xk[-1]]) of the PCHIP curve through (xk, yk).
+def _profile_table(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(h, dh/dx) at ``x`` of the PCHIP curve through (xk, yk), from the user's cache when
+    it holds this profile on this grid (rrl.cache): scipy.interpolate, whose import is a
+    third of a start-up, is imported only to compute a table the cache does not hold."""
 
-    ``scipy.interpolate.PchipInterpolator``'s arithmetic in its order (Fritsch-Butland
-    slopes, the one-sided three-point ends, the cubic's power form summed from the
-    constant term), so the tables are scipy's to the bit without scipy.interpolate, whose
-    import was a third of every start-up (tests/test_design.py compares them).
-    """
-    h = xk[1:] - xk[:-1]
-    m = (yk[1:] - yk[:-1]) / h
-    d = np.zeros_like(yk)
-    if yk.shape[0] == 2:
-        d[:] = m[0]
-    else:
-        sign = np.sign(m)
-        flat = (sign[1:] != sign[:-1]) | (m[1:] == 0) | (m[:-1] == 0)  # a local extremum: slope 0
-        w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            whmean = (w1 / m[:-1] + w2 / m[1:]) / (w1 + w2)
-        d[1:-1][~flat] = 1.0 / whmean[~flat]
-        for end, (h0, h1, m0, m1) in ((0, (h[0], h[1], m[0], m[1])), (-1, (h[-1], h[-2], m[-1], m[-2]))):
-            de = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-            if np.sign(de) != np.sign(m0):
-                de = 0.0
-            elif np.sign(m0) != np.sign(m1) and abs(de) > 3.0 * abs(m0):
-                de = 3.0 * m0
-            d[end] = de
-    t = (d[:-1] + d[1:] - 2 * m) / h
-    c0, c1, c2, c3 = t / h, (m - d[:-1]) / h - t, d[:-1], yk[:-1]
-    i = np.clip(np.searchsorted(xk, x, side="right") - 1, 0, xk.shape[0] - 2)  # [x_i, x_i+1), the last closed
-    s = x - xk[i]
-    s2 = s * s
-    height = 0.0 + c3[i] + c2[i] * s + c1[i] * s2 + c0[i] * (s2 * s)
-    slope = 0.0 + c2[i] + (2.0 * c1[i]) * s + (3.0 * c0[i]) * s2
+    def compute() -> tuple[np.ndarray, np.ndarray]:
+        from scipy.interpolate import PchipInterpolator
+
+        curve = PchipInterpolator(xk, yk)
+        return curve(x), curve.derivative()(x)
+
+    # The exact points and grid (floats by repr) are the key; the grid is linspace's.
+    inputs = (tuple(float(v) for v in xk), tuple(float(v) for v in yk), float(x[0]), float(x[-1]), int(x.size))
+    height, slope = cache.cached_arrays("profile", cache.code_versions(__file__), inputs, compute)
     return height, slope
 
 
