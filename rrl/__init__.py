@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
-__all__ = ["run", "run_file", "run_text", "RunResult", "__version__"]
+__all__ = ["RunResult", "__version__", "run", "run_file", "run_text"]
 
 if TYPE_CHECKING:
     from rrl.sim.run import RunResult, run, run_file, run_text

@@ -18,15 +18,20 @@ of stdout went away; no message, as other Unix tools). docs/reliability.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import os
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Callable, NoReturn, Sequence
+from typing import TYPE_CHECKING, NoReturn
 
 from rrl import __version__
 from rrl.errors import EXIT_OK, EXIT_USAGE, EXIT_USER_ERROR, RRLError, UsageError, render, render_diagnostic
+
+if TYPE_CHECKING:
+    from _typeshed import SupportsWrite
 
 EXIT_INTERNAL_ERROR = 3  # a defect of rrl: neither the user's program, cell nor command line
 EXIT_INTERRUPTED = 130
@@ -52,7 +57,7 @@ class _ArgumentParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
-    def _print_message(self, message: str, file: IO[str] | None = None) -> None:
+    def _print_message(self, message: str, file: SupportsWrite[str] | None = None) -> None:
         # argparse drops an OSError here: `rrl --help > /dev/full` would exit 0 with no help.
         if message:
             (file or sys.stderr).write(message)
@@ -81,8 +86,9 @@ def _check_one(path: str, cell: str | None) -> int:
 
 def _add_check_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="RRL program files")
-    parser.add_argument("--cell", metavar="FILE", help="cell file (default: P.cell.toml beside P.rrl, "
-                        "else the built-in cell)")
+    parser.add_argument(
+        "--cell", metavar="FILE", help="cell file (default: P.cell.toml beside P.rrl, else the built-in cell)"
+    )
 
 
 def _run_check(args: argparse.Namespace) -> int:
@@ -121,15 +127,30 @@ def _run_design(args: argparse.Namespace) -> int:
 
 
 COMMANDS: list[Command] = [
-    Command("check", "check programs for errors without running them (exit 0: good, 1: errors)",
-            _add_check_arguments, _run_check),
-    Command("run", "run a program on the virtual RIKO 106 (exit 0: done, 1: program errors, 2: robot fault)",
-            _add_run_arguments, _run_run),
-    Command("design", "design the force loop by discrete root locus: critical and design gains",
-            _add_design_arguments, _run_design),
-    Command("repl", "interactive teach session on the virtual RIKO 106 (reads commands from a pipe too)",
-            lambda parser: __import__("rrl.repl.cli", fromlist=["add_arguments"]).add_arguments(parser),
-            lambda args: __import__("rrl.repl.cli", fromlist=["run"]).run(args)),
+    Command(
+        "check",
+        "check programs for errors without running them (exit 0: good, 1: errors)",
+        _add_check_arguments,
+        _run_check,
+    ),
+    Command(
+        "run",
+        "run a program on the virtual RIKO 106 (exit 0: done, 1: program errors, 2: robot fault)",
+        _add_run_arguments,
+        _run_run,
+    ),
+    Command(
+        "design",
+        "design the force loop by discrete root locus: critical and design gains",
+        _add_design_arguments,
+        _run_design,
+    ),
+    Command(
+        "repl",
+        "interactive teach session on the virtual RIKO 106 (reads commands from a pipe too)",
+        lambda parser: __import__("rrl.repl.cli", fromlist=["add_arguments"]).add_arguments(parser),
+        lambda args: __import__("rrl.repl.cli", fromlist=["run"]).run(args),
+    ),
 ]
 
 
@@ -192,9 +213,9 @@ def _guard_standard_streams() -> None:
             except OSError:
                 pass
     if sys.stdout is None:
-        sys.stdout = _ClosedStream(fails=True)  # type: ignore[assignment]
+        sys.stdout = _ClosedStream(fails=True)
     if sys.stderr is None:
-        sys.stderr = _ClosedStream(fails=False)  # type: ignore[assignment]
+        sys.stderr = _ClosedStream(fails=False)
 
 
 def _discard_stream(fd: int) -> None:
@@ -255,9 +276,11 @@ def internal_error(error: Exception) -> int:
         message = message[:297] + "..."
     path = write_traceback(error)
     where = f"the traceback is in {path}" if path is not None else "the traceback could not be written"
-    print(f"rrl: internal error: {type(error).__name__}: {message}\n"
-          f"  this is a defect of rrl, not of your program or cell; {where}: please report it to {REPORT_TO}",
-          file=sys.stderr)
+    print(
+        f"rrl: internal error: {type(error).__name__}: {message}\n"
+        f"  this is a defect of rrl, not of your program or cell; {where}: please report it to {REPORT_TO}",
+        file=sys.stderr,
+    )
     return EXIT_INTERNAL_ERROR
 
 
@@ -292,10 +315,8 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.flush()
         return status
     except KeyboardInterrupt:
-        try:
+        with contextlib.suppress(OSError, ValueError):
             print("rrl: interrupted", file=sys.stderr)
-        except (OSError, ValueError):
-            pass
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader went away (rrl run ... | head -1): end quietly
         _discard_stream(1)

@@ -36,8 +36,7 @@ def _rrl(*argv: str, cwd: Path, **kw: object) -> subprocess.CompletedProcess[str
     closed descriptors, the exit status after a broken pipe)."""
     kw.setdefault("stdout", subprocess.PIPE)
     kw.setdefault("stderr", subprocess.PIPE)
-    return subprocess.run([sys.executable, "-m", "rrl", *argv], cwd=cwd, text=True, timeout=CHILD_TIMEOUT_S,
-                          **kw)  # type: ignore[call-overload]
+    return subprocess.run([sys.executable, "-m", "rrl", *argv], cwd=cwd, text=True, timeout=CHILD_TIMEOUT_S, **kw)  # type: ignore[call-overload]
 
 
 @pytest.fixture
@@ -62,8 +61,9 @@ def cell_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     ("new.rrl", "names an RRL program"),
     ("new.cell.toml", "names a cell file"),
 ])  # fmt: skip
-def test_program_and_cell_are_never_targets(cell_dir: Path, capsys: pytest.CaptureFixture[str],
-                                            option: str, target: str, words: str) -> None:
+def test_program_and_cell_are_never_targets(
+    cell_dir: Path, capsys: pytest.CaptureFixture[str], option: str, target: str, words: str
+) -> None:
     before = {p.name: _digest(p) for p in cell_dir.iterdir()}
     assert main(["run", "p.rrl", option, target]) == 2
     out, err = capsys.readouterr()
@@ -81,14 +81,16 @@ def test_links_to_the_program_or_cell_are_refused(cell_dir: Path, capsys: pytest
     for argv in (["--log", "soft.csv"], ["--log", "hard.csv"], ["--plot", "cell.png"], ["--plot", "cellhard.png"]):
         assert main(["run", "p.rrl", *argv]) == 2, argv
         err = capsys.readouterr().err
-        assert ("is the program (p.rrl)" in err or "is the program's cell file (p.cell.toml)" in err
-                or "names a cell file" in err), err
+        assert (
+            "is the program (p.rrl)" in err
+            or "is the program's cell file (p.cell.toml)" in err
+            or "names a cell file" in err
+        ), err
     assert _digest(cell_dir / "p.rrl") == program
     assert (cell_dir / "soft.csv").is_symlink()
 
 
-def test_the_given_cell_is_protected_and_a_faulting_run_too(cell_dir: Path,
-                                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_given_cell_is_protected_and_a_faulting_run_too(cell_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     _write(cell_dir / "far.rrl", FAULTS)
     cell = _write(cell_dir / "mycell", "[workpiece]\nstiffness = 2.0\n")  # a cell with no .toml name
     before = _digest(cell)
@@ -144,7 +146,8 @@ def _fail_fsync(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_a_log_that_cannot_be_written_keeps_the_old_one_and_the_run_report(
-        cell_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    cell_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     old = _write(cell_dir / "run.csv", "t,line\n0.0000,1\n")
     _fail_fsync(monkeypatch)
     assert main(["run", "p.rrl", "--log", "run.csv", "--quiet"]) == 2  # the run succeeded, the log did not
@@ -156,7 +159,8 @@ def test_a_log_that_cannot_be_written_keeps_the_old_one_and_the_run_report(
 
 
 def test_a_fault_is_reported_before_an_output_error_and_its_exit_code_wins(
-        cell_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    cell_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     _write(cell_dir / "far.rrl", FAULTS)
     _fail_fsync(monkeypatch)
     assert main(["run", "far.rrl", "--log", "far.csv", "--plot", "far.png", "--quiet"]) == 2
@@ -172,7 +176,8 @@ def test_a_fault_is_reported_before_an_output_error_and_its_exit_code_wins(
 
 
 def test_pipes_and_devices_are_refused_as_targets_and_dev_null_discards(
-        cell_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cell_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     os.mkfifo("fifo.csv")
     for argv in (["--log", "fifo.csv"], ["--log", "/dev/zero"], ["--plot", "/dev/zero"]):
         assert main(["run", "p.rrl", *argv]) == 2
@@ -221,8 +226,9 @@ def test_check_and_run_read_the_cell_alike(cell_dir: Path, capsys: pytest.Captur
     ("noext", "noext: no extension to tell the plot's format; give a name ending in .png, .pdf, .svg"),
     (".", ".: is a directory; give a file name for the plot, e.g. --plot ./out.png"),
 ])  # fmt: skip
-def test_plot_names_are_checked_before_the_run(cell_dir: Path, capsys: pytest.CaptureFixture[str],
-                                               target: str, words: str) -> None:
+def test_plot_names_are_checked_before_the_run(
+    cell_dir: Path, capsys: pytest.CaptureFixture[str], target: str, words: str
+) -> None:
     assert main(["run", "p.rrl", "--plot", target]) == 2
     out, err = capsys.readouterr()
     assert out == "" and words in err
@@ -239,8 +245,11 @@ def test_plot_formats_by_extension(cell_dir: Path, capsys: pytest.CaptureFixture
 
 def test_design_plot_targets(cell_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (cell_dir / "figs").mkdir()
-    for target, words in (("figs", "figs: is a directory"), ("x.xyz", "cannot write a plot as .xyz"),
-                          ("locus", "no extension")):
+    for target, words in (
+        ("figs", "figs: is a directory"),
+        ("x.xyz", "cannot write a plot as .xyz"),
+        ("locus", "no extension"),
+    ):
         assert main(["design", "--plot", target]) == 2
         out, err = capsys.readouterr()
         assert out == "" and words in err
@@ -315,8 +324,13 @@ def test_a_closed_pipe_ends_quietly_and_keeps_the_log(tmp_path: Path) -> None:
     and the run goes on so the log is written."""
     _write(tmp_path / "long.rrl", "SPEED = 40\n" * 3000)  # about 100 kB of trace, more than a pipe holds
     for argv in (["run", "long.rrl"], ["run", "long.rrl", "--log", "l.csv"]):
-        child = subprocess.Popen([sys.executable, "-m", "rrl", *argv], cwd=tmp_path, stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE, text=True)
+        child = subprocess.Popen(
+            [sys.executable, "-m", "rrl", *argv],
+            cwd=tmp_path,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         assert child.stdout is not None and child.stderr is not None
         assert " s  line    1  SPEED = 40" in child.stdout.readline()
         child.stdout.close()
@@ -367,7 +381,8 @@ def test_readme_starts_with_the_two_commands_and_says_how_to_call_rrl() -> None:
 
 
 def test_a_dangling_link_into_no_directory_names_the_link_and_its_target(
-        cell_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cell_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     os.symlink("gone/run.csv", "last.csv")
     assert main(["run", "p.rrl", "--log", "last.csv"]) == 2
     err = capsys.readouterr().err

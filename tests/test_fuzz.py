@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PROGRAMS = [p.read_text(encoding="utf-8") for p in sorted(ROOT.glob("programs/*.rrl"))]
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
-_RRL_CHARS = st.sampled_from(list("MOVESTAPRFHDLYGICNUK0123456789 \t\n*=+-/()<>.ex_") + ["\x00", "é", "\r", "\u2028"])
+_RRL_CHARS = st.sampled_from([*"MOVESTAPRFHDLYGICNUK0123456789 \t\n*=+-/()<>.ex_", "\x00", "é", "\r", "\u2028"])
 
 
 def front_end(text: str) -> None:
@@ -69,13 +69,13 @@ def mutated_program(draw: st.DrawFn) -> str:
         if kind == "insert":
             text = text[:pos] + piece + text[pos:]
         elif kind == "delete":
-            text = text[:pos] + text[pos + len(piece):]
+            text = text[:pos] + text[pos + len(piece) :]
         elif kind == "replace":
-            text = text[:pos] + piece + text[pos + len(piece):]
+            text = text[:pos] + piece + text[pos + len(piece) :]
         else:
             start = text.rfind("\n", 0, pos) + 1
             end = text.find("\n", pos)
-            line = text[start:end if end >= 0 else len(text)]
+            line = text[start : end if end >= 0 else len(text)]
             text = text[:start] + line + "\n" + text[start:]
     return text
 
@@ -169,21 +169,68 @@ def test_hundred_thousand_bad_lines(tmp_path: Path, capsys: pytest.CaptureFixtur
 # the program or its cell (hashed before and after), and end with exit 0, 1 or 2.
 # Names stay inside the test's directory (no "..", no absolute paths but devices).
 
-RUN_FUZZ = settings(max_examples=25, deadline=None,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-_NAME_CHARS = st.sampled_from(list("abcXYZ019._- é") + ["\x00", "\t", "*", "?", "'", "\\"])
-_TRICKY_NAMES = ["p.rrl", "./p.rrl", "p.cell.toml", "P.RRL", "other.rrl", "x.toml", "", " ", ".", "sub",
-                 "sub/", "missing/x.csv", "fifo", "link_to_p.csv", "hard_to_p.png", "link_to_cell.svg",
-                 "/dev/null", "/dev/zero", "/dev/full", "out.csv", "out.png", "OUT.PDF", "out.svg", "out.xyz",
-                 "out", "sub/out.png", "-", "--", "p.rrl.csv", ".hidden.png"]
-_names = st.one_of(st.sampled_from(_TRICKY_NAMES),
-                   st.lists(_NAME_CHARS, min_size=0, max_size=12).map("".join).filter(
-                       lambda n: not n.startswith("/") and ".." not in n))
+RUN_FUZZ = settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
+_NAME_CHARS = st.sampled_from([*"abcXYZ019._- é", "\x00", "\t", "*", "?", "'", "\\"])
+_TRICKY_NAMES = [
+    "p.rrl",
+    "./p.rrl",
+    "p.cell.toml",
+    "P.RRL",
+    "other.rrl",
+    "x.toml",
+    "",
+    " ",
+    ".",
+    "sub",
+    "sub/",
+    "missing/x.csv",
+    "fifo",
+    "link_to_p.csv",
+    "hard_to_p.png",
+    "link_to_cell.svg",
+    "/dev/null",
+    "/dev/zero",
+    "/dev/full",
+    "out.csv",
+    "out.png",
+    "OUT.PDF",
+    "out.svg",
+    "out.xyz",
+    "out",
+    "sub/out.png",
+    "-",
+    "--",
+    "p.rrl.csv",
+    ".hidden.png",
+]
+_names = st.one_of(
+    st.sampled_from(_TRICKY_NAMES),
+    st.lists(_NAME_CHARS, min_size=0, max_size=12)
+    .map("".join)
+    .filter(lambda n: not n.startswith("/") and ".." not in n),
+)
 _overrides = st.one_of(
-    st.sampled_from(["workpiece.stiffness=4", "workpiece.stiffness=-1", "workpiece.stiffness=nan",
-                     "workpiece.stiffness=1e308", "seed=2", "seed=-1", "nonsense", "=", "force.adaptive=maybe",
-                     "sensor.noise=0", "no.such.key=1", "run_time=1e308", "workpiece=3"]),
-    st.text(alphabet=_NAME_CHARS, max_size=20))
+    st.sampled_from(
+        [
+            "workpiece.stiffness=4",
+            "workpiece.stiffness=-1",
+            "workpiece.stiffness=nan",
+            "workpiece.stiffness=1e308",
+            "seed=2",
+            "seed=-1",
+            "nonsense",
+            "=",
+            "force.adaptive=maybe",
+            "sensor.noise=0",
+            "no.such.key=1",
+            "run_time=1e308",
+            "workpiece=3",
+        ]
+    ),
+    st.text(alphabet=_NAME_CHARS, max_size=20),
+)
 
 
 @st.composite
@@ -194,8 +241,15 @@ def run_arguments(draw: st.DrawFn) -> list[str]:
     if draw(st.booleans()):
         argv += ["--plot", draw(_names)]
     if draw(st.booleans()):
-        argv += ["--cell", draw(st.one_of(st.sampled_from(["p.cell.toml", "fifo", "/dev/null", "/dev/zero",
-                                                            "sub", "none.toml", "p.rrl"]), _names))]
+        argv += [
+            "--cell",
+            draw(
+                st.one_of(
+                    st.sampled_from(["p.cell.toml", "fifo", "/dev/null", "/dev/zero", "sub", "none.toml", "p.rrl"]),
+                    _names,
+                )
+            ),
+        ]
     for override in draw(st.lists(_overrides, max_size=3)):
         argv += ["--set", override]
     return argv
@@ -219,8 +273,10 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def _sources(root: Path) -> dict[str, str]:
     import hashlib
 
-    return {name: hashlib.sha256((root / name).read_bytes()).hexdigest()
-            for name in ("p.rrl", "p.cell.toml", "other.rrl", "x.toml")}
+    return {
+        name: hashlib.sha256((root / name).read_bytes()).hexdigest()
+        for name in ("p.rrl", "p.cell.toml", "other.rrl", "x.toml")
+    }
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")

@@ -14,8 +14,8 @@ import os
 import shutil
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
@@ -49,8 +49,13 @@ def _session(*args: object, **kwargs: object) -> TeachSession:
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda p: p.stem)
-def test_session_transcript(case: Path, workdir: Path, monkeypatch: pytest.MonkeyPatch,
-                            capsys: pytest.CaptureFixture[str], golden: Callable[[Path, str], None]) -> None:
+def test_session_transcript(
+    case: Path,
+    workdir: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    golden: Callable[[Path, str], None],
+) -> None:
     args_file = case.with_suffix(".args")
     args = args_file.read_text().split() if args_file.is_file() else []
     journal = case.with_suffix(".journal")
@@ -77,8 +82,18 @@ def test_transcripts_cover_every_monitor_command() -> None:
 
 def test_teach_save_and_rrl_run_reaches_the_taught_poses(workdir: Path) -> None:
     session = _session()
-    for line in ("JOG Z 40", "HERE p1", "JOG X 60", "JOG ROLL 10", "HERE p2", "TCP 1 = 0 345 0 0 0 0",
-                 "POINT p3 = 400 -50 350 -90 0 0", "10 MOVE TO p1", "20 MOVES TO p3", "30 MOVE TO p2"):
+    for line in (
+        "JOG Z 40",
+        "HERE p1",
+        "JOG X 60",
+        "JOG ROLL 10",
+        "HERE p2",
+        "TCP 1 = 0 345 0 0 0 0",
+        "POINT p3 = 400 -50 350 -90 0 0",
+        "10 MOVE TO p1",
+        "20 MOVES TO p3",
+        "30 MOVE TO p2",
+    ):
         assert "error" not in session.execute(line), line
     p1, p2, p3 = (session.controller.locations[n].copy() for n in ("P1", "P2", "P3"))
     out = session.execute("SAVE taught.rrl")
@@ -126,8 +141,15 @@ def test_cell_text_writes_only_what_differs_from_the_built_in_cell() -> None:
     session = _session()
     text = cell_toml(session.cell, known_locations(session), known_tools(session), Path("p.rrl"))
     body = [line for line in text.splitlines() if line and not line.startswith("#")]
-    assert body == ["[tools.1]", "pose = [0.0, 350.0, 0.0, 0.0, 0.0, 0.0]", "mass = 2.0",
-                    "cog = [0.0, -175.0, 0.0]", "face_radius = 25.0", "[locations]", "1 = [450, 0, 300, -90, 0, 0]"]
+    assert body == [
+        "[tools.1]",
+        "pose = [0.0, 350.0, 0.0, 0.0, 0.0, 0.0]",
+        "mass = 2.0",
+        "cog = [0.0, -175.0, 0.0]",
+        "face_radius = 25.0",
+        "[locations]",
+        "1 = [450, 0, 300, -90, 0, 0]",
+    ]
 
 
 # ------------------------------------------------------------------ LOAD / SAVE
@@ -356,8 +378,22 @@ def test_help_text_of_a_wheel_installed_in_a_fresh_venv(tmp_path: Path) -> None:
     for name in ("pyproject.toml", "README.md", "docs/language.md"):
         shutil.copy2(ROOT / name, source / name)
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
-    built = subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q", str(source),
-                            "-w", str(tmp_path / "wheels")], capture_output=True, text=True, timeout=300)
+    built = subprocess.run(
+        [
+            *pip,
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "-q",
+            str(source),
+            "-w",
+            str(tmp_path / "wheels"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if built.returncode != 0 and ("bdist_wheel" in built.stderr or "No module named pip" in built.stderr):
         pytest.skip(f"pip cannot build a wheel here: {built.stderr.strip().splitlines()[-1]}")
     assert built.returncode == 0, built.stderr
@@ -365,20 +401,31 @@ def test_help_text_of_a_wheel_installed_in_a_fresh_venv(tmp_path: Path) -> None:
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     python = venv / "bin" / "python"
-    installed = subprocess.run([*pip, "--python", str(python), "install", "--no-deps", "--no-index", "-q",
-                                str(wheel)], capture_output=True, text=True, timeout=300)
+    installed = subprocess.run(
+        [*pip, "--python", str(python), "install", "--no-deps", "--no-index", "-q", str(wheel)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert installed.returncode == 0, installed.stderr
     # rrl's dependencies come from the test environment; rrl itself from the wheel.
-    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    site = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     # (a site directory, so the .pth files of the dependencies, Pinocchio's, are read too)
     deps = f"import site; site.addsitedir({sysconfig.get_path('purelib')!r})\n"
     (Path(site) / "zz_deps.pth").write_text(deps, encoding="utf-8")
-    script = ("import rrl, sys; from rrl.repl.session import TeachSession; s = TeachSession(); s.start(); "
-              "print(rrl.__file__); print(s.execute('HELP FTRACK'))")
+    script = (
+        "import rrl, sys; from rrl.repl.session import TeachSession; s = TeachSession(); s.start(); "
+        "print(rrl.__file__); print(s.execute('HELP FTRACK'))"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
-    ran = subprocess.run([str(python), "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
-                         timeout=300)
+    ran = subprocess.run(
+        [str(python), "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
+    )
     assert ran.returncode == 0, ran.stderr
     where, help_text = ran.stdout.split("\n", 1)
     assert Path(where).is_relative_to(venv)
@@ -408,7 +455,11 @@ def _session_state_writes(source: str) -> list[str]:
         for target in targets:
             while isinstance(target, ast.Subscript):
                 target = target.value
-            if isinstance(target, ast.Attribute) and isinstance(target.value, ast.Name) and target.value.id == "session":
+            if (
+                isinstance(target, ast.Attribute)
+                and isinstance(target.value, ast.Name)
+                and target.value.id == "session"
+            ):
                 found.append((node.lineno, f"line {node.lineno}: session.{target.attr}"))
     return [text for _, text in sorted(found)]
 
@@ -427,13 +478,18 @@ def test_the_session_imports_no_command_and_the_commands_write_no_session_state(
             imported.update(f"{node.module}.{a.name}" for a in node.names)
         elif isinstance(node, ast.Import):
             imported.update(a.name for a in node.names)
-    assert not {name for name in imported if name.startswith(("rrl.repl.commands", "rrl.repl.terminal", "rrl.repl.cli"))}
+    assert not {
+        name for name in imported if name.startswith(("rrl.repl.commands", "rrl.repl.terminal", "rrl.repl.cli"))
+    }
     assert "rrl.repl" not in imported  # (from rrl.repl import commands)
     commands_py = (ROOT / "rrl" / "repl" / "commands.py").read_text(encoding="utf-8")
     assert _session_state_writes(commands_py) == []
     # The check itself finds what it is for.
     assert _session_state_writes("session.path = None\nsession.unsaved.clear()\nsession.buffer[3] = 'x'\n") == [
-        "line 1: session.path", "line 2: session.unsaved", "line 3: session.buffer"]
+        "line 1: session.path",
+        "line 2: session.unsaved",
+        "line 3: session.buffer",
+    ]
 
 
 def test_every_session_has_the_monitor_commands() -> None:
@@ -441,8 +497,10 @@ def test_every_session_has_the_monitor_commands() -> None:
     a session made from rrl.repl.session alone still knows LIST, RUN, HELP."""
     import subprocess
 
-    script = ("from rrl.repl.session import TeachSession; s = TeachSession(); s.start(); "
-              "s.execute('10 HOME'); print(s.execute('LIST')); print(s.classify('HELP'))")
+    script = (
+        "from rrl.repl.session import TeachSession; s = TeachSession(); s.start(); "
+        "s.execute('10 HOME'); print(s.execute('LIST')); print(s.classify('HELP'))"
+    )
     ran = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert ran.returncode == 0, ran.stderr
     assert ran.stdout == "10 HOME\ncommand\n"

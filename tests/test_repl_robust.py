@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from rrl.errors import Source, UsageError
 from rrl.repl import commands
 from rrl.repl.cli import MAX_INPUT_LINE_BYTES, InputTooLong, input_lines, run_lines
-from rrl.repl.journal import Journal, journal_path, remove_leftovers, rescue_path
+from rrl.repl.journal import journal_path, remove_leftovers, rescue_path
 from rrl.repl.session import TeachSession, number_lines
 from rrl.robot.pose import matrix_to_pose
 
@@ -50,19 +50,22 @@ def _piped(lines: list[str], session: TeachSession | None = None) -> tuple[Teach
 # ------------------------------------------------------------------ 9.3 no input ends the session
 
 
-@pytest.mark.parametrize("line, words", [
-    ("²", "unexpected character '²'"),
-    ("\u00a010 HOME", "U+00A0 (no-break space) is a blank that is not a space"),
-    ("10 \u00a0HOME", "U+00A0 (no-break space) is a blank that is not a space"),
-    ("\x1c10 HOME", "U+001C is a control character"),
-    ("10\x1c HOME", "U+001C is a control character"),
-    ("10 HOME\x00", "U+0000 is a control character"),
-    ("LIST ²", "a line number is 1 to 99999, got '²'"),
-    ("LIST " + "9" * 5000, "a line number is 1 to 99999, got '99999999999999999...'"),
-    ("9" * 5000 + " HOME", "line numbers are 1 to 99999, got 99999999999999999..."),
-    ("١٠ HOME", "unexpected character"),  # Arabic-Indic digits are no line number
-    ("\udcff", "byte 0xFF is not UTF-8 text"),
-])
+@pytest.mark.parametrize(
+    "line, words",
+    [
+        ("²", "unexpected character '²'"),
+        ("\u00a010 HOME", "U+00A0 (no-break space) is a blank that is not a space"),
+        ("10 \u00a0HOME", "U+00A0 (no-break space) is a blank that is not a space"),
+        ("\x1c10 HOME", "U+001C is a control character"),
+        ("10\x1c HOME", "U+001C is a control character"),
+        ("10 HOME\x00", "U+0000 is a control character"),
+        ("LIST ²", "a line number is 1 to 99999, got '²'"),
+        ("LIST " + "9" * 5000, "a line number is 1 to 99999, got '99999999999999999...'"),
+        ("9" * 5000 + " HOME", "line numbers are 1 to 99999, got 99999999999999999..."),
+        ("١٠ HOME", "unexpected character"),  # Arabic-Indic digits are no line number
+        ("\udcff", "byte 0xFF is not UTF-8 text"),
+    ],
+)
 def test_odd_lines_are_reported_and_the_buffer_survives(line: str, words: str) -> None:
     session = _session()
     session.execute("10 HOME")
@@ -72,8 +75,9 @@ def test_odd_lines_are_reported_and_the_buffer_survives(line: str, words: str) -
     assert session.buffer == {10: "HOME"} and not session.finished
 
 
-def test_an_internal_error_keeps_the_program_and_says_where_a_copy_is(monkeypatch: pytest.MonkeyPatch,
-                                                                         tmp_path: Path) -> None:
+def test_an_internal_error_keeps_the_program_and_says_where_a_copy_is(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     session = _session("job.rrl")
     session.execute("10 HOME")
     session.execute("20 MOVE TO 1")
@@ -101,8 +105,15 @@ def test_the_terminal_survives_a_superscript_digit() -> None:
     printed: list[str] = []
     with create_pipe_input() as pipe:
         pipe.send_text("10 HOME\r²\r\u00a010 HOME\r\x1c\rLIST\rEXIT\ry\r")
-        run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
-                     write=printed.append, session=session)
+        run_terminal(
+            None,
+            None,
+            input=pipe,
+            output=DummyOutput(),
+            history=InMemoryHistory(),
+            write=printed.append,
+            session=session,
+        )
     text = "\n".join(printed)
     assert "unexpected character '²'" in text and "no-break space" in text
     assert "10 HOME" in text  # LIST ran: the session outlived the odd lines
@@ -137,10 +148,18 @@ def test_save_under_the_journal_name_does_not_delete_the_saved_program(tmp_path:
 
 
 def test_gitignore_keeps_journals_and_rescue_copies_out_of_git() -> None:
-    patterns = [line.strip() for line in (ROOT / ".gitignore").read_text().splitlines()
-                if line.strip() and not line.startswith("#")]
-    for path in (journal_path(Path("programs/deburr.rrl")), journal_path(None),
-                 rescue_path(Path("deburr.rrl")), rescue_path(None), commands.intent_path(Path("x.rrl"))):
+    patterns = [
+        line.strip()
+        for line in (ROOT / ".gitignore").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    ]
+    for path in (
+        journal_path(Path("programs/deburr.rrl")),
+        journal_path(None),
+        rescue_path(Path("deburr.rrl")),
+        rescue_path(None),
+        commands.intent_path(Path("x.rrl")),
+    ):
         assert any(fnmatch.fnmatch(path.name, p) for p in patterns), path
 
 
@@ -153,7 +172,7 @@ def test_a_ctrl_c_between_piped_commands_does_not_end_the_session() -> None:
         signal.raise_signal(signal.SIGINT)  # the second Ctrl-C, just after a command ended
         yield "LIST"
 
-    session, text = _piped(lines())  # type: ignore[arg-type]  # lazy: the signal goes off between reads
+    _, text = _piped(lines())  # type: ignore[arg-type]  # lazy: the signal goes off between reads
     assert "Ctrl-C: no command was running (EXIT or the end of input quits)" in text
     assert "rrl> LIST\n10 HOME" in text  # the next line was read and run
     assert "Quit without saving? -> yes" in text and "a copy of the program is in untitled.rescue.rrl" in text
@@ -174,8 +193,9 @@ def _teach_and_save_once(tmp_path: Path) -> TeachSession:
     return session
 
 
-def test_a_full_disk_during_save_leaves_the_old_pair_and_no_temporary_file(tmp_path: Path,
-                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_full_disk_during_save_leaves_the_old_pair_and_no_temporary_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     session = _teach_and_save_once(tmp_path)
     old_program, old_cell = (tmp_path / "job.rrl").read_text(), (tmp_path / "job.cell.toml").read_text()
     real = commands.write_temporary
@@ -228,8 +248,9 @@ s.execute("SAVE")
 
 
 def test_a_save_killed_between_its_renames_is_completed_at_the_next_start(tmp_path: Path) -> None:
-    done = subprocess.run([sys.executable, "-c", _KILLED_SAVE], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", _KILLED_SAVE], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == -signal.SIGKILL, done.stderr
     # What kill -9 left: the new cell, the old program, the note and the program's temporary file.
     assert (tmp_path / "job.rrl").read_text() == "10 HOME\n"
@@ -313,8 +334,9 @@ def test_endless_piped_input_stops_at_a_line_limit() -> None:
 
 
 def test_closed_stdin_is_a_clean_usage_error(tmp_path: Path) -> None:
-    done = subprocess.run(["sh", "-c", 'exec "$@" <&-', "sh", *RRL, "repl"], capture_output=True, text=True,
-                          timeout=120, cwd=tmp_path)
+    done = subprocess.run(
+        ["sh", "-c", 'exec "$@" <&-', "sh", *RRL, "repl"], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
     assert done.returncode == 2
     assert "rrl: error: standard input is closed: rrl repl reads its commands from it" in done.stderr
     assert "Traceback" not in done.stderr
@@ -329,8 +351,9 @@ def test_dev_zero_as_piped_input_ends_cleanly(tmp_path: Path) -> None:
 # ------------------------------------------------------------------ 12 the journal holds what replays
 
 
-def test_a_pose_that_is_not_finite_is_refused_before_it_is_journalled(tmp_path: Path,
-                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_pose_that_is_not_finite_is_refused_before_it_is_journalled(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # The interpreter refuses values out of range; a pose computed at the prompt can
     # still be NaN (HERE of a state gone wrong): the session checks what it journals.
     session = _session()
@@ -348,8 +371,10 @@ def test_a_pose_that_is_not_finite_is_refused_before_it_is_journalled(tmp_path: 
 
 
 def test_a_bad_journal_entry_is_reported_and_skipped_at_start_up(tmp_path: Path) -> None:
-    Path("untitled.journal").write_text("* rrl repl journal\nPOINT a = 400 0 300 -90 0 0\nPOINT b = 1e400 0 0 0 0 0\n"
-                                        "HOME\nPOINT c = 1 2\nTCP 1 = 0 340 0 0 0 0\n")
+    Path("untitled.journal").write_text(
+        "* rrl repl journal\nPOINT a = 400 0 300 -90 0 0\nPOINT b = 1e400 0 0 0 0 0\n"
+        "HOME\nPOINT c = 1 2\nTCP 1 = 0 340 0 0 0 0\n"
+    )
     session = TeachSession(ask=lambda q, default: True)
     banner = session.start()
     assert "untitled.journal:3:11: fault E_PROGRAM" in banner
@@ -388,7 +413,7 @@ def test_load_of_a_long_file_numbers_with_room_between_lines(tmp_path: Path) -> 
 
 def test_a_file_with_more_lines_than_line_numbers_is_refused() -> None:
     source = Source("huge.rrl", "HOME\n" * 100_000)
-    with pytest.raises(UsageError, match="huge.rrl: 100000 lines; a program in the teach session has at most 99999"):
+    with pytest.raises(UsageError, match=r"huge\.rrl: 100000 lines; a program in the teach session has at most 99999"):
         number_lines(source, None)  # type: ignore[arg-type]
 
 
@@ -423,15 +448,18 @@ def test_where_shows_the_tools_weight_on_the_sensor(how: str) -> None:
 # ------------------------------------------------------------------ 10.11 hints
 
 
-@pytest.mark.parametrize("word, hint", [
-    ("STEP", "there is no single-stepping"),
-    ("EDIT", "type program lines as '<n> statement'"),
-    ("TYPE", "LIST lists the program"),
-    ("CONT", "there is no continue: RUN runs the program from its first line"),
-    ("LISTT", "did you mean the monitor commands LIST or LISTL?"),
-    ("MOVEE TO 1", "did you mean the statements MOVE or MOVES?"),
-    ("ZORK", "HELP lists the statements and the monitor commands"),
-])
+@pytest.mark.parametrize(
+    "word, hint",
+    [
+        ("STEP", "there is no single-stepping"),
+        ("EDIT", "type program lines as '<n> statement'"),
+        ("TYPE", "LIST lists the program"),
+        ("CONT", "there is no continue: RUN runs the program from its first line"),
+        ("LISTT", "did you mean the monitor commands LIST or LISTL?"),
+        ("MOVEE TO 1", "did you mean the statements MOVE or MOVES?"),
+        ("ZORK", "HELP lists the statements and the monitor commands"),
+    ],
+)
 def test_unknown_words_get_near_words_and_commands_apart(word: str, hint: str) -> None:
     out = _session().execute(word)
     first = word.split()[0]
@@ -446,17 +474,54 @@ def test_assignment_to_a_new_variable_is_still_a_statement() -> None:
 
 # ------------------------------------------------------------------ fuzz: the piped session never dies
 
-_ODD = st.sampled_from(["\u00a0", "²", "³", "\x1c", "\x00", "\x7f", "\t", " ", "\u2028", "\ufeff", "é", "\udcff",
-                        "9" * 30, "1e999", "-1e308", "0", "=", "*", "(", ")", "10", "GOTO", "MOVE TO", "SAVE",
-                        "LOAD", "LIST", "JOG X", "HERE", "POINT p =", "FTRACK", "HELP", "NEW", "RESET"])
+_ODD = st.sampled_from(
+    [
+        "\u00a0",
+        "²",
+        "³",
+        "\x1c",
+        "\x00",
+        "\x7f",
+        "\t",
+        " ",
+        "\u2028",
+        "\ufeff",
+        "é",
+        "\udcff",
+        "9" * 30,
+        "1e999",
+        "-1e308",
+        "0",
+        "=",
+        "*",
+        "(",
+        ")",
+        "10",
+        "GOTO",
+        "MOVE TO",
+        "SAVE",
+        "LOAD",
+        "LIST",
+        "JOG X",
+        "HERE",
+        "POINT p =",
+        "FTRACK",
+        "HELP",
+        "NEW",
+        "RESET",
+    ]
+)
 _LINE = st.lists(st.one_of(_ODD, st.text(max_size=6)), max_size=6).map(" ".join)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(lines=st.lists(_LINE, max_size=6))
 def test_fuzz_random_lines_never_end_a_piped_session(lines: list[str], tmp_path: Path) -> None:
-    safe = [line.replace("\n", " ").replace("\r", " ") for line in lines
-            if not line.strip().upper().startswith(("EXIT", "RUN"))]
+    safe = [
+        line.replace("\n", " ").replace("\r", " ")
+        for line in lines
+        if not line.strip().upper().startswith(("EXIT", "RUN"))
+    ]
     session = TeachSession()
     printed: list[str] = []
     run_lines(session, ["10 HOME", *safe, "LIST"], printed.append)
@@ -476,8 +541,11 @@ def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> N
 
     from rrl.repl.terminal import run_terminal
 
-    typed = [line.translate({ord(c): " " for c in "\r\n\x03\x04\x1b\x1a\x11\x13\x0f\x16\x07\x08\x7f"})
-             for line in lines if not line.strip().upper().startswith(("EXIT", "RUN", "NEW", "LOAD"))]
+    typed = [
+        line.translate({ord(c): " " for c in "\r\n\x03\x04\x1b\x1a\x11\x13\x0f\x16\x07\x08\x7f"})
+        for line in lines
+        if not line.strip().upper().startswith(("EXIT", "RUN", "NEW", "LOAD"))
+    ]
     typed = [t.encode("utf-8", errors="replace").decode("utf-8") for t in typed]
     typed = [t for t in typed if not t.strip(" \t").isdigit()]  # a lone number deletes its line: line 10 is checked
     session = _session()
@@ -485,8 +553,15 @@ def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> N
     printed: list[str] = []
     with create_pipe_input() as pipe:
         pipe.send_text("".join(t + "\r" for t in typed) + "EXIT\ry\r")
-        run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
-                     write=printed.append, session=session)
+        run_terminal(
+            None,
+            None,
+            input=pipe,
+            output=DummyOutput(),
+            history=InMemoryHistory(),
+            write=printed.append,
+            session=session,
+        )
     text = "\n".join(printed)
     assert "internal error" not in text and "a defect of rrl" not in text
     assert session.finished and 10 in session.buffer
@@ -501,6 +576,8 @@ def test_a_defect_at_start_up_or_at_the_end_does_not_lose_the_session(monkeypatc
     assert session.buffer == {10: "HOME"}
     monkeypatch.setattr(session, "unsaved_description", lambda: [][1])
     out = session.end_of_input()
-    assert "a defect of rrl stopped the quit (IndexError); the session ends; a copy of the program is in " \
-           "untitled.rescue.rrl" in out
+    assert (
+        "a defect of rrl stopped the quit (IndexError); the session ends; a copy of the program is in "
+        "untitled.rescue.rrl" in out
+    )
     assert session.finished and Path("untitled.rescue.rrl").read_text() == "10 HOME\n"

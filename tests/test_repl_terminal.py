@@ -47,8 +47,16 @@ def _drive(keys: str, session: TeachSession | None = None, **kwargs: object) -> 
     session = session if session is not None else _started()
     with create_pipe_input() as pipe:
         pipe.send_text(keys)
-        run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
-                     write=printed.append, session=session, **kwargs)  # type: ignore[arg-type]
+        run_terminal(
+            None,
+            None,
+            input=pipe,
+            output=DummyOutput(),
+            history=InMemoryHistory(),
+            write=printed.append,
+            session=session,
+            **kwargs,
+        )  # type: ignore[arg-type]
     return session, printed
 
 
@@ -123,6 +131,7 @@ def test_tab_completes_a_location_name_in_the_prompt(monkeypatch: pytest.MonkeyP
         return False
 
     with create_pipe_input() as pipe:
+
         def type_keys() -> None:
             # Completion while typing runs asynchronously: Tab goes in once the typed
             # text is there (again if a Tab raced the completion), Enter once it completed.
@@ -136,8 +145,15 @@ def test_tab_completes_a_location_name_in_the_prompt(monkeypatch: pytest.MonkeyP
         typist = threading.Thread(target=type_keys)
         pipe.send_text("MOVE TO ab")
         typist.start()
-        run_terminal(None, None, input=pipe, output=DummyOutput(), history=InMemoryHistory(),
-                     write=printed.append, session=session)
+        run_terminal(
+            None,
+            None,
+            input=pipe,
+            output=DummyOutput(),
+            history=InMemoryHistory(),
+            write=printed.append,
+            session=session,
+        )
         typist.join()
     reached = [line.split()[1:4] for text in printed for line in text.splitlines() if line.startswith("at ")]
     assert reached, printed
@@ -167,7 +183,9 @@ def test_enter_on_a_bad_line_reports_it_and_gives_a_fresh_prompt() -> None:
     # Issue 10.9: Enter used to keep the bad line and the next keys landed in front of
     # it ("WHEREFTRAK 1 2 3"). Enter sends the line, the error comes back with its
     # caret, and what is typed next is a new line.
-    session, printed = _drive("FTRAK 1 2 3" + ENTER + "WHERE" + ENTER + "10 HOME" + ENTER + "EXIT" + ENTER + "y" + ENTER)
+    session, printed = _drive(
+        "FTRAK 1 2 3" + ENTER + "WHERE" + ENTER + "10 HOME" + ENTER + "EXIT" + ENTER + "y" + ENTER
+    )
     text = "\n".join(printed)
     assert "<input>:1:1: error: 'FTRAK' is not a statement or a monitor command" in text
     assert "    1 | FTRAK 1 2 3\n      | ^^^^^" in text

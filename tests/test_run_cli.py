@@ -32,8 +32,32 @@ def test_log_and_plot_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     with log.open() as f:
         rows = list(csv.reader(f))
     header = rows[0]
-    for column in ["t", "line", "x", "y", "z", "roll", "pitch", "yaw", "q1", "q6", "fx", "fy", "fz", "mx", "my",
-                   "mz", "f_contact", "contact", "kf_x", "kf_y", "kf_z", "kf_roll", "kf_pitch", "kf_yaw"]:
+    for column in [
+        "t",
+        "line",
+        "x",
+        "y",
+        "z",
+        "roll",
+        "pitch",
+        "yaw",
+        "q1",
+        "q6",
+        "fx",
+        "fy",
+        "fz",
+        "mx",
+        "my",
+        "mz",
+        "f_contact",
+        "contact",
+        "kf_x",
+        "kf_y",
+        "kf_z",
+        "kf_roll",
+        "kf_pitch",
+        "kf_yaw",
+    ]:
         assert column in header
     data = np.array(rows[1:], dtype=float)
     assert np.all(np.isfinite(data))

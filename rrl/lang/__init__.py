@@ -12,8 +12,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from pathlib import Path
-from typing import TYPE_CHECKING, Collection
+from typing import TYPE_CHECKING
 
 from rrl.errors import Diagnostic, Source, SourceError, Span, split_lines
 from rrl.files import read_user_file
@@ -24,7 +25,7 @@ from rrl.lang.parser import parse, parse_line
 if TYPE_CHECKING:
     from rrl.cell import Cell
 
-__all__ = ["parse", "parse_line", "check", "check_in_cell", "read_source", "check_file"]
+__all__ = ["check", "check_file", "check_in_cell", "parse", "parse_line", "read_source"]
 
 
 def check_in_cell(program: Program, cell: Cell, *, locations: Collection[str] | None = None) -> list[Diagnostic]:
@@ -50,8 +51,12 @@ def _decode(name: str, data: bytes) -> Source:
         parts = split_lines(prefix + "x")  # "x" stands where the bad byte is
         line, column = len(parts), len(parts[-1])
         source = Source(name, data.decode("utf-8", errors="replace"))
-        diag = Diagnostic("error", f"the file is not UTF-8 text: byte 0x{data[exc.start]:02x}",
-                          Span.point(line, column), hint="save the program as UTF-8 (or plain ASCII)")
+        diag = Diagnostic(
+            "error",
+            f"the file is not UTF-8 text: byte 0x{data[exc.start]:02x}",
+            Span.point(line, column),
+            hint="save the program as UTF-8 (or plain ASCII)",
+        )
         raise SourceError(source, [diag]) from None
 
 
@@ -59,8 +64,9 @@ def read_source(path: str | Path) -> Source:
     """The program in file ``path``, reported under the name ``str(path)``.
 
     Raises UsageError (exit 2) if the file cannot be read (missing, a directory, no
-    permission, not a regular file, too large: :func:`rrl.files.read_user_file`), SourceError (exit 1) if it is not UTF-8 (with the line and column of
-    the first bad byte). A UTF-8 byte order mark is skipped.
+    permission, not a regular file, too large: :func:`rrl.files.read_user_file`),
+    SourceError (exit 1) if it is not UTF-8 (with the line and column of the first bad
+    byte). A UTF-8 byte order mark is skipped.
     """
     name = str(path)
     data = read_user_file(path, "program file")

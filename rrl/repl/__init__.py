@@ -17,8 +17,8 @@ Imports go one way: terminal, cli -> commands -> session -> journal.
 
 from __future__ import annotations
 
-from rrl.repl.session import TeachSession
 from rrl.repl import commands as _commands  # registers the monitor commands with every session
+from rrl.repl.session import TeachSession
 
 del _commands
 

@@ -15,7 +15,8 @@ import argparse
 import signal
 import sys
 import threading
-from typing import TYPE_CHECKING, BinaryIO, Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING, BinaryIO
 
 from rrl.errors import EXIT_OK, UsageError
 
@@ -29,10 +30,15 @@ MAX_INPUT_LINE_BYTES = 64 * 1024
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("program", nargs="?", metavar="PROGRAM.rrl",
-                        help="program to load (a file that does not exist yet is the name SAVE writes)")
-    parser.add_argument("--cell", metavar="CELL",
-                        help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)")
+    parser.add_argument(
+        "program",
+        nargs="?",
+        metavar="PROGRAM.rrl",
+        help="program to load (a file that does not exist yet is the name SAVE writes)",
+    )
+    parser.add_argument(
+        "--cell", metavar="CELL", help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)"
+    )
 
 
 class InputTooLong(Exception):
@@ -52,7 +58,7 @@ def input_lines(stream: BinaryIO, limit: int = MAX_INPUT_LINE_BYTES) -> Iterator
         yield raw.decode("utf-8", errors="surrogateescape").rstrip("\r\n")
 
 
-def run_lines(session: "TeachSession", lines: Iterable[str], write: Callable[[str], None]) -> int:
+def run_lines(session: TeachSession, lines: Iterable[str], write: Callable[[str], None]) -> int:
     """The reader for input that is not a terminal: each line echoed after the prompt,
     then its output; at the end of input the session quits as after EXIT.
 
@@ -69,8 +75,10 @@ def run_lines(session: "TeachSession", lines: Iterable[str], write: Callable[[st
             except StopIteration:
                 break
             except InputTooLong:
-                write(f"rrl: an input line longer than {MAX_INPUT_LINE_BYTES} bytes: this is not a session "
-                      "text; reading stops here")
+                write(
+                    f"rrl: an input line longer than {MAX_INPUT_LINE_BYTES} bytes: this is not a session "
+                    "text; reading stops here"
+                )
                 break
             if presses[0]:
                 write("Ctrl-C: no command was running (EXIT or the end of input quits)")
@@ -96,6 +104,7 @@ class _ctrl_c_between_commands:
         self.presses = [0]
         self.previous = None
         if threading.current_thread() is threading.main_thread():
+
             def count(signum: int, frame: object) -> None:
                 self.presses[0] += 1
 
@@ -111,8 +120,10 @@ def run(args: argparse.Namespace) -> int:
     from rrl.repl.session import TeachSession
 
     if sys.stdin is None:
-        raise UsageError("standard input is closed: rrl repl reads its commands from it "
-                         "(type them on a terminal, or give a file: rrl repl < session.txt)")
+        raise UsageError(
+            "standard input is closed: rrl repl reads its commands from it "
+            "(type them on a terminal, or give a file: rrl repl < session.txt)"
+        )
     if sys.stdout is None or not hasattr(sys.stdout, "isatty"):
         raise UsageError("standard output is closed: rrl repl writes its answers to it")
     interactive = sys.stdin.isatty() and sys.stdout.isatty()
@@ -121,9 +132,9 @@ def run(args: argparse.Namespace) -> int:
 
         return run_terminal(args.program, args.cell)
     session = TeachSession(args.program, args.cell)
-    stdout_errors = getattr(sys.stdout, "reconfigure", None)
-    if stdout_errors is not None:
-        sys.stdout.reconfigure(errors="backslashreplace")  # a typed byte that is not UTF-8 is shown, not fatal
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None:
+        reconfigure(errors="backslashreplace")  # a typed byte that is not UTF-8 is shown, not fatal
 
     def write(text: str) -> None:
         print(text, flush=True)

@@ -16,10 +16,11 @@ import math
 import os
 import re
 import unicodedata
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -28,14 +29,25 @@ from rrl.control.force import DIRECTIONS, direction_to_twist
 from rrl.errors import RRLError, Source, Span, UsageError, render_diagnostic
 from rrl.files import atomic_write, read_user_file, write_temporary
 from rrl.lang import check_in_cell, parse
-from rrl.robot.pose import MM, matrix_to_pose, move_in_tool
-from rrl.sim import motions
 from rrl.repl.journal import (
-    cell_path_beside, finish_interrupted_save, intent_path, is_journal_or_rescue, remove_leftovers,
+    cell_path_beside,
+    finish_interrupted_save,
+    intent_path,
+    is_journal_or_rescue,
+    remove_leftovers,
 )
 from rrl.repl.session import (
-    MAX_LINE, CommandError, Monitor, Output, TeachSession, register_monitor, fmt, location_sort_key,
+    MAX_LINE,
+    CommandError,
+    Monitor,
+    Output,
+    TeachSession,
+    fmt,
+    location_sort_key,
+    register_monitor,
 )
+from rrl.robot.pose import MM, matrix_to_pose, move_in_tool
+from rrl.sim import motions
 
 #: The statement reference HELP prints, as package data of rrl: docs/language.md itself,
 #: which rrl/data/language.md links to in the source tree (one text; setuptools copies the
@@ -88,8 +100,11 @@ def _line_number(word: Word) -> int:
     # ASCII digits only ('²'.isdigit() is true), compared as text before int(): Python
     # refuses int() of more than 4300 digits.
     text = word.text
-    if (re.fullmatch(r"[0-9]+", text) is None or len(text.lstrip("0")) > len(str(MAX_LINE))
-            or not 1 <= int(text) <= MAX_LINE):
+    if (
+        re.fullmatch(r"[0-9]+", text) is None
+        or len(text.lstrip("0")) > len(str(MAX_LINE))
+        or not 1 <= int(text) <= MAX_LINE
+    ):
         shown = text if len(text) <= 20 else text[:17] + "..."
         raise CommandError(f"a line number is 1 to {MAX_LINE}, got '{shown}'", word.column, len(word.text))
     return int(text)
@@ -111,8 +126,9 @@ def _file_name(name: str, column: int) -> Path:
     for i, ch in enumerate(name):
         category = unicodedata.category(ch)
         if category == "Cs":
-            raise CommandError("the file name holds bytes that are not UTF-8 text: rename the file "
-                               "or use another name", column + i)
+            raise CommandError(
+                "the file name holds bytes that are not UTF-8 text: rename the file or use another name", column + i
+            )
         if category[0] == "C":
             raise CommandError(f"the file name holds the control character U+{ord(ch):04X}", column + i)
     return Path(name)
@@ -132,8 +148,9 @@ def _parse_optional_file(text: str, ws: list[Word]) -> Path | None:
 
 def _parse_jog(text: str, ws: list[Word]) -> tuple[str, float, str]:
     if len(ws) < 2:
-        raise CommandError(f"JOG needs an axis and a distance: JOG axis delta, axis one of {' '.join(JOG_AXES)}",
-                           len(text) + 1)
+        raise CommandError(
+            f"JOG needs an axis and a distance: JOG axis delta, axis one of {' '.join(JOG_AXES)}", len(text) + 1
+        )
     axis = ws[1].text.upper()
     if axis not in JOG_AXES:
         raise CommandError(f"JOG axis '{ws[1].text}' is not one of {' '.join(JOG_AXES)}", ws[1].column, len(ws[1].text))
@@ -169,10 +186,16 @@ def _list(session: TeachSession, span: tuple[int, int], out: Output) -> None:
         out.add(f"{n:>{width}} {session.buffer[n]}")
 
 
+def _discard_confirmed(session: TeachSession, out: Output) -> bool:
+    """NEW and LOAD throw the buffer away: asked first when it is not saved."""
+    if not (session.program_dirty and session.buffer):
+        return True
+    return session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True)
+
+
 def _new(session: TeachSession, _: None, out: Output) -> None:
-    if session.program_dirty and session.buffer:
-        if not session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True):
-            return
+    if not _discard_confirmed(session, out):
+        return
     session.new_program()
     out.add("new program")
 
@@ -202,9 +225,8 @@ def _rearm_inputs(session: TeachSession) -> None:
 
 
 def _load(session: TeachSession, path: Path, out: Output) -> None:
-    if session.program_dirty and session.buffer:
-        if not session.confirm("the program is not saved. Discard it?", out, default=False, batch_answer=True):
-            return
+    if not _discard_confirmed(session, out):
+        return
     session.load(path, out)
 
 
@@ -213,16 +235,25 @@ def refuse_save_target(session: TeachSession, target: Path) -> None:
     file, the session's journal or rescue copy, or something that is not a file."""
     name = target.name
     if name.endswith(".toml") or (session.cell_option is not None and _same_file(target, session.cell_option)):
-        raise CommandError(f"{target} is a cell file name: SAVE writes a program (and its cell beside it); "
-                           "give a .rrl name", 6, max(len(str(target)), 1))
+        raise CommandError(
+            f"{target} is a cell file name: SAVE writes a program (and its cell beside it); give a .rrl name",
+            6,
+            max(len(str(target)), 1),
+        )
     if is_journal_or_rescue(target):
-        raise CommandError(f"{target} is a name the session keeps for its journal or rescue copy: "
-                           "give a .rrl name", 6, max(len(str(target)), 1))
+        raise CommandError(
+            f"{target} is a name the session keeps for its journal or rescue copy: give a .rrl name",
+            6,
+            max(len(str(target)), 1),
+        )
     if target.is_dir():
         raise CommandError(f"{target} is a directory: give a file name", 6, max(len(str(target)), 1))
     if target.exists() and not target.is_file():
-        raise CommandError(f"{target} is not a regular file (a pipe, a device or a socket): give another name",
-                           6, max(len(str(target)), 1))
+        raise CommandError(
+            f"{target} is not a regular file (a pipe, a device or a socket): give another name",
+            6,
+            max(len(str(target)), 1),
+        )
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -270,11 +301,14 @@ def save_pair(program: Path, program_text: str, cell_path: Path, cell_text: str)
                 atomic_write(cell_path, old_cell)
         except (OSError, RRLError) as again:
             note.unlink(missing_ok=True)
-            raise UsageError(f"{program}: cannot write: {why}; {cell_path} is already the new cell and the old one "
-                             f"could not be put back ({again}): SAVE again") from None
+            raise UsageError(
+                f"{program}: cannot write: {why}; {cell_path} is already the new cell and the old one "
+                f"could not be put back ({again}): SAVE again"
+            ) from None
         note.unlink(missing_ok=True)
-        raise UsageError(f"{program}: cannot write: {why}; {cell_path} was put back as it was: "
-                         "nothing was changed") from None
+        raise UsageError(
+            f"{program}: cannot write: {why}; {cell_path} was put back as it was: nothing was changed"
+        ) from None
     note.unlink(missing_ok=True)
 
 
@@ -301,8 +335,12 @@ def _save(session: TeachSession, path: Path | None, out: Output) -> None:
     if session.cell_option is None:  # the same cell, now under its new name
         session.adopt_cell(load_cell(cell_path))
     n = len(session.buffer)
-    out.add(f"saved {target} ({n} line{'s' if n != 1 else ''}) and {cell_path} "
-            f"({len(locations)} location{'s' if len(locations) != 1 else ''}, {len(tools)} tool{'s' if len(tools) != 1 else ''})")
+    plural = {"lines": "s" if n != 1 else "", "locations": "s" if len(locations) != 1 else "",
+              "tools": "s" if len(tools) != 1 else ""}  # fmt: skip
+    out.add(
+        f"saved {target} ({n} line{plural['lines']}) and {cell_path} "
+        f"({len(locations)} location{plural['locations']}, {len(tools)} tool{plural['tools']})"
+    )
 
 
 # ------------------------------------------------------------------ the cell file SAVE writes
@@ -341,7 +379,9 @@ def _jog(session: TeachSession, args: tuple[str, float, str], out: Output) -> No
         i = JOG_AXES.index(axis)
         values[i] = delta * (MM if i < 3 else math.pi / 180.0)
         target = move_in_tool(c.T_cmd, direction_to_twist(values))
-        motion = motions.LinearMove(target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction))
+        motion = motions.LinearMove(
+            target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction)
+        )
     source = Source("<input>", text)
     start = len(text) - len(text.lstrip())
     span = Span(1, start + 1, 1, len(text.rstrip()) + 1)
@@ -360,7 +400,7 @@ def _where(session: TeachSession, _: None, out: Output) -> None:
     # are not yet filled: what the sensor reads then is its last sample (the tool's
     # weight and the offsets until CALIBRATE FS), the value the next step would use.
     reading = c.channels if c.calibrated else c.raw
-    for name, value in zip(session.cell.sensor.channels, reading):
+    for name, value in zip(session.cell.sensor.channels, reading, strict=False):
         torque = name.startswith("m")
         readings.append(f"{name} {fmt(value, 3 if torque else 2)} {'Nm' if torque else 'N'}")
     state = "calibrated" if c.calibrated else "not calibrated"
@@ -480,20 +520,35 @@ def _help(session: TeachSession, topic: tuple[str, int] | None, out: Output) -> 
 COMMANDS: dict[str, MonitorCommand] = {
     c.name: c
     for c in (
-        MonitorCommand("LIST", "LIST [from [to]]", "list the program lines (from line 'from' to 'to')", _parse_list, _list),
+        MonitorCommand(
+            "LIST", "LIST [from [to]]", "list the program lines (from line 'from' to 'to')", _parse_list, _list
+        ),
         MonitorCommand("NEW", "NEW", "clear the program (locations stay)", _no_arguments, _new),
         MonitorCommand("RUN", "RUN", "check the program and run it, with the trace of rrl run", _no_arguments, _run),
         MonitorCommand("LOAD", "LOAD FILE", "read a program (and its cell) into the buffer", _parse_file, _load),
-        MonitorCommand("SAVE", "SAVE [FILE]", "write the program and FILE's .cell.toml with every location and tool",
-                       _parse_optional_file, _save),
-        MonitorCommand("JOG", "JOG axis delta", "move the robot: X Y Z (mm) ROLL PITCH YAW (deg) in the tool frame, "
-                       "J1..J6 (deg)", _parse_jog, _jog),
+        MonitorCommand(
+            "SAVE",
+            "SAVE [FILE]",
+            "write the program and FILE's .cell.toml with every location and tool",
+            _parse_optional_file,
+            _save,
+        ),
+        MonitorCommand(
+            "JOG",
+            "JOG axis delta",
+            "move the robot: X Y Z (mm) ROLL PITCH YAW (deg) in the tool frame, J1..J6 (deg)",
+            _parse_jog,
+            _jog,
+        ),
         MonitorCommand("WHERE", "WHERE", "joints, TCP pose, sensor channels, contact", _no_arguments, _where),
         MonitorCommand("LISTL", "LISTL", "list the locations and tools", _no_arguments, _listl),
         MonitorCommand("RESET", "RESET", "clear a fault after the robot stopped", _no_arguments, _reset),
-        MonitorCommand("HELP", "HELP [statement]", "this list, or the reference of one statement or command",
-                       _parse_help, _help),
-        MonitorCommand("EXIT", "EXIT", "quit (asks before unsaved work is thrown away); also Ctrl-D", _no_arguments, _exit),
+        MonitorCommand(
+            "HELP", "HELP [statement]", "this list, or the reference of one statement or command", _parse_help, _help
+        ),
+        MonitorCommand(
+            "EXIT", "EXIT", "quit (asks before unsaved work is thrown away); also Ctrl-D", _no_arguments, _exit
+        ),
     )
 }
 

@@ -21,6 +21,7 @@ Every file is read with :func:`rrl.files.read_user_file` and written with
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -36,7 +37,7 @@ RESCUE_SUFFIX = ".rescue.rrl"
 #: A journal is a few lines per taught location; 1 MiB is thousands of them.
 MAX_JOURNAL_BYTES = 1024 * 1024
 
-__all__ = ["Journal", "atomic_write", "journal_path", "rescue_path", "remove_leftovers", "is_leftover"]
+__all__ = ["Journal", "atomic_write", "is_leftover", "journal_path", "remove_leftovers", "rescue_path"]
 
 
 def journal_path(program: Path | None) -> Path:
@@ -110,8 +111,11 @@ class Journal:
             return []
         data = read_user_file(self.path, "journal", limit=MAX_JOURNAL_BYTES)
         text = data.decode("utf-8", errors="replace")
-        return [(i, line.strip()) for i, line in enumerate(text.splitlines(), 1)
-                if line.strip() and not line.lstrip().startswith("*")]
+        return [
+            (i, line.strip())
+            for i, line in enumerate(text.splitlines(), 1)
+            if line.strip() and not line.lstrip().startswith("*")
+        ]
 
     def append(self, statement: str) -> None:
         """Add one statement and make it durable before returning (UsageError if not)."""
@@ -119,10 +123,8 @@ class Journal:
         append_durable(self.path, (HEADER if new else "") + statement.rstrip("\n") + "\n", "journal")
 
     def remove(self) -> None:
-        try:
+        with contextlib.suppress(OSError):
             self.path.unlink(missing_ok=True)
-        except OSError:
-            pass
 
 
 def read_journal_safely(journal: Journal) -> tuple[list[tuple[int, str]], str | None]:

@@ -20,32 +20,47 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import itertools
 import math
 import re
 import signal
-import unicodedata
 import threading
+import unicodedata
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator
 
 import numpy as np
 
 from rrl.cell import Cell, cell_for_program
 from rrl.errors import (
-    Diagnostic, RobotFault, RRLError, Source, SourceError, Span, UsageError, render, render_diagnostic,
+    Diagnostic,
+    RobotFault,
+    RRLError,
+    Source,
+    SourceError,
+    Span,
+    UsageError,
+    render,
+    render_diagnostic,
 )
 from rrl.lang import ast, parse, parse_line, read_source
 from rrl.lang.parser import STATEMENT_KEYWORDS
+from rrl.repl.journal import (
+    Journal,
+    cell_path_beside,
+    finish_interrupted_save,
+    intent_path,
+    journal_path,
+    read_journal_safely,
+    remove_leftovers,
+    rescue_path,
+)
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim import motions
 from rrl.sim.controller import Controller, StopRequested
 from rrl.sim.interpreter import Interpreter
 from rrl.sim.run import RunResult, execute
-from rrl.repl.journal import (
-    Journal, cell_path_beside, finish_interrupted_save, intent_path, journal_path, read_journal_safely,
-    remove_leftovers, rescue_path,
-)
 
 MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
 PROGRESS_EVERY_S = 1.0  # a motion reports its pose every second of robot time
@@ -118,15 +133,18 @@ def odd_character(text: str) -> None:
             continue
         category = unicodedata.category(ch)
         if category == "Cs":  # a byte of the input that is not UTF-8 (kept as a surrogate)
-            raise CommandError(f"byte 0x{ord(ch) - 0xDC00:02X} is not UTF-8 text: type the line in UTF-8 "
-                               "(or plain ASCII)", i + 1)
+            raise CommandError(
+                f"byte 0x{ord(ch) - 0xDC00:02X} is not UTF-8 text: type the line in UTF-8 (or plain ASCII)", i + 1
+            )
         if category[0] == "C" or category[0] == "Z":
             name = unicodedata.name(ch, "")
             shown = f"U+{ord(ch):04X} ({name.lower()})" if name else f"U+{ord(ch):04X}"
             what = "a blank that is not a space" if category[0] == "Z" else "a control character"
-            raise CommandError(f"{shown} is {what}: a line holds printable "
-                               "characters, words separated by spaces or tabs", i + 1,
-                               hint="retype the line, or replace it with a space")
+            raise CommandError(
+                f"{shown} is {what}: a line holds printable characters, words separated by spaces or tabs",
+                i + 1,
+                hint="retype the line, or replace it with a space",
+            )
 
 
 def unknown_word(text: str, start: int, *, numbered: bool) -> None:
@@ -143,8 +161,12 @@ def unknown_word(text: str, start: int, *, numbered: bool) -> None:
         return
     column, width = start + 1, len(m.group(1))
     if word in COMMANDS:  # a command after a line number
-        raise CommandError(f"{word} is a monitor command: a program line holds a statement", column, width,
-                           hint=f"type {word} without a line number")
+        raise CommandError(
+            f"{word} is a monitor command: a program line holds a statement",
+            column,
+            width,
+            hint=f"type {word} without a line number",
+        )
     hint = OTHER_MONITORS.get(word)
     if hint is None:
         near_statements = difflib.get_close_matches(word, STATEMENT_KEYWORDS, n=2, cutoff=0.75)
@@ -200,7 +222,7 @@ class Monitor:
 
     names: frozenset[str]  # the command words, upper case
     parse: Callable[[str], object]  # check a command line without doing it: CommandError if bad
-    run: Callable[["TeachSession", str, "Output"], None]  # do it
+    run: Callable[[TeachSession, str, Output], None]  # do it
 
 
 _MONITOR: list[Monitor] = []
@@ -246,19 +268,25 @@ def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], 
         rows.append((i, int(m.group(1)) if m else None, text))
     labels = [label for _, label, _ in rows]
     keep = all(label is not None and 1 <= label <= MAX_LINE for label in labels) and all(
-        a < b for a, b in zip(labels, labels[1:])  # type: ignore[operator]
+        a < b  # type: ignore[operator]  # every label is an int here: checked just before
+        for a, b in itertools.pairwise(labels)
     )
     if keep:
         return {label: _strip_label(text) for _, label, text in rows}, 0  # type: ignore[misc]
     if len(rows) > MAX_LINE:
-        raise UsageError(f"{source.name}: {len(rows)} lines; a program in the teach session has at most "
-                         f"{MAX_LINE} (its line numbers are 1 to {MAX_LINE}): rrl run runs it")
+        raise UsageError(
+            f"{source.name}: {len(rows)} lines; a program in the teach session has at most "
+            f"{MAX_LINE} (its line numbers are 1 to {MAX_LINE}): rrl run runs it"
+        )
     # The widest step that fits leaves room to insert lines between two (VAL's 10, 20, ...).
     step = next(k for k in NUMBERING_STEPS if len(rows) * k <= MAX_LINE)
     number_of_line = {i: (k + 1) * step for k, (i, _, _) in enumerate(rows)}
     number_of_label = {label: number_of_line[i] for i, label, _ in rows if label is not None}
-    jumps = {line.statement.span.line: line.statement for line in program.lines
-             if isinstance(line.statement, (ast.Goto, ast.IfGoto))}
+    jumps = {
+        line.statement.span.line: line.statement
+        for line in program.lines
+        if isinstance(line.statement, (ast.Goto, ast.IfGoto))
+    }
     buffer: dict[int, str] = {}
     for i, label, text in rows:
         jump = jumps.get(i)
@@ -271,7 +299,7 @@ def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], 
 
 def _strip_label(text: str) -> str:
     m = LABEL.match(text)
-    rest = text[m.end():].strip() if m else text.strip()
+    rest = text[m.end() :].strip() if m else text.strip()
     return rest or "*"
 
 
@@ -325,8 +353,10 @@ class TeachSession:
         try:
             self._start(out)
         except Exception as error:  # the session starts all the same: nothing is lost yet
-            out.add(f"rrl: a defect of rrl stopped the start-up ({type(error).__name__}: "
-                    f"{shorten(str(error), 200)}); please report it. The session starts without it")
+            out.add(
+                f"rrl: a defect of rrl stopped the start-up ({type(error).__name__}: "
+                f"{shorten(str(error), 200)}); please report it. The session starts without it"
+            )
         return out.text()
 
     def _start(self, out: Output) -> None:
@@ -336,8 +366,13 @@ class TeachSession:
             # While a note of an unfinished save is there, its temporary files are the
             # new pair: they are kept for the user (the message above names the note).
             unfinished = intent_path(self.start_program).exists()
-            for path in [] if unfinished else remove_leftovers(self.start_program, cell_path_beside(self.start_program),
-                                         intent_path(self.start_program)):
+            for path in (
+                []
+                if unfinished
+                else remove_leftovers(
+                    self.start_program, cell_path_beside(self.start_program), intent_path(self.start_program)
+                )
+            ):
                 out.add(f"removed {path}: left by a save that was killed before it ended")
             try:
                 self.load(self.start_program, out, missing_ok=True)
@@ -363,8 +398,10 @@ class TeachSession:
         except KeyboardInterrupt:
             out.add("interrupted")
         except Exception as error:  # the loop never dies, and the program is not lost
-            out.add(f"rrl: a defect of rrl stopped this command ({type(error).__name__}: {shorten(str(error), 200)}); "
-                    "please report it with the line typed")
+            out.add(
+                f"rrl: a defect of rrl stopped this command ({type(error).__name__}: {shorten(str(error), 200)}); "
+                "please report it with the line typed"
+            )
             out.add(self.rescue("the session goes on with the program and the locations as they were"))
         return out.text()
 
@@ -374,8 +411,9 @@ class TeachSession:
         try:
             self.quit(out)
         except Exception as error:  # quitting must not lose the program either
-            out.add(f"rrl: a defect of rrl stopped the quit ({type(error).__name__}); "
-                    + self.rescue("the session ends"))
+            out.add(
+                f"rrl: a defect of rrl stopped the quit ({type(error).__name__}); " + self.rescue("the session ends")
+            )
             self.finished = True
         return out.text()
 
@@ -404,7 +442,7 @@ class TeachSession:
 
     @staticmethod
     def classify(text: str) -> str:
-        """"empty", "numbered" (starts with a line number), "command" or "statement"."""
+        """ "empty", "numbered" (starts with a line number), "command" or "statement"."""
         if not text.strip():
             return "empty"
         stripped = text.strip(BLANKS)
@@ -429,7 +467,9 @@ class TeachSession:
         locations = [n for n in names if not n.startswith("tool ")]
         tools = [n[5:] for n in names if n.startswith("tool ")]
         if locations:
-            parts.append(f"{len(locations)} taught location{'s' if len(locations) != 1 else ''} ({' '.join(locations)})")
+            parts.append(
+                f"{len(locations)} taught location{'s' if len(locations) != 1 else ''} ({' '.join(locations)})"
+            )
         if tools:
             parts.append(f"tool{'s' if len(tools) != 1 else ''} {' '.join(tools)}")
         return " and ".join(parts)
@@ -471,7 +511,9 @@ class TeachSession:
             if self.program_dirty and self.buffer and self.ask is None:  # nobody answered: keep it
                 out.add(self.rescue("the program is not saved"))
             if self.unsaved:
-                out.add(f"the taught locations stay in the journal {self.journal().path}: the next rrl repl offers them")
+                out.add(
+                    f"the taught locations stay in the journal {self.journal().path}: the next rrl repl offers them"
+                )
         self.finished = True
 
     # ------------------------------------------------------------ changes of state (the commands')
@@ -558,7 +600,7 @@ class TeachSession:
             raise CommandError("a program line starts with its line number: <n> statement")
         digits = m.group(1)
         column = m.start(1) + 1
-        rest = text[m.end():]
+        rest = text[m.end() :]
         if rest and rest[0] not in BLANKS:
             odd_character(text)
             raise CommandError("put a blank between the line number and the statement", m.end() + 1)
@@ -572,8 +614,11 @@ class TeachSession:
         odd_character(text)
         if statement[0] in DIGITS:
             at = len(text) - len(rest.lstrip(BLANKS)) + 1
-            raise CommandError("one line number per line: a statement does not start with a number", at,
-                               hint="the leading number is the line number; GOTO goes to it")
+            raise CommandError(
+                "one line number per line: a statement does not start with a number",
+                at,
+                hint="the leading number is the line number; GOTO goes to it",
+            )
         unknown_word(text, len(text) - len(rest.lstrip(BLANKS)), numbered=True)
         parse_line(text, number, BUFFER_NAME)  # SourceError shows <buffer>:n:col
         return number, statement
@@ -619,17 +664,21 @@ class TeachSession:
         statement = parsed.statement
         span = statement.span
         if isinstance(statement, (ast.Goto, ast.IfGoto)):
-            raise CommandError(f"{ast.keyword(statement)} works only in a program: store it with a line number and RUN",
-                               span.column, span.end_column - span.column)
+            raise CommandError(
+                f"{ast.keyword(statement)} works only in a program: store it with a line number and RUN",
+                span.column,
+                span.end_column - span.column,
+            )
         if isinstance(statement, MOTIONS):
             self.refuse_motion_while_faulted(span.column, span.end_column - span.column)
         source = Source(INPUT_NAME, text)
         c = self.controller
-        moving = isinstance(statement, MOTIONS + (ast.Delay, ast.WaitSignal))
+        moving = isinstance(statement, (*MOTIONS, ast.Delay, ast.WaitSignal))
         ftracks_before = len(self.interpreter.ftracks)
         before = self._teach_state(statement)
-        done = self.run_on_robot(lambda: self.interpreter.execute(statement), source, span, out,
-                                 watch=isinstance(statement, MOTIONS))
+        done = self.run_on_robot(
+            lambda: self.interpreter.execute(statement), source, span, out, watch=isinstance(statement, MOTIONS)
+        )
         if not done:
             return
         c = self.controller
@@ -656,8 +705,11 @@ class TeachSession:
 
     def refuse_motion_while_faulted(self, column: int = 1, width: int = 1) -> None:
         if self.fault is not None:
-            raise CommandError(f"the robot is stopped by fault {self.fault.code}: RESET clears it "
-                               "(JOG is allowed meanwhile)", column, width)
+            raise CommandError(
+                f"the robot is stopped by fault {self.fault.code}: RESET clears it (JOG is allowed meanwhile)",
+                column,
+                width,
+            )
 
     # ------------------------------------------------------------ running on the robot
 
@@ -669,8 +721,9 @@ class TeachSession:
         self.interpreter.trace.clear()
         self.interpreter.ftracks.clear()
 
-    def run_on_robot(self, action: Callable[[], object], source: Source, span: Span | None, out: Output,
-                     *, watch: bool) -> bool:
+    def run_on_robot(
+        self, action: Callable[[], object], source: Source, span: Span | None, out: Output, *, watch: bool
+    ) -> bool:
         """Run ``action`` (which drives the controller); report a fault or a user stop.
         True when it ran to its end."""
         self.begin_command()
@@ -732,8 +785,10 @@ class TeachSession:
         self.restart(self.cell)
         self.fault = fault
         note = "; the force sensor needs CALIBRATE FS again" if old.calibrated else ""
-        out.add(f"robot stopped at {pose_numbers(matrix_to_pose(self.controller.T_act))}: "
-                f"RESET clears the fault (JOG is allowed meanwhile){note}")
+        out.add(
+            f"robot stopped at {pose_numbers(matrix_to_pose(self.controller.T_act))}: "
+            f"RESET clears the fault (JOG is allowed meanwhile){note}"
+        )
 
     def user_stop(self, out: Output) -> None:
         """Ctrl-C: the motion was stopped between two 10 ms steps; the robot holds."""
@@ -746,7 +801,9 @@ class TeachSession:
         except RobotFault as fault:
             self.robot_fault(fault, out)
             return
-        out.add(f"stopped (Ctrl-C) after {stopped_at:.3f} s at {pose_numbers(matrix_to_pose(c.T_act))}: the robot holds")
+        out.add(
+            f"stopped (Ctrl-C) after {stopped_at:.3f} s at {pose_numbers(matrix_to_pose(c.T_act))}: the robot holds"
+        )
 
     def restart(self, cell: Cell) -> None:
         """A fresh controller in ``cell`` holding the present joint angles: the state of
@@ -776,11 +833,16 @@ class TeachSession:
             return
         shown = pose_numbers(values)
         column, width = (span.column, span.end_column - span.column) if span is not None else (1, 1)
-        raise CommandError(f"{what} not taught: its pose {shorten(shown, 80)} is not a pose the robot can have "
-                           "(not finite, or beyond 1e9 mm/deg): nothing is recorded", column, width)
+        raise CommandError(
+            f"{what} not taught: its pose {shorten(shown, 80)} is not a pose the robot can have "
+            "(not finite, or beyond 1e9 mm/deg): nothing is recorded",
+            column,
+            width,
+        )
 
-    def record_location(self, name: str, how: str, before: tuple | None = None, span: Span | None = None,
-                        out: Output | None = None) -> None:
+    def record_location(
+        self, name: str, how: str, before: tuple | None = None, span: Span | None = None, out: Output | None = None
+    ) -> None:
         """A location taught at the prompt: checked, remembered for SAVE and journalled.
 
         A pose that could not be replayed (not finite) is refused and the old value put
@@ -800,12 +862,20 @@ class TeachSession:
         self.unsaved.append(name)
         if out is not None and old_pose is not None and old_origin in ("cell", "journal"):
             whose = "the cell's" if old_origin == "cell" else "the journal's"
-            out.add(f"note: replaces {whose} location {name} (was {pose_numbers(matrix_to_pose(old_pose))}); "
-                    "a program that moves to it now goes to the new pose")
+            out.add(
+                f"note: replaces {whose} location {name} (was {pose_numbers(matrix_to_pose(old_pose))}); "
+                "a program that moves to it now goes to the new pose"
+            )
         self._journal_entry(f"POINT {name} = {exact_pose(values)}", out)
 
-    def record_tool(self, number: int, tool: np.ndarray, before: tuple | None = None, span: Span | None = None,
-                    out: Output | None = None) -> None:
+    def record_tool(
+        self,
+        number: int,
+        tool: np.ndarray,
+        before: tuple | None = None,
+        span: Span | None = None,
+        out: Output | None = None,
+    ) -> None:
         values = matrix_to_pose(tool)
         try:
             self._refuse_taught(f"tool {number}", values, span)
@@ -833,8 +903,10 @@ class TeachSession:
             return
         if not entries:
             return
-        question = (f"{journal.path} holds {len(entries)} entr{'ies' if len(entries) != 1 else 'y'} taught in an "
-                    "earlier session. Restore them?")
+        question = (
+            f"{journal.path} holds {len(entries)} entr{'ies' if len(entries) != 1 else 'y'} taught in an "
+            "earlier session. Restore them?"
+        )
         if not self.confirm(question, out, default=False, batch_answer=False):
             out.add(f"{journal.path} kept; new entries are added to it, SAVE removes it")
             return
@@ -861,7 +933,7 @@ class TeachSession:
                     except CommandError:
                         self.controller.put_location(name, before[1] if before is not None else None)
                         raise
-                    if before is not None and before[2] == "cell":
+                    if before is not None and before[1] is not None and before[2] == "cell":
                         replaced.append(f"{name} (was {pose_numbers(matrix_to_pose(before[1]))})")
                     self.taught[name] = pose.copy()
                     self.origins[name] = "journal"
@@ -892,11 +964,15 @@ class TeachSession:
         if restored:
             out.add(f"restored from {journal.path}: {' '.join(dict.fromkeys(restored))}")
         if replaced:
-            out.add(f"note: the journal replaces the cell's location{'s' if len(replaced) > 1 else ''} "
-                    f"{', '.join(replaced)}")
+            out.add(
+                f"note: the journal replaces the cell's location{'s' if len(replaced) > 1 else ''} "
+                f"{', '.join(replaced)}"
+            )
         if skipped:
-            out.add(f"{skipped} journal entr{'ies' if skipped != 1 else 'y'} skipped; "
-                    f"{journal.path} stays as it is until SAVE")
+            out.add(
+                f"{skipped} journal entr{'ies' if skipped != 1 else 'y'} skipped; "
+                f"{journal.path} stays as it is until SAVE"
+            )
 
     # ------------------------------------------------------------ Ctrl-C
 

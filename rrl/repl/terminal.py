@@ -15,8 +15,8 @@ from __future__ import annotations
 import os
 import re
 import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Callable, Iterable
 
 from prompt_toolkit import PromptSession
 from prompt_toolkit.completion import CompleteEvent, Completer, Completion, PathCompleter
@@ -43,17 +43,19 @@ LOCATION = "<location>"  # stands for the names of the known locations
 LABEL = "<label>"  # stands for the line numbers of the program
 COMPARISONS = {"=", "<>", "<", ">", "<=", ">="}
 
-STYLE = Style.from_dict({
-    "keyword": "bold ansiblue",
-    "command": "bold ansimagenta",
-    "number": "ansicyan",
-    "comment": "italic ansigreen",
-    "location": "ansiyellow",
-    "linenumber": "ansibrightblack",
-    "error": "underline ansired",
-    "bottom-toolbar": "noreverse",
-    "bottom-toolbar.text": "ansired",
-})
+STYLE = Style.from_dict(
+    {
+        "keyword": "bold ansiblue",
+        "command": "bold ansimagenta",
+        "number": "ansicyan",
+        "comment": "italic ansigreen",
+        "location": "ansiyellow",
+        "linenumber": "ansibrightblack",
+        "error": "underline ansired",
+        "bottom-toolbar": "noreverse",
+        "bottom-toolbar.text": "ansired",
+    }
+)
 
 _TOKEN = re.compile(r"\s+|[A-Za-z_][A-Za-z0-9_]*|[0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?|.")
 
@@ -87,7 +89,8 @@ class RRLLexer(Lexer):
         start, end = span.column - 1, max(span.end_column - 1, span.column)
         out: StyleAndTextTuples = []
         pos = 0
-        for style, piece in fragments:
+        for fragment in fragments:  # (style, text) or (style, text, mouse handler)
+            style, piece = fragment[0], fragment[1]
             for ch in piece:
                 out.append((f"{style} class:error" if start <= pos < end else style, ch))
                 pos += 1
@@ -108,7 +111,7 @@ class RRLLexer(Lexer):
             if t.isspace():
                 style = ""
             elif t == "*" and first_word:
-                out.append(("class:comment", text[token.start():]))
+                out.append(("class:comment", text[token.start() :]))
                 break
             elif first_word and upper in COMMANDS and not m:
                 style = "class:command"
@@ -186,10 +189,10 @@ class RRLCompleter(Completer):
     def get_completions(self, document: Document, complete_event: CompleteEvent) -> Iterable[Completion]:
         before = document.text_before_cursor
         numbered = re.match(r"[ \t]*[0-9]+[ \t]+", before)
-        body = before[numbered.end():] if numbered else before
+        body = before[numbered.end() :] if numbered else before
         file_command = re.match(r"[ \t]*(LOAD|SAVE)[ \t]+", body, re.IGNORECASE)
         if file_command and not numbered:
-            rest = body[file_command.end():]
+            rest = body[file_command.end() :]
             yield from self.paths.get_completions(Document(rest, len(rest)), complete_event)
             return
         words = body.split()
@@ -227,8 +230,10 @@ class RRLValidator(Validator):
             return
         _, diag = problem
         column = diag.span.column if diag.span is not None else 1
-        raise ValidationError(cursor_position=min(column - 1, len(document.text)),
-                              message=f"column {column}: {diag.severity}: {diag.message}")
+        raise ValidationError(
+            cursor_position=min(column - 1, len(document.text)),
+            message=f"column {column}: {diag.severity}: {diag.message}",
+        )
 
 
 def error_message(session: TeachSession, text: str) -> str:
@@ -240,8 +245,9 @@ def error_message(session: TeachSession, text: str) -> str:
     return ""
 
 
-def make_prompt(session: TeachSession, *, input: Input | None = None, output: PTOutput | None = None,
-                history: History | None = None) -> PromptSession[str]:
+def make_prompt(
+    session: TeachSession, *, input: Input | None = None, output: PTOutput | None = None, history: History | None = None
+) -> PromptSession[str]:
     prompt: PromptSession[str]
 
     def toolbar() -> str:

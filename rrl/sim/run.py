@@ -8,13 +8,14 @@ both ``rrl run`` and the teach session's RUN print.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
-from rrl.cell import Cell, cell_for_program, load_cell
+from rrl.cell import Cell, Override, cell_for_program, load_cell
 from rrl.errors import RobotFault, Source, SourceError, UsageError
 from rrl.files import replacing
 from rrl.lang import ast, check_in_cell, read_source
@@ -85,7 +86,7 @@ def execute(program: ast.Program, source: Source, interpreter: Interpreter) -> R
     )
 
 
-Overrides = Mapping[str, Any] | Iterable[str] | None
+Overrides = Mapping[str, Any] | Iterable[Override] | None
 
 
 def _cell(cell: Cell | str | Path | None, overrides: Overrides, program: Path | None) -> Cell:
@@ -170,8 +171,7 @@ def write_log_csv(result: RunResult, path: str | Path) -> None:
     formats = {"t": "{:.4f}", "line": "{:.0f}", "contact": "{:.0f}"}
     cols = [result.log[name] for name in LOG_COLUMNS]
     fmt = [formats.get(name, "{:.4f}") for name in LOG_COLUMNS]
-    with replacing(Path(path), "log", suffix=".csv.tmp") as tmp:
-        with open(tmp, "w", encoding="utf-8", newline="\n") as out:
-            out.write(",".join(LOG_COLUMNS) + "\n")
-            for row in zip(*cols):
-                out.write(",".join(f.format(v) for f, v in zip(fmt, row)) + "\n")
+    with replacing(Path(path), "log", suffix=".csv.tmp") as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as out:
+        out.write(",".join(LOG_COLUMNS) + "\n")
+        for row in zip(*cols, strict=True):
+            out.write(",".join(f.format(v) for f, v in zip(fmt, row, strict=True)) + "\n")

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from rrl.errors import EXIT_FAULT, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
 from rrl.files import PLOT_FORMATS, OutputTarget, distinct_targets, output_target, replacing
@@ -25,14 +26,17 @@ if TYPE_CHECKING:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="the RRL program to run")
-    parser.add_argument("--cell", metavar="CELL", help="cell file (default: FILE's .cell.toml beside it, else the built-in cell)")
+    parser.add_argument(
+        "--cell", metavar="CELL", help="cell file (default: FILE's .cell.toml beside it, else the built-in cell)"
+    )
     parser.add_argument(
         "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
         help="override a cell key, e.g. --set workpiece.stiffness=4 (repeatable)",
     )  # fmt: skip
     parser.add_argument("--log", metavar="OUT.csv", help="write one row per 10 ms force-loop sample (CSV)")
-    parser.add_argument("--plot", metavar="OUT.png",
-                        help="draw normal force and wrist torques against time (.png, .pdf or .svg)")
+    parser.add_argument(
+        "--plot", metavar="OUT.png", help="draw normal force and wrist torques against time (.png, .pdf or .svg)"
+    )
     parser.add_argument("--quiet", action="store_true", help="print no trace, only the summary and faults")
 
 
@@ -84,14 +88,13 @@ def check_targets(args: argparse.Namespace) -> tuple[OutputTarget | None, Output
     if args.log is not None:
         log = output_target(args.log, "--log", "log", protected=protected, example="out.csv")
     if args.plot is not None:
-        plot = output_target(args.plot, "--plot", "plot", formats=PLOT_FORMATS, protected=protected,
-                             example="out.png")
+        plot = output_target(args.plot, "--plot", "plot", formats=PLOT_FORMATS, protected=protected, example="out.png")
     if log is not None and plot is not None:
         distinct_targets([(log, "--log"), (plot, "--plot")])
     return log, plot
 
 
-def write_plot(result: "RunResult", target: OutputTarget) -> None:
+def write_plot(result: RunResult, target: OutputTarget) -> None:
     """The Fig. 9 plot to ``target``, atomically, in the format its extension names."""
     from rrl.sim.plot import forces_figure, plot_forces
 
@@ -141,8 +144,8 @@ def run(args: argparse.Namespace) -> int:
     trace.flush()
     for fault in result.faults:
         print(render(fault), file=sys.stderr)
-    for error in not_written:
-        print(render(error), file=sys.stderr)
+    for unwritten in not_written:
+        print(render(unwritten), file=sys.stderr)
     if trace.error is not None:
         raise trace.error
     if result.faults:
