@@ -5,8 +5,8 @@ the seconds of 10**7 iterations of ``total += i``; a time divided by it carries 
 machine to machine):
 
 - start-up: the wall time of ``rrl check programs/deburr.rrl`` as a new process (the
-  best of ``--repeat``), with the parser tables loaded from the cache and, with
-  ``RRL_PARSER_CACHE=off``, built from the grammar;
+  best of ``--repeat``), with the parser tables loaded from the cache and built from
+  the grammar (removed from the cache before each run);
 - ``rrl.lang.parse`` of programs/deburr.rrl (15 lines), per call;
 - throughput: ``parse`` and ``parse`` + ``check`` of a generated program of ``--lines``
   lines with a realistic mix of statements (motions, force control, I/O, comments,
@@ -29,6 +29,7 @@ import os
 import random
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -104,12 +105,21 @@ def best(fn: Callable[[], object], repeat: int) -> float:
 def startup_s(repeat: int, cache: bool) -> float:
     """Wall time of ``rrl check programs/deburr.rrl`` in a new process (best of repeat)."""
     env = dict(os.environ)
+    own = tempfile.TemporaryDirectory()
     if not cache:
-        env["RRL_PARSER_CACHE"] = "off"
+        env["RRL_PARSER_CACHE"] = "off"  # a checkout from before rrl.cache
+        env["RRL_CACHE"] = own.name  # rrl.cache: the other caches kept, the parser tables removed per run
     code = _TREE_SETUP.format(tree=_TREE) + "from rrl.cli import main\nsys.exit(main(sys.argv[1:]))\n"
     command = [sys.executable, "-c", code, "check", str(DEBURR)]
-    subprocess.run(command, env=env, check=True)  # writes the cache when it is on
-    return best(lambda: subprocess.run(command, env=env, check=True), repeat)
+    subprocess.run(command, env=env, check=True)  # writes the cache
+
+    def once() -> None:
+        for tables in Path(own.name).glob("parser-*"):
+            tables.unlink()
+        subprocess.run(command, env=env, check=True)
+
+    with own:
+        return best(once, repeat)
 
 
 def main() -> None:

@@ -6,13 +6,14 @@ Prints the best of ``--repeat`` wall times, each command in a fresh Python proce
   without (the arm is Pinocchio's);
 - ``rrl run`` of a one-line program (``HOME``), its trace to a pipe;
 - ``rrl check programs/deburr.rrl``;
-- the same ``rrl run`` with an empty start-up cache (``RRL_DESIGN_CACHE`` a new
-  directory each time: the design and the servo's step maps computed, scipy.linalg
-  imported), what the first run after an installation or an upgrade costs;
+- the same ``rrl run`` with an empty cache (``RRL_CACHE`` a new directory each time:
+  the parser tables built, the design, the servo's step maps and the workpiece's
+  profile table computed, scipy's signal, optimize, linalg and interpolate imported),
+  what the first run after an installation or an upgrade costs;
 
 and the ratio of each to the floor (issue 11, item 7: a whole ``rrl run`` of one line
-within 2.5 times the floor). The parser tables come from the user's cache (one run
-before the timed ones writes it); the machine reference of benchmarks/machine.py is
+within 2.5 times the floor). The other runs take everything from the user's cache (rrl.cache;
+one run before the timed ones writes it); the machine reference of benchmarks/machine.py is
 printed beside the figures, because this shared machine's speed drifts.
 
     python benchmarks/bench_startup.py [--repeat R] [--tree DIR]
@@ -52,12 +53,15 @@ _HEAVY = ("scipy", "matplotlib")
 
 def best_s(command: list[str], repeat: int, cold_cache_in: Path | None = None) -> float:
     """The shortest wall time of ``repeat`` runs of ``command`` (its output discarded);
-    with ``cold_cache_in``, each run gets a new, empty start-up cache directory there."""
+    with ``cold_cache_in``, each run gets a new, empty cache directory there (named by
+    ``RRL_CACHE`` and by the per-cache variables of checkouts before rrl.cache, so that
+    ``--tree`` of one of those measures the same empty cache)."""
     best = float("inf")
     for n in range(repeat):
         env = None
         if cold_cache_in is not None:
-            env = dict(os.environ, RRL_DESIGN_CACHE=str(cold_cache_in / f"cache{n}"))
+            empty = str(cold_cache_in / f"cache{n}")
+            env = dict(os.environ, RRL_CACHE=empty, RRL_DESIGN_CACHE=empty, RRL_PARSER_CACHE=empty)
         start = time.perf_counter()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=env)
         best = min(best, time.perf_counter() - start)
@@ -93,7 +97,7 @@ def main() -> int:
         home.write_text("HOME\n", encoding="utf-8")
         run = rrl_command(args.tree, "run", str(home))
         check = rrl_command(args.tree, "check", str(DEBURR))
-        subprocess.run(run, check=True, stdout=subprocess.DEVNULL)  # writes the parser cache
+        subprocess.run(run, check=True, stdout=subprocess.DEVNULL)  # fills the user's cache
         reference = reference_s()
         floor = best_s([sys.executable, "-c", "import numpy, pinocchio"], args.repeat)
         run_s = best_s(run, args.repeat)
@@ -104,7 +108,7 @@ def main() -> int:
         print(f"import numpy, pinocchio      {floor:7.3f} s  best of {args.repeat}")
         print(f"rrl run (HOME, one line)     {run_s:7.3f} s  {run_s / floor:5.2f} x the imports")
         print(f"rrl check programs/deburr.rrl{check_s:7.3f} s  {check_s / floor:5.2f} x the imports")
-        print(f"rrl run, empty start-up cache{cold_s:7.3f} s  {cold_s / floor:5.2f} x the imports")
+        print(f"rrl run, empty cache         {cold_s:7.3f} s  {cold_s / floor:5.2f} x the imports")
         if args.imports:
             names = heavy_imports(args.tree, "run", str(home))
             tops = sorted({name for name in names if name.count(".") <= 1})

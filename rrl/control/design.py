@@ -222,7 +222,7 @@ def open_loop_polys(
     filter_pole_rad_s: float | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) in z, descending powers, of the open loop per unit loop gain: what
-    :func:`open_loop` wraps in a dlti, without scipy.signal. Arguments as there."""
+    :func:`open_loop` wraps in a dlti (which needs scipy.signal). Arguments as there."""
     d = _default_delay(model, delay_samples)
     _check(model, pi_zero, d, sample_s)
     if model == "paper":
