@@ -274,8 +274,9 @@ def run_radau(plan, gain) -> np.ndarray:
 
         crossing.terminal = True
         while True:
-            sol = solve_ivp(rhs, (t0, t1), x, method="Radau", rtol=1e-10, atol=atol, args=(u,),
-                            events=crossing, jac=None)
+            sol = solve_ivp(
+                rhs, (t0, t1), x, method="Radau", rtol=1e-10, atol=atol, args=(u,), events=crossing, jac=None
+            )
             x = sol.y[:, -1]
             if sol.status == 1 and sol.t[-1] < t1 - 1e-15:  # crossed q_c: restart there
                 t0 = sol.t[-1]
@@ -313,8 +314,10 @@ def main() -> int:
     plan = events(args.seconds)
     ref, t_ref = timed(run_radau, plan, gain, repeat=1)
     final = ref[-1]
-    print(f"single joint, K_se = {K_SE:g} N/rad at r = {LEVER_M} m, F_d = {F_DESIRED:g} N, "
-          f"K_f = {gain:.6f} rad/N, {args.seconds:g} s simulated, {len(plan)} steps")
+    print(
+        f"single joint, K_se = {K_SE:g} N/rad at r = {LEVER_M} m, F_d = {F_DESIRED:g} N, "
+        f"K_f = {gain:.6f} rad/N, {args.seconds:g} s simulated, {len(plan)} steps"
+    )
     print(f"final force {final:.4f} N (radau); force compared at the {len(ref)} force-loop samples")
     print()
     print(f"{'method':<10}{'wall s':>10}{'x real time':>13}{'vs radau':>10}{'max |dF| % final':>18}")
@@ -325,8 +328,10 @@ def main() -> int:
         diff = np.max(np.abs(res - ref)) / abs(final) * 100.0
         print(f"{name:<10}{t:>10.4f}{args.seconds / t:>13.1f}{t_ref / t:>10.1f}{diff:>18.2e}")
     reference = 0.5 * (before + reference_s())
-    print(f"machine reference (benchmarks/machine.py) around these runs: {reference:.3f} s; the simulator's "
-          f"path gives 1000x real time up to a reference of {reference * args.seconds / (1000.0 * t):.2f} s")
+    print(
+        f"machine reference (benchmarks/machine.py) around these runs: {reference:.3f} s; the simulator's "
+        f"path gives 1000x real time up to a reference of {reference * args.seconds / (1000.0 * t):.2f} s"
+    )
     print()
     setup = []
     for name, build in (("contact", contact_stepper), ("frame", frame_stepper), ("simulator", simulator_frames)):
@@ -338,8 +343,10 @@ def main() -> int:
         setup.append(f"{name} {(time.perf_counter() - start) * 1e3:.2f} ms")
     print("set-up, once, not in the times above (the controller builds its maps at start-up): " + ", ".join(setup))
     us = bench_advance() * 1e6
-    print(f"JointServos.advance, 6 joints: {us:.2f} us per call "
-          f"(~700 calls per simulated second: {700 * us / 1e3:.2f} ms)")
+    print(
+        f"JointServos.advance, 6 joints: {us:.2f} us per call "
+        f"(~700 calls per simulated second: {700 * us / 1e3:.2f} ms)"
+    )
     return 0
 
 

@@ -83,12 +83,24 @@ def program(lines: int, seed: int = 1, pad: int = 0) -> str:
     rng = random.Random(seed)
     weights = [w for w, _ in MIX]
     templates = [t for _, t in MIX]
-    out = ["MAXSP = 1000 40", "TCP 1 = 0 350 0 0 0 0", "POINT 1 = 600 0 300 -90 0 0", "N = 0", "BACK = 10",
-           "CALIBRATE FS", "FSEL 0 1 0 0 2 3", "10 HOME"]
+    out = [
+        "MAXSP = 1000 40",
+        "TCP 1 = 0 350 0 0 0 0",
+        "POINT 1 = 600 0 300 -90 0 0",
+        "N = 0",
+        "BACK = 10",
+        "CALIBRATE FS",
+        "FSEL 0 1 0 0 2 3",
+        "10 HOME",
+    ]
     for n in range(len(out), lines):
         t = rng.choices(templates, weights)[0]
-        text = t.format(n=n, v=rng.randint(1, 9), l=rng.choice(["1", "P" + str(max(n - 50, 0)), "1"]),
-                        s=rng.choice(["1", "-1", "2", "-2"]))
+        text = t.format(
+            n=n,
+            v=rng.randint(1, 9),
+            l=rng.choice(["1", "P" + str(max(n - 50, 0)), "1"]),
+            s=rng.choice(["1", "-1", "2", "-2"]),
+        )
         out.append(f"{n + 100} {text}" if n % 10 == 0 and text else text)
     return "\n".join(line.ljust(pad) for line in out[:lines]) + "\n"
 

@@ -53,8 +53,12 @@ def process_rtf(repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "rrl", "run", str(PROGRAM), "--quiet"], check=True,
-                       stdout=subprocess.DEVNULL, cwd=ROOT)
+        subprocess.run(
+            [sys.executable, "-m", "rrl", "run", str(PROGRAM), "--quiet"],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            cwd=ROOT,
+        )
         best = min(best, time.perf_counter() - start)
     return best
 
@@ -75,9 +79,14 @@ def main() -> None:
     (_, fine_s), fine_ref = around_reference(lambda: loop_rtf(["controller.fine_contact=true"], args.repeat))
     process_s, process_ref = around_reference(lambda: process_rtf(args.repeat))
     print(f"deburring run: {robot_s:.2f} s of robot time")
-    print(f"{'what':<10} {'wall s':>8} {'x real time':>12} {'reference s':>12} {'references':>11} {'50x holds up to':>16}")
-    for name, wall, reference in (("loop", loop_s, loop_ref), ("loop-fine", fine_s, fine_ref),
-                                  ("process", process_s, process_ref)):
+    print(
+        f"{'what':<10} {'wall s':>8} {'x real time':>12} {'reference s':>12} {'references':>11} {'50x holds up to':>16}"
+    )
+    for name, wall, reference in (
+        ("loop", loop_s, loop_ref),
+        ("loop-fine", fine_s, fine_ref),
+        ("process", process_s, process_ref),
+    ):
         ratio = wall / reference
         holds = f"{robot_s / (50.0 * ratio):14.2f} s" if name == "loop" else f"{'-':>16}"  # the target's figure
         print(f"{name:<10} {wall:8.3f} {robot_s / wall:12.1f} {reference:12.3f} {ratio:11.3f} {holds}")

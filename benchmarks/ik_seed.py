@@ -42,8 +42,10 @@ def main() -> None:
     arm.ik_step = recording_ik_step  # type: ignore[method-assign]
     Interpreter(controller).run_program(program)
     limit = math.sqrt(kinematics._IK_STEP_SMALL_STEP_SQ)
-    print(f"{len(predicted)} fast solves from a predicted seed; one Newton step is accepted unchecked "
-          f"below |dq| = {limit:.2e} rad")
+    print(
+        f"{len(predicted)} fast solves from a predicted seed; one Newton step is accepted unchecked "
+        f"below |dq| = {limit:.2e} rad"
+    )
     print(f"{'seed':<10} {'median |q - seed|':>18} {'90 %':>10} {'below the limit':>16}")
     for name, d in (("predicted", np.array(predicted)), ("plain", np.array(plain))):
         print(f"{name:<10} {np.median(d):18.2e} {np.percentile(d, 90):10.2e} {np.mean(d < limit):15.1%}")

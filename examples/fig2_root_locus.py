@@ -35,7 +35,9 @@ def main() -> None:
         ("paper's printed G(z), PI zero 0.997", dict(model="paper", pi_zero=PAPER_PI_ZERO)),
     ]
     print("Fig. 2: force loop of joint 3 at 1 N/mm (K_se = 350 N/rad), dominant damping 0.5")
-    print(f"{'model':<40} {'critical L':>11} {'zeta=0.5 L':>11} {'ratio':>6} {'critical rad/N':>15} {'zeta=0.5 rad/N':>15}")
+    print(
+        f"{'model':<40} {'critical L':>11} {'zeta=0.5 L':>11} {'ratio':>6} {'critical rad/N':>15} {'zeta=0.5 rad/N':>15}"
+    )
     designs = []
     for name, kw in cases:
         d = design_force_loop(1.0, 0.5, **kw)
@@ -47,11 +49,15 @@ def main() -> None:
             rad = f"{'(printed units)':>15} {'':>15}"
         print(f"{name:<40} {d.critical_loop_gain:11.4f} {d.design_loop_gain:11.4f} {ratio:6.3f} {rad}")
     ratio_paper = PAPER_DESIGN_RAD_PER_N / PAPER_CRITICAL_RAD_PER_N
-    print(f"{'paper, text (Fig. 2)':<40} {PAPER_CRITICAL_RAD_PER_N * 350:11.1f} {PAPER_DESIGN_RAD_PER_N * 350:11.1f} "
-          f"{ratio_paper:6.3f} {PAPER_CRITICAL_RAD_PER_N:15.5f} {PAPER_DESIGN_RAD_PER_N:15.5f}")
+    print(
+        f"{'paper, text (Fig. 2)':<40} {PAPER_CRITICAL_RAD_PER_N * 350:11.1f} {PAPER_DESIGN_RAD_PER_N * 350:11.1f} "
+        f"{ratio_paper:6.3f} {PAPER_CRITICAL_RAD_PER_N:15.5f} {PAPER_DESIGN_RAD_PER_N:15.5f}"
+    )
     phys = designs[0][2]
-    print(f"paper's gains / ours (PI zero 0.997): critical {PAPER_CRITICAL_RAD_PER_N / phys.critical_gain_rad_per_n:.1f}x, "
-          f"design {PAPER_DESIGN_RAD_PER_N / phys.design_gain_rad_per_n:.1f}x")
+    print(
+        f"paper's gains / ours (PI zero 0.997): critical {PAPER_CRITICAL_RAD_PER_N / phys.critical_gain_rad_per_n:.1f}x, "
+        f"design {PAPER_DESIGN_RAD_PER_N / phys.design_gain_rad_per_n:.1f}x"
+    )
 
     n_gains = 150 if fast else 800
     fig = Figure(figsize=(15, 5))

@@ -35,28 +35,44 @@ def main() -> None:
     gsettle = gain_settle_s(rows_a, target_gain)
     gsettle15 = gain_settle_s(rows_a, target_gain, band=0.15)
     print(f"Fig. 5: tuned for 1 N/mm, pressing {PRESS_FORCE_N:g} N on {STIFFNESS:g} N/mm for {duration:g} s")
-    print(f"  non-adaptive: contact lost {fixed.liftoffs} times after the first contact; "
-          f"force {fixed.force[fixed.t >= fixed.contact_s].min():.1f} to {fixed.force.max():.1f} N; "
-          f"settled: {'no' if fixed.settle_s is None else f'{fixed.settle_s:.2f} s'}")
-    print(f"  adaptive: within 5 % of {PRESS_FORCE_N:g} N from {adapt.settle_s:.2f} s after contact on "
-          f"(target <= 1 s, and staying there: {'yes' if adapt.settle_s is not None else 'no'})")
-    print(f"  adaptive: overshoot {100 * adapt.overshoot:.1f} % (target < 25 %); contact lost after settling: "
-          f"{adapt.liftoffs_after_settle}")
-    print(f"  adaptive: gain {adapt.kf_final:.4f} mm/N at the end, designer for {STIFFNESS:g} N/mm "
-          f"{target_gain:.4f} mm/N: {100 * gain_err:+.1f} % (target within 15 %); "
-          f"within 15 % from {gsettle15 if gsettle15 is None else round(gsettle15, 2)} s, "
-          f"within 5 % {'never for good' if gsettle is None else f'from {gsettle:.2f} s'}")
+    print(
+        f"  non-adaptive: contact lost {fixed.liftoffs} times after the first contact; "
+        f"force {fixed.force[fixed.t >= fixed.contact_s].min():.1f} to {fixed.force.max():.1f} N; "
+        f"settled: {'no' if fixed.settle_s is None else f'{fixed.settle_s:.2f} s'}"
+    )
+    print(
+        f"  adaptive: within 5 % of {PRESS_FORCE_N:g} N from {adapt.settle_s:.2f} s after contact on "
+        f"(target <= 1 s, and staying there: {'yes' if adapt.settle_s is not None else 'no'})"
+    )
+    print(
+        f"  adaptive: overshoot {100 * adapt.overshoot:.1f} % (target < 25 %); contact lost after settling: "
+        f"{adapt.liftoffs_after_settle}"
+    )
+    print(
+        f"  adaptive: gain {adapt.kf_final:.4f} mm/N at the end, designer for {STIFFNESS:g} N/mm "
+        f"{target_gain:.4f} mm/N: {100 * gain_err:+.1f} % (target within 15 %); "
+        f"within 15 % from {gsettle15 if gsettle15 is None else round(gsettle15, 2)} s, "
+        f"within 5 % {'never for good' if gsettle is None else f'from {gsettle:.2f} s'}"
+    )
 
     fig = Figure(figsize=(10.5, 8))
     axes = fig.subplots(3, 1, sharex=True)
-    for adaptive, style, label in ((False, "tab:red", "fixed gain (designed for 1 N/mm)"), (True, "tab:blue", "adaptive")):
+    for adaptive, style, label in (
+        (False, "tab:red", "fixed gain (designed for 1 N/mm)"),
+        (True, "tab:blue", "adaptive"),
+    ):
         rows, m = runs[adaptive]
         t = rows["t"] - m.contact_s
         axes[0].plot(t, rows["f_contact"], color=style, lw=1.2, label=label)
         axes[1].plot(t, rows["kf_y"], color=style, lw=1.2, label=label)
         axes[2].plot(t, rows["z"] - rows["z"][0], color=style, lw=1.0, label=label)
-    axes[0].axhspan((1 - BAND) * PRESS_FORCE_N, (1 + BAND) * PRESS_FORCE_N, color="0.85", zorder=0,
-                    label=f"desired ± {100 * BAND:g} %")
+    axes[0].axhspan(
+        (1 - BAND) * PRESS_FORCE_N,
+        (1 + BAND) * PRESS_FORCE_N,
+        color="0.85",
+        zorder=0,
+        label=f"desired ± {100 * BAND:g} %",
+    )
     axes[0].set_ylabel("contact force (N)")
     axes[1].axhline(target_gain, color="k", ls="--", lw=0.8, label=f"designer, {STIFFNESS:g} N/mm")
     axes[1].set_yscale("log")

@@ -18,7 +18,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rrl.reproduce import (
-    BAND, PRESS_FORCE_N, designer_gain_mm_per_n, fast_mode, oscillation_after_contact, output_dir, press,
+    BAND,
+    PRESS_FORCE_N,
+    designer_gain_mm_per_n,
+    fast_mode,
+    oscillation_after_contact,
+    output_dir,
+    press,
 )
 from rrl.sim.plot import save_png
 
@@ -31,21 +37,32 @@ def main() -> None:
     fast = fast_mode()
     out = output_dir()
     duration = 0.8 if fast else 2.0
-    cases = [("linear joints", 0.0, 0.0), (f"friction {FRICTION_NM:g} Nm + backlash {BACKLASH_DEG:g} deg", FRICTION_NM, BACKLASH_DEG)]
+    cases = [
+        ("linear joints", 0.0, 0.0),
+        (f"friction {FRICTION_NM:g} Nm + backlash {BACKLASH_DEG:g} deg", FRICTION_NM, BACKLASH_DEG),
+    ]
     if not fast:
-        cases += [(f"friction {FRICTION_NM:g} Nm only", FRICTION_NM, 0.0), (f"backlash {BACKLASH_DEG:g} deg only", 0.0, BACKLASH_DEG),
-                  ("friction 50 Nm + backlash 0.5 deg", 50.0, 0.5)]
+        cases += [
+            (f"friction {FRICTION_NM:g} Nm only", FRICTION_NM, 0.0),
+            (f"backlash {BACKLASH_DEG:g} deg only", 0.0, BACKLASH_DEG),
+            ("friction 50 Nm + backlash 0.5 deg", 50.0, 0.5),
+        ]
     target = designer_gain_mm_per_n(STIFFNESS)
     print(f"Fig. 6: adaptive press, {PRESS_FORCE_N:g} N on {STIFFNESS:g} N/mm (design 1 N/mm), {duration:g} s")
-    print(f"{'joints':<40} {'ringing p-p (N)':>15} {'overshoot':>9} {'settle (s)':>10} {'lift-offs':>9} {'K_f / designer':>14}")
+    print(
+        f"{'joints':<40} {'ringing p-p (N)':>15} {'overshoot':>9} {'settle (s)':>10} {'lift-offs':>9} {'K_f / designer':>14}"
+    )
     runs = []
     for name, fr, bl in cases:
-        result, rows, m = press(STIFFNESS, True, duration_s=duration,
-                                overrides={"joints.coulomb_friction": fr, "joints.backlash": bl})
+        result, rows, m = press(
+            STIFFNESS, True, duration_s=duration, overrides={"joints.coulomb_friction": fr, "joints.backlash": bl}
+        )
         ring = oscillation_after_contact(rows)
         settle = "never" if m.settle_s is None else f"{m.settle_s:.2f}"
         faults = " ".join(f.code for f in result.faults)
-        print(f"{name:<40} {ring:15.1f} {100 * m.overshoot:8.1f}% {settle:>10} {m.liftoffs:9d} {m.kf_final / target:14.3f} {faults}")
+        print(
+            f"{name:<40} {ring:15.1f} {100 * m.overshoot:8.1f}% {settle:>10} {m.liftoffs:9d} {m.kf_final / target:14.3f} {faults}"
+        )
         runs.append((name, rows, m))
 
     fig = figure(runs, target, duration)
@@ -76,13 +93,25 @@ def figure(runs, target: float, duration: float) -> "Figure":
         t = rows["t"] - m.contact_s
         # markers staggered in time so that coinciding curves still show each marker;
         # the first curves drawn widest, so a later one on top leaves their edges visible
-        kw = dict(color=style["color"], ls=style["ls"], lw=2.4 - 0.35 * k, marker=style["marker"],
-                  markevery=(2 + 2 * k, 10), ms=5, label=name)
+        kw = dict(
+            color=style["color"],
+            ls=style["ls"],
+            lw=2.4 - 0.35 * k,
+            marker=style["marker"],
+            markevery=(2 + 2 * k, 10),
+            ms=5,
+            label=name,
+        )
         axes[0].plot(t, rows["f_contact"], **kw)
         axes[1].plot(t, rows["f_contact"] - np.interp(t, t_lin, f_lin), gid="difference", **kw)
         axes[2].plot(t, rows["kf_y"], **{**kw, "label": "_" + name})
-    axes[0].axhspan((1 - BAND) * PRESS_FORCE_N, (1 + BAND) * PRESS_FORCE_N, color="0.88", zorder=0,
-                    label=f"desired ± {100 * BAND:g} %")
+    axes[0].axhspan(
+        (1 - BAND) * PRESS_FORCE_N,
+        (1 + BAND) * PRESS_FORCE_N,
+        color="0.88",
+        zorder=0,
+        label=f"desired ± {100 * BAND:g} %",
+    )
     axes[0].set_ylabel("contact force (N)")
     axes[1].axhline(0.0, color="k", lw=0.6)
     axes[1].set_ylabel("force minus the\nlinear joints' (N)")

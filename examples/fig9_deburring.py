@@ -35,22 +35,32 @@ def main() -> None:
     slope, corr, span = shape_tracking(rows, settled)
     speed = np.polyfit(rows["t"][after], rows["x"][after], 1)[0]
     print("Fig. 9: deburring, programs/deburr.rrl on the built-in cell (1 N/mm)")
-    print(f"  FTRACK {summary.end_s - summary.start_s:.2f} s, settled {settled - summary.start_s:.2f} s after its start; "
-          f"contact lost after settling: {int(np.count_nonzero(np.diff(rows['contact'][after]) < 0))}")
+    print(
+        f"  FTRACK {summary.end_s - summary.start_s:.2f} s, settled {settled - summary.start_s:.2f} s after its start; "
+        f"contact lost after settling: {int(np.count_nonzero(np.diff(rows['contact'][after]) < 0))}"
+    )
     for d in summary.directions:
-        print(f"  {d.direction:<5} desired {d.desired:6.1f} {d.unit:<2}  mean {d.mean:8.3f}  rms error {d.rms_error:.3f} {d.unit} (sensor)")
+        print(
+            f"  {d.direction:<5} desired {d.desired:6.1f} {d.unit:<2}  mean {d.mean:8.3f}  rms error {d.rms_error:.3f} {d.unit} (sensor)"
+        )
     f = rows["f_contact"][after]
-    print(f"  true normal force after settling: mean {f.mean():.2f} N, rms error {np.sqrt(np.mean((f - DEBURR_FORCE_N) ** 2)):.2f} N, "
-          f"{100 * np.mean(np.abs(f - DEBURR_FORCE_N) <= BAND * DEBURR_FORCE_N):.1f} % of samples within {100 * BAND:g} %")
+    print(
+        f"  true normal force after settling: mean {f.mean():.2f} N, rms error {np.sqrt(np.mean((f - DEBURR_FORCE_N) ** 2)):.2f} N, "
+        f"{100 * np.mean(np.abs(f - DEBURR_FORCE_N) <= BAND * DEBURR_FORCE_N):.1f} % of samples within {100 * BAND:g} %"
+    )
     print(f"  speed along the workpiece {speed:.2f} mm/s (programmed 10)")
-    print(f"  shape change: surface under the tool spans {span:.2f} mm; TCP height follows it with slope {slope:.3f} "
-          f"(1 = 1:1), correlation {corr:.3f}")
+    print(
+        f"  shape change: surface under the tool spans {span:.2f} mm; TCP height follows it with slope {slope:.3f} "
+        f"(1 = 1:1), correlation {corr:.3f}"
+    )
 
     tcp, surface = heights_in_workpiece(result)
     held = (result.log["line"] == DEBURR_FTRACK_LINE) & (result.log["t"] >= settled)
     over = tcp[held] - surface[held]
-    print(f"  TCP height over the surface under the tool face after settling: mean {over.mean():.1f} mm, "
-          f"std {over.std():.2f} mm (the contact's compression, {DEBURR_FORCE_N:g} N / 1 N/mm = {DEBURR_FORCE_N:g} mm)")
+    print(
+        f"  TCP height over the surface under the tool face after settling: mean {over.mean():.1f} mm, "
+        f"std {over.std():.2f} mm (the contact's compression, {DEBURR_FORCE_N:g} N / 1 N/mm = {DEBURR_FORCE_N:g} mm)"
+    )
 
     fig = figure(result, rows, settled)
     path = out / "fig9_deburring.png"
@@ -74,8 +84,14 @@ def figure(result, rows, settled_abs_s: float) -> "Figure":
 
     fig = Figure(figsize=(9, 9.5))
     axes = fig.subplots(4, 1, sharex=True)
-    axes[0].axhspan((1 - BAND) * DEBURR_FORCE_N, (1 + BAND) * DEBURR_FORCE_N, color="tab:green", alpha=0.18, lw=0,
-                    label=f"desired {DEBURR_FORCE_N:g} N ± {100 * BAND:g} %")
+    axes[0].axhspan(
+        (1 - BAND) * DEBURR_FORCE_N,
+        (1 + BAND) * DEBURR_FORCE_N,
+        color="tab:green",
+        alpha=0.18,
+        lw=0,
+        label=f"desired {DEBURR_FORCE_N:g} N ± {100 * BAND:g} %",
+    )
     axes[0].plot(t, rows["fy"], lw=0.8, label="sensor fy")
     axes[0].plot(t, rows["f_contact"], lw=0.8, color="k", alpha=0.6, label="true contact force")
     axes[0].set_ylabel("normal force (N)")
@@ -84,8 +100,13 @@ def figure(result, rows, settled_abs_s: float) -> "Figure":
     axes[1].set_ylabel("torque mx (Nm)")
     axes[2].plot(t, rows["mz"], lw=0.8)
     axes[2].set_ylabel("torque mz (Nm)")
-    axes[3].plot(t[after], tcp[after] - over, lw=0.8, color="tab:blue",
-                 label=f"TCP, raised by its mean compression {-over:.1f} mm")
+    axes[3].plot(
+        t[after],
+        tcp[after] - over,
+        lw=0.8,
+        color="tab:blue",
+        label=f"TCP, raised by its mean compression {-over:.1f} mm",
+    )
     axes[3].plot(t[after], surface[after], lw=1.5, color="k", label="surface under the tool face")
     both = np.r_[tcp[after] - over, surface[after]]
     pad = 0.1 * np.ptp(both)
@@ -98,8 +119,10 @@ def figure(result, rows, settled_abs_s: float) -> "Figure":
         if t_change is not None:
             ax.axvspan(*t_change, color="0.9", zorder=0)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Deburring (Figs. 8, 9): shape change at workpiece x = {PAPER_CHANGE_X_MM[0]:g} to "
-                 f"{PAPER_CHANGE_X_MM[1]:g} mm (shaded); height from settling on")
+    fig.suptitle(
+        f"Deburring (Figs. 8, 9): shape change at workpiece x = {PAPER_CHANGE_X_MM[0]:g} to "
+        f"{PAPER_CHANGE_X_MM[1]:g} mm (shaded); height from settling on"
+    )
     fig.tight_layout()
     return fig
 

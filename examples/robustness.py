@@ -27,7 +27,17 @@ from matplotlib.figure import Figure
 import rrl
 from rrl.cell import default_cell
 from rrl.control.design import design_force_loop
-from rrl.reproduce import DEBURR_FORCE_N, PRESS_FORCE_N, deburr, designer_gain_mm_per_n, fast_mode, force_metrics, ftrack_rows, output_dir, press
+from rrl.reproduce import (
+    DEBURR_FORCE_N,
+    PRESS_FORCE_N,
+    deburr,
+    designer_gain_mm_per_n,
+    fast_mode,
+    force_metrics,
+    ftrack_rows,
+    output_dir,
+    press,
+)
 from rrl.sim.plot import save_png
 
 CONTOUR_LINE = 9  # FTRACK of programs/stiff_contour.rrl
@@ -48,8 +58,10 @@ def verdict(m) -> str:
 def table(kind: str, stiffnesses, noises, duration: float, fast: bool) -> None:
     desired = PRESS_FORCE_N if kind == "press" else DEBURR_FORCE_N
     print(f"\n{kind}, adaptive, desired {desired:g} N")
-    print(f"{'N/mm':>5} {'noise':>5} {'settle mean (s)':>15} {'settle sample (s)':>17} {'lift-offs':>9} {'rms (N)':>7} "
-          f"{'overshoot':>9} {'K_f/designer':>12}  verdict")
+    print(
+        f"{'N/mm':>5} {'noise':>5} {'settle mean (s)':>15} {'settle sample (s)':>17} {'lift-offs':>9} {'rms (N)':>7} "
+        f"{'overshoot':>9} {'K_f/designer':>12}  verdict"
+    )
     for k in stiffnesses:
         for noise in noises:
             over = {"sensor.noise": noise}
@@ -60,17 +72,22 @@ def table(kind: str, stiffnesses, noises, duration: float, fast: bool) -> None:
                     over["signals.input"] = [{"signal": 0, "workpiece_x": 40.0}]
                 result, rows, m = deburr(k, True, overrides=over)
             faults = " ".join(f.code for f in result.faults)
-            print(f"{k:5g} {noise:5g} {_fmt_s(m.settle_mean_s):>15} {_fmt_s(m.settle_s):>17} {m.liftoffs_after_settle_mean:9d} "
-                  f"{m.rms_after_1s:7.2f} {100 * m.overshoot:8.1f}% {m.kf_final / designer_gain_mm_per_n(k):12.3f}  "
-                  f"{verdict(m)} {faults}", flush=True)
+            print(
+                f"{k:5g} {noise:5g} {_fmt_s(m.settle_mean_s):>15} {_fmt_s(m.settle_s):>17} {m.liftoffs_after_settle_mean:9d} "
+                f"{m.rms_after_1s:7.2f} {100 * m.overshoot:8.1f}% {m.kf_final / designer_gain_mm_per_n(k):12.3f}  "
+                f"{verdict(m)} {faults}",
+                flush=True,
+            )
 
 
 def stability_map(stiffnesses, scales, duration: float, out) -> None:
     f = default_cell().force
     d = design_force_loop(1.0, f.damping, pi_zero=f.pi_zero)
     boundary = d.critical_loop_gain / d.design_loop_gain  # k * scale at L = L_crit
-    print(f"\nnon-adaptive press: gain scale s (K = s K_0 / 1 N/mm, via force.design_stiffness = 1/s); "
-          f"designer boundary k s = {boundary:.2f} N/mm")
+    print(
+        f"\nnon-adaptive press: gain scale s (K = s K_0 / 1 N/mm, via force.design_stiffness = 1/s); "
+        f"designer boundary k s = {boundary:.2f} N/mm"
+    )
     codes = np.zeros((len(scales), len(stiffnesses)), dtype=int)  # 0 stable, 1 oscillating, 2 bouncing, 3 fault
     fault_seen: set[str] = set()
     print("scale \\ N/mm " + " ".join(f"{k:>11g}" for k in stiffnesses))
@@ -111,8 +128,15 @@ def stability_map_figure(stiffnesses, scales, codes: np.ndarray, boundary: float
             label = f"fault ({', '.join(fault_codes)})"
         if not ii.size:
             label += " (none)"
-        ax.scatter(np.asarray(stiffnesses)[jj], np.asarray(scales)[ii], s=90, color=color, label=label, marker="s",
-                   gid=f"map-{code}")
+        ax.scatter(
+            np.asarray(stiffnesses)[jj],
+            np.asarray(scales)[ii],
+            s=90,
+            color=color,
+            label=label,
+            marker="s",
+            gid=f"map-{code}",
+        )
     kk = np.geomspace(min(stiffnesses) * 0.8, max(stiffnesses) * 1.2, 100)
     ax.plot(kk, boundary / kk, "k--", lw=1, label=f"designer: L = L_crit\n(k s = {boundary:.2f} N/mm)")
     ax.set_xscale("log")
@@ -133,29 +157,41 @@ def stability_map_figure(stiffnesses, scales, codes: np.ndarray, boundary: float
 
 
 def gradient(gradients, out) -> None:
-    print(f"\nstiffness growing while in contact: programs/stiff_contour.rrl, {CONTOUR_FORCE_N:g} N, 1 N/mm at the start")
+    print(
+        f"\nstiffness growing while in contact: programs/stiff_contour.rrl, {CONTOUR_FORCE_N:g} N, 1 N/mm at the start"
+    )
     fig = Figure(figsize=(11, 6.5))
     axes = fig.subplots(2, 1, sharex=True)
     for g, ls in zip(gradients, ("-", "--")):
         for adaptive, color in ((False, "tab:red"), (True, "tab:blue")):
-            result = rrl.run_file("programs/stiff_contour.rrl", overrides={"workpiece.stiffness_gradient": g, "force.adaptive": adaptive})
+            result = rrl.run_file(
+                "programs/stiff_contour.rrl", overrides={"workpiece.stiffness_gradient": g, "force.adaptive": adaptive}
+            )
             rows = ftrack_rows(result, CONTOUR_LINE)
             m = force_metrics(rows, CONTOUR_FORCE_N)
             travel = rows["x"][-1] - rows["x"][0]
             k_end = 1.0 + g * travel
             faults = " ".join(f.code for f in result.faults)
-            print(f"  gradient {g:g} N/mm per mm (to {k_end:.1f} N/mm), {'adaptive' if adaptive else 'fixed   '}: "
-                  f"lift-offs {m.liftoffs:3d}, after settling {m.liftoffs_after_settle_mean:3d}, "
-                  f"settled (0.1 s mean) {_fmt_s(m.settle_mean_s, ' s')}, rms {m.rms_after_1s:6.2f} N, "
-                  f"K_f at the end {m.kf_final:.4f} mm/N (designer for {k_end:.1f} N/mm: {designer_gain_mm_per_n(k_end):.4f}) {faults}")
+            print(
+                f"  gradient {g:g} N/mm per mm (to {k_end:.1f} N/mm), {'adaptive' if adaptive else 'fixed   '}: "
+                f"lift-offs {m.liftoffs:3d}, after settling {m.liftoffs_after_settle_mean:3d}, "
+                f"settled (0.1 s mean) {_fmt_s(m.settle_mean_s, ' s')}, rms {m.rms_after_1s:6.2f} N, "
+                f"K_f at the end {m.kf_final:.4f} mm/N (designer for {k_end:.1f} N/mm: {designer_gain_mm_per_n(k_end):.4f}) {faults}"
+            )
             t = rows["t"] - rows["t"][0]
             label = f"{'adaptive' if adaptive else 'fixed'}, +{g:g} N/mm per mm"
             axes[0].plot(t, rows["f_contact"], color=color, ls=ls, lw=0.9, label=label)
             axes[1].plot(t, rows["kf_y"], color=color, ls=ls, lw=1.0, label=label)
             if adaptive:
                 x = rows["x"] - rows["x"][0]
-                axes[1].plot(t, [designer_gain_mm_per_n(1.0 + g * v) for v in x], color="k", ls=ls, lw=0.7,
-                             label=f"designer for the local stiffness, +{g:g}")
+                axes[1].plot(
+                    t,
+                    [designer_gain_mm_per_n(1.0 + g * v) for v in x],
+                    color="k",
+                    ls=ls,
+                    lw=0.7,
+                    label=f"designer for the local stiffness, +{g:g}",
+                )
     axes[0].set_ylabel("contact force (N)")
     axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     axes[1].set_yscale("log")

@@ -22,6 +22,7 @@ import rrl
 from rrl.cell import default_cell
 from rrl.control.design import design_force_loop
 from rrl.control.settling import BAND, outside_band, settle_index
+
 PRESS_FORCE_N = 50.0
 DEBURR_FORCE_N = 70.0
 DEBURR_FTRACK_LINE = 13  # line of FTRACK in programs/deburr.rrl
@@ -166,7 +167,9 @@ def deburr(
     return result, rows, force_metrics(rows, DEBURR_FORCE_N)
 
 
-def shape_tracking(rows: Mapping[str, np.ndarray], settled_abs_s: float, face_radius_mm: float | None = None) -> tuple[float, float, float]:
+def shape_tracking(
+    rows: Mapping[str, np.ndarray], settled_abs_s: float, face_radius_mm: float | None = None
+) -> tuple[float, float, float]:
     """(slope, correlation, surface span mm) of the TCP height against the surface height
     under the tool face (mean over the face), after ``settled_abs_s``: 1:1 is tracking."""
     from rrl.world.workpiece import ToolFace, paper_profile
@@ -217,7 +220,12 @@ def liftoff_durations_s(rows: Mapping[str, np.ndarray]) -> list[float]:
 
 
 # An ideal sensor: the decay of a fixed-gain press is then the loop's alone.
-QUIET_SENSOR = {"sensor.noise": 0.0, "sensor.resolution": 0.0, "sensor.noise_torque": 0.0, "sensor.resolution_torque": 0.0}
+QUIET_SENSOR = {
+    "sensor.noise": 0.0,
+    "sensor.resolution": 0.0,
+    "sensor.noise_torque": 0.0,
+    "sensor.resolution_torque": 0.0,
+}
 
 
 def press_decay_rate(stiffness: float, fine_contact: bool, *, window_s: tuple[float, float] = (0.5, 3.5)) -> float:

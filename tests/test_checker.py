@@ -111,19 +111,31 @@ def test_constant_overflow_and_absurd_values_are_errors_at_their_column() -> Non
         ("error", "arithmetic overflow: 1e+308 * 10 exceeds the largest number, 1.8e+308", 1, 21),
     ]
     assert spans("POINT 2 = 450 (1e200 * 1e200) 300 0 0 0\n")[0][1].startswith("arithmetic overflow: 1e+200 * 1e+200")
-    assert spans("POINT 2 = 450 1e300 300 -90 0 0\n") == [(
-        "error", "POINT y 1e+300 mm is out of range: it must lie between -100000 and 100000 mm "
-        "(beyond it is absurd: over a hundred times the arm's reach)", 1, 15,
-    )]
-    assert spans("DEPART FOR 0 0 0 0 0 1e5\n") == [(
-        "error", "DEPART offset dyaw 100000 deg is out of range: it must lie between -3600 and 3600 deg "
-        "(beyond it is absurd: ten turns)", 1, 22,
-    )]
+    assert spans("POINT 2 = 450 1e300 300 -90 0 0\n") == [
+        (
+            "error",
+            "POINT y 1e+300 mm is out of range: it must lie between -100000 and 100000 mm "
+            "(beyond it is absurd: over a hundred times the arm's reach)",
+            1,
+            15,
+        )
+    ]
+    assert spans("DEPART FOR 0 0 0 0 0 1e5\n") == [
+        (
+            "error",
+            "DEPART offset dyaw 100000 deg is out of range: it must lie between -3600 and 3600 deg "
+            "(beyond it is absurd: ten turns)",
+            1,
+            22,
+        )
+    ]
     assert messages("MAXSP = 1e9 40\n") == [
         "MAXSP translational speed 1e+09 mm/s is out of range: 0 < v_lin <= 100000 mm/s "
         "(beyond it is absurd: far above what the joints can do)"
     ]
-    assert messages("DELAY 1e300\n") == ["DELAY 1e+300 s is out of range: 0 <= DELAY <= 1e+06 s (beyond it is absurd: eleven days)"]
+    assert messages("DELAY 1e300\n") == [
+        "DELAY 1e+300 s is out of range: 0 <= DELAY <= 1e+06 s (beyond it is absurd: eleven days)"
+    ]
     # a value the checker cannot evaluate is left to the run
     assert messages("x = 1e300\nPOINT 2 = 450 x 300 -90 0 0\n") == []
 
@@ -132,10 +144,15 @@ SPEEDS = "CALIBRATE FS\nMAXSP = 1000 40\nFSEL 0 1 0 0 0 0\n"
 
 
 def test_ftrack_speeds_are_checked_against_the_maxsp_in_force() -> None:
-    assert spans(SPEEDS + "FTRACK 2000 30 0 0 0 0 UNTIL TIME 1\n") == [(
-        "error", "FTRACK speed along x 2000 mm/s is out of range: it must lie between -1000 and 1000 mm/s "
-        "(the MAXSP translational speed in force here)", 4, 8,
-    )]
+    assert spans(SPEEDS + "FTRACK 2000 30 0 0 0 0 UNTIL TIME 1\n") == [
+        (
+            "error",
+            "FTRACK speed along x 2000 mm/s is out of range: it must lie between -1000 and 1000 mm/s "
+            "(the MAXSP translational speed in force here)",
+            4,
+            8,
+        )
+    ]
     assert messages(SPEEDS + "FTRACK -1000 30 0 0 0 50 UNTIL TIME 1\n") == [
         "FTRACK speed about yaw 50 deg/s is out of range: it must lie between -40 and 40 deg/s "
         "(the MAXSP rotational speed in force here)"
@@ -152,10 +169,14 @@ def test_ftrack_speeds_are_checked_against_the_maxsp_in_force() -> None:
 def test_ftrack_speed_under_different_maxsp_on_different_paths() -> None:
     two_paths = "CALIBRATE FS\nFSEL 0 1 0 0 0 0\nMAXSP = 1000 40\nIF 1 > 0 THEN GOTO 10\nMAXSP = 100 40\n"
     # above the MAXSP of one path only: a warning; above both: an error, naming the larger
-    assert diags(two_paths + "10 FTRACK 500 30 0 0 0 0 UNTIL TIME 1\n") == [(
-        "warning", "FTRACK speed along x 500 mm/s is out of range: it must lie between -100 and 100 mm/s "
-        "(the MAXSP translational speed in force here) on some paths to this line", 6,
-    )]
+    assert diags(two_paths + "10 FTRACK 500 30 0 0 0 0 UNTIL TIME 1\n") == [
+        (
+            "warning",
+            "FTRACK speed along x 500 mm/s is out of range: it must lie between -100 and 100 mm/s "
+            "(the MAXSP translational speed in force here) on some paths to this line",
+            6,
+        )
+    ]
     assert messages(two_paths + "10 FTRACK 5000 30 0 0 0 0 UNTIL TIME 1\n") == [
         "FTRACK speed along x 5000 mm/s is out of range: it must lie between -1000 and 1000 mm/s "
         "(the MAXSP translational speed in force here)"
@@ -186,7 +207,10 @@ def test_ftrack_forces_are_checked_against_the_sensor_range_when_the_cell_is_kno
 def test_tools_must_approach_along_tool_y_for_now() -> None:
     # the z-axis tool: TCP along flange z with tool y sideways, force along z
     found = check(parse(Source("t.rrl", "TCP 1 = 0 0 350 0 0 0\nFSEL 0 0 1 0 0 0\n")))
-    assert [(d.severity, d.span.line, d.span.column) for d in found if d.span] == [("warning", 1, 9), ("warning", 2, 10)]
+    assert [(d.severity, d.span.line, d.span.column) for d in found if d.span] == [
+        ("warning", 1, 9),
+        ("warning", 2, 10),
+    ]
     tcp, fsel = found
     assert tcp.message == (
         "tool 1 cannot press on the work: rrl's tools press along tool +y, and this TCP's +y points "

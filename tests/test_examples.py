@@ -32,7 +32,11 @@ def test_example_runs(script: str, tmp_path: Path) -> None:
     env = dict(os.environ, RRL_EXAMPLES_FAST="1", MPLBACKEND="Agg")
     proc = subprocess.run(
         [sys.executable, str(ROOT / "examples" / script), "--out", str(tmp_path)],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300,
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     for name in SCRIPTS[script]:

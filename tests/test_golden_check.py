@@ -23,8 +23,12 @@ def _expected_path(program: Path) -> Path:
 
 
 @pytest.mark.parametrize("program", CASES, ids=lambda p: p.relative_to(ROOT).as_posix())
-def test_check_output(program: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-                      golden: Callable[[Path, str], None]) -> None:
+def test_check_output(
+    program: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    golden: Callable[[Path, str], None],
+) -> None:
     monkeypatch.chdir(ROOT)
     code = main(["check", program.relative_to(ROOT).as_posix()])
     captured = capsys.readouterr()

@@ -24,16 +24,57 @@ BOUNDED = settings(max_examples=60, deadline=None, suppress_health_check=[Health
 
 # ---------------------------------------------------------------- texts
 
-_ODD = ["\x1c", "\x1d", "\x0b", "\x0c", "\x85", "\u2028", "\x00", "\x7f", "\u00a0", "\u2003", "\ufeff", "\r",
-        "\u0410", "\u041e", "\uff11", "\u2212", "\u00e9", "\u0131", "\u212a", "\U0001f916", "\t"]
+_ODD = [
+    "\x1c",
+    "\x1d",
+    "\x0b",
+    "\x0c",
+    "\x85",
+    "\u2028",
+    "\x00",
+    "\x7f",
+    "\u00a0",
+    "\u2003",
+    "\ufeff",
+    "\r",
+    "\u0410",
+    "\u041e",
+    "\uff11",
+    "\u2212",
+    "\u00e9",
+    "\u0131",
+    "\u212a",
+    "\U0001f916",
+    "\t",
+]
 _RRL_CHARS = st.sampled_from(list("MOVESTAPRFHDLYGICNUK0123456789 \t\n*=+-/()<>.ex_") + _ODD)
-_HUGE = st.sampled_from(["9" * 400, "1e999999", "1" * 5000, "0" * 3000 + "1", "." + "5" * 2000, "1e-99999",
-                         "99999999999", "1234567890", "-" + "9" * 50])
+_HUGE = st.sampled_from(
+    [
+        "9" * 400,
+        "1e999999",
+        "1" * 5000,
+        "0" * 3000 + "1",
+        "." + "5" * 2000,
+        "1e-99999",
+        "99999999999",
+        "1234567890",
+        "-" + "9" * 50,
+    ]
+)
 
 
 def _deep(n: int) -> st.SearchStrategy[str]:
-    return st.sampled_from(["(" * n + "1" + ")" * n, "-" * n + "a", "- " * n + "1", "+".join(["1"] * n),
-                            "-(" * n + "1" + ")" * n, "a * (" * n + "1" + ")" * n, "(" * n + "1"])
+    return st.sampled_from(
+        [
+            "(" * n + "1" + ")" * n,
+            "-" * n + "a",
+            "- " * n + "1",
+            "+".join(["1"] * n),
+            "-(" * n + "1" + ")" * n,
+            "a * (" * n + "1" + ")" * n,
+            "(" * n + "1",
+        ]
+    )
 
 
 @st.composite
@@ -49,8 +90,9 @@ def _long_line(draw: st.DrawFn) -> str:
 # (value counts, missing or repeated words, adjacent values).
 _BLANK = st.sampled_from(["", " ", " ", " ", "  ", "\t", " \t "])
 _NAMES = st.sampled_from(["a", "N", "back", "p1", "x_2", "To1", "_q", "Movez", "TO", "for", "é"])
-_NUMBERS = st.sampled_from(["0", "1", "10", "007", "2.5", "1.", ".5", "1e3", "2E-2", "1e", "1.2.3",
-                            "99999999999", "1234567890", "-0", "+0"])
+_NUMBERS = st.sampled_from(
+    ["0", "1", "10", "007", "2.5", "1.", ".5", "1e3", "2E-2", "1e", "1.2.3", "99999999999", "1234567890", "-0", "+0"]
+)
 _SIGN = st.sampled_from(["", "", "-", "+"])
 _OPS = st.sampled_from(["+", "-", "*", "/"])
 
@@ -80,8 +122,9 @@ def _value(draw: st.DrawFn) -> str:
 
 
 def _values(n: int) -> st.SearchStrategy[list[str]]:
-    return st.one_of(st.lists(_value(), min_size=n, max_size=n),
-                     st.lists(_value(), min_size=max(n - 1, 0), max_size=n + 1))
+    return st.one_of(
+        st.lists(_value(), min_size=n, max_size=n), st.lists(_value(), min_size=max(n - 1, 0), max_size=n + 1)
+    )
 
 
 _INTS = st.builds(lambda s, n: s + n, _SIGN, st.sampled_from(["0", "1", "3", "20", "007", "1.5", "a", "1234567890"]))
@@ -99,15 +142,27 @@ _STATEMENT = st.one_of(
     st.builds(lambda v: ["DEPART", "FOR", *v], st.one_of(_values(3), _values(6))),
     st.sampled_from([["HOME"], ["END"], ["CALIBRATE", "FS"], ["CALIBRATE"], ["HOME", "1"]]),
     st.builds(lambda v: ["FSEL", *v], st.lists(_INTS, min_size=5, max_size=7)),
-    st.builds(lambda v, u: ["FTRACK", *v, *u], _values(6),
-              st.one_of(st.just([]), st.builds(lambda n: ["UNTIL", "SIG", n], _INTS),
-                        st.builds(lambda v: ["UNTIL", "TIME", *v], _values(1)), st.just(["UNTIL"]))),
+    st.builds(
+        lambda v, u: ["FTRACK", *v, *u],
+        _values(6),
+        st.one_of(
+            st.just([]),
+            st.builds(lambda n: ["UNTIL", "SIG", n], _INTS),
+            st.builds(lambda v: ["UNTIL", "TIME", *v], _values(1)),
+            st.just(["UNTIL"]),
+        ),
+    ),
     st.builds(lambda v: ["DELAY", *v], _values(1)),
     st.builds(lambda n: ["SIGNAL", n], _INTS),
     st.builds(lambda n: ["WAIT", "SIG", n], _INTS),
     st.builds(lambda n: ["GOTO", n], _INTS),
-    st.builds(lambda a, op, b, n: ["IF", a, op, b, "THEN", "GOTO", n], _expr(),
-              st.sampled_from(["=", "<>", "<", ">", "<=", ">=", "=="]), _expr(), _INTS),
+    st.builds(
+        lambda a, op, b, n: ["IF", a, op, b, "THEN", "GOTO", n],
+        _expr(),
+        st.sampled_from(["=", "<>", "<", ">", "<=", ">=", "=="]),
+        _expr(),
+        _INTS,
+    ),
     st.builds(lambda name, e: [name, "=", e], _NAMES, _expr()),
 )
 
@@ -212,8 +267,13 @@ def test_a_line_alone_parses_as_it_does_in_its_program(lines: list[str], first: 
         except SourceError as exc:
             alone = [d for d in exc.diagnostics() if "label" not in d.message]
         if isinstance(whole, list):
-            mine = [d for d in whole if d.span is not None and d.span.line == number  # type: ignore[attr-defined]
-                    and "label" not in d.message]  # type: ignore[attr-defined]
+            mine = [
+                d
+                for d in whole
+                if d.span is not None
+                and d.span.line == number  # type: ignore[attr-defined]
+                and "label" not in d.message
+            ]  # type: ignore[attr-defined]
             if isinstance(alone, list):
                 assert alone == mine
             else:

@@ -194,7 +194,9 @@ def test_runs_without_calibrate_contact_or_rows_plot_without_warnings() -> None:
 def test_height_panel_of_an_ftrack_ended_by_a_fault_starts_at_the_first_contact() -> None:
     """The fixed gain on 16 N/mm bounces until E_FORCE_LIMIT: the settling rule may call
     the FTRACK settled a sample before the fault; the panel then shows it from contact."""
-    result = rrl.run_file("programs/press_adaptive.rrl", overrides={"force.adaptive": False, "workpiece.stiffness": 16.0})
+    result = rrl.run_file(
+        "programs/press_adaptive.rrl", overrides={"force.adaptive": False, "workpiece.stiffness": 16.0}
+    )
     assert [f.code for f in result.faults] == ["E_FORCE_LIMIT"]
     fig = forces_figure(result)
     (tcp,) = _by_gid(fig, "tcp-line10")

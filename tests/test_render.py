@@ -49,13 +49,17 @@ def test_unprintable_characters_shown_as_one_cell() -> None:
 
 
 def test_message_quotes_the_users_spelling() -> None:
-    assert rendered("  Ftrak 1\n").splitlines()[0] == "t.rrl:1:3: error: unknown statement 'Ftrak' (did you mean FTRACK?)"
+    assert (
+        rendered("  Ftrak 1\n").splitlines()[0] == "t.rrl:1:3: error: unknown statement 'Ftrak' (did you mean FTRACK?)"
+    )
 
 
 def test_warning_and_no_span() -> None:
     source = Source("w.rrl", "HOME\n")
-    assert render_diagnostic(Diagnostic("warning", "careful", Span(1, 1, 1, 5)), source).splitlines()[0] == \
-        "w.rrl:1:1: warning: careful"
+    assert (
+        render_diagnostic(Diagnostic("warning", "careful", Span(1, 1, 1, 5)), source).splitlines()[0]
+        == "w.rrl:1:1: warning: careful"
+    )
     assert render_diagnostic(Diagnostic("error", "no place", None), source) == "w.rrl: error: no place"
 
 

@@ -13,7 +13,13 @@ from rrl.cell import default_cell
 from rrl.control import servo
 from rrl.control.design import PAPER_PI_ZERO, design_force_loop
 from rrl.reproduce import (
-    deburr, designer_gain_mm_per_n, force_metrics, ftrack_rows, oscillation_after_contact, press, shape_tracking,
+    deburr,
+    designer_gain_mm_per_n,
+    force_metrics,
+    ftrack_rows,
+    oscillation_after_contact,
+    press,
+    shape_tracking,
 )
 
 
@@ -86,6 +92,7 @@ def test_backlash_is_a_play_between_motor_and_link() -> None:
 def test_friction_substeps_converge() -> None:
     """Coulomb friction held per 0.1 ms sub-step against 16 x finer sub-steps: a servo
     move under friction agrees to 1 % of the move."""
+
     def run(substeps: int) -> np.ndarray:
         old = servo.FRICTION_SUBSTEPS
         servo.FRICTION_SUBSTEPS = substeps
@@ -140,8 +147,9 @@ def test_adaptive_press_with_2N_noise() -> None:
 
 
 def test_adaptive_deburr_stiff_and_noisy() -> None:
-    result, _, m = deburr(16.0, True, overrides={"sensor.noise": 2.0,
-                                                "signals.input": [{"signal": 0, "workpiece_x": 40.0}]})
+    result, _, m = deburr(
+        16.0, True, overrides={"sensor.noise": 2.0, "signals.input": [{"signal": 0, "workpiece_x": 40.0}]}
+    )
     assert result.ok
     assert m.settle_mean_s is not None and m.settle_mean_s <= 1.0 and m.liftoffs_after_settle_mean == 0
 

@@ -237,8 +237,25 @@ class End:
 
 
 Statement = Union[
-    Maxsp, Speed, Tcp, Point, Here, Move, Appro, Depart, Home, Calibrate, Fsel,
-    Ftrack, Delay, Signal, WaitSignal, Goto, IfGoto, Assign, End,
+    Maxsp,
+    Speed,
+    Tcp,
+    Point,
+    Here,
+    Move,
+    Appro,
+    Depart,
+    Home,
+    Calibrate,
+    Fsel,
+    Ftrack,
+    Delay,
+    Signal,
+    WaitSignal,
+    Goto,
+    IfGoto,
+    Assign,
+    End,
 ]
 
 
@@ -270,10 +287,24 @@ class Program:
 
 # Which statement keyword names each node, for messages and the trace.
 KEYWORD: dict[type, str] = {
-    Maxsp: "MAXSP", Speed: "SPEED", Tcp: "TCP", Point: "POINT", Here: "HERE",
-    Appro: "APPRO", Depart: "DEPART", Home: "HOME", Calibrate: "CALIBRATE FS",
-    Fsel: "FSEL", Ftrack: "FTRACK", Delay: "DELAY", Signal: "SIGNAL",
-    WaitSignal: "WAIT", Goto: "GOTO", IfGoto: "IF", Assign: "=", End: "END",
+    Maxsp: "MAXSP",
+    Speed: "SPEED",
+    Tcp: "TCP",
+    Point: "POINT",
+    Here: "HERE",
+    Appro: "APPRO",
+    Depart: "DEPART",
+    Home: "HOME",
+    Calibrate: "CALIBRATE FS",
+    Fsel: "FSEL",
+    Ftrack: "FTRACK",
+    Delay: "DELAY",
+    Signal: "SIGNAL",
+    WaitSignal: "WAIT",
+    Goto: "GOTO",
+    IfGoto: "IF",
+    Assign: "=",
+    End: "END",
 }
 
 

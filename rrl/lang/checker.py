@@ -61,8 +61,14 @@ def _direction_text(v: tuple[float, float, float]) -> str:
 
 def _approach_suggestion(tool: int, x: float, y: float, z: float) -> str | None:
     """The TCP that turns tool y onto a tool along a flange axis (None: not along one)."""
-    turns = {(0, 1): "0 0 -90", (0, -1): "0 0 90", (1, 1): "0 0 0", (1, -1): "180 0 0",
-             (2, 1): "90 0 0", (2, -1): "-90 0 0"}  # roll pitch yaw, fmt: skip
+    turns = {
+        (0, 1): "0 0 -90",
+        (0, -1): "0 0 90",
+        (1, 1): "0 0 0",
+        (1, -1): "180 0 0",
+        (2, 1): "90 0 0",
+        (2, -1): "-90 0 0",
+    }  # roll pitch yaw, fmt: skip
     coords = (x, y, z)
     for k in range(3):
         others = [coords[j] for j in range(3) if j != k]
@@ -287,8 +293,9 @@ class _Configs:
 
 
 class _Checker:
-    def __init__(self, program: ast.Program, locations: Collection[str], channels: int,
-                 sensor_range: tuple[float, float] | None) -> None:
+    def __init__(
+        self, program: ast.Program, locations: Collection[str], channels: int, sensor_range: tuple[float, float] | None
+    ) -> None:
         self.program = program
         self.cell_locations = frozenset(locations)
         self.channels = channels
@@ -350,12 +357,18 @@ class _Checker:
             self.fsel(stmt)
         elif isinstance(stmt, ast.Signal):
             if stmt.signal == 0:
-                self.error("output 0 does not exist: outputs are numbered from 1", stmt.span,
-                           hint="SIGNAL -n switches output n off, and -0 could not")
+                self.error(
+                    "output 0 does not exist: outputs are numbered from 1",
+                    stmt.span,
+                    hint="SIGNAL -n switches output n off, and -0 could not",
+                )
         elif isinstance(stmt, (ast.Goto, ast.IfGoto)):
             if stmt.label not in self.program.labels:
-                self.error(f"GOTO {stmt.label}: no such label", stmt.label_span,
-                           hint="a label is the number at the start of a line")
+                self.error(
+                    f"GOTO {stmt.label}: no such label",
+                    stmt.label_span,
+                    hint="a label is the number at the start of a line",
+                )
 
     def expression(self, expr: ast.Expr) -> None:
         for e in _walk(expr):
@@ -379,7 +392,9 @@ class _Checker:
                 if problem is not None:
                     self.error(problem, expr.span)
 
-    def ftrack_values(self, stmt: ast.Ftrack, configs: frozenset[tuple[tuple[int, ...] | None, tuple[float, float] | None]]) -> None:
+    def ftrack_values(
+        self, stmt: ast.Ftrack, configs: frozenset[tuple[tuple[int, ...] | None, tuple[float, float] | None]]
+    ) -> None:
         """FTRACK's constant values under every FSEL and MAXSP that can be in force here."""
         for k, expr in enumerate(stmt.values):
             v = _constant(expr)
@@ -403,9 +418,12 @@ class _Checker:
                 # the largest limit of any path: the value exceeds even that one
                 self.error(failed[-1][1], expr.span)
             else:
-                self.warning(failed[0][1] + " on some paths to this line", expr.span,
-                             hint="the FSEL or MAXSP in force differs between the paths that reach this FTRACK; "
-                             "the run checks the one in force")
+                self.warning(
+                    failed[0][1] + " on some paths to this line",
+                    expr.span,
+                    hint="the FSEL or MAXSP in force differs between the paths that reach this FTRACK; "
+                    "the run checks the one in force",
+                )
 
     def ftrack_rules(self, config: _Config) -> list[values.Rule | None]:
         """FTRACK's six rules under one FSEL/MAXSP pair (a program has few pairs)."""
@@ -445,20 +463,27 @@ class _Checker:
             if channel == 0:
                 continue
             if channel > self.channels:
-                self.error(f"FSEL channel {channel}: the sensor has {self.channels} channels", span,
-                           hint=f"channels are numbered 1 to {self.channels}; 0 = position control")
+                self.error(
+                    f"FSEL channel {channel}: the sensor has {self.channels} channels",
+                    span,
+                    hint=f"channels are numbered 1 to {self.channels}; 0 = position control",
+                )
             elif channel in seen:
                 self.warning(f"FSEL channel {channel} is selected for two directions", span)
             seen.setdefault(channel, k)
             if k in _NOT_PRESSABLE:
-                self.warning(f"FSEL {_NOT_PRESSABLE[k]} cannot work: rrl's tools press along tool +y only", span,
-                             hint="the tool face is a disc normal to tool y (docs/world.md): control the force along y "
-                             "and the torques pitch and yaw (FSEL 0 1 0 0 2 3), and make tool y the approach axis in TCP")
+                self.warning(
+                    f"FSEL {_NOT_PRESSABLE[k]} cannot work: rrl's tools press along tool +y only",
+                    span,
+                    hint="the tool face is a disc normal to tool y (docs/world.md): control the force along y "
+                    "and the torques pitch and yaw (FSEL 0 1 0 0 2 3), and make tool y the approach axis in TCP",
+                )
 
     # ------------------------------------------------------------ control flow
 
-    def flow(self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...], holds: Callable[[str], bool],
-             anywhere: dict[str, Span]) -> None:
+    def flow(
+        self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...], holds: Callable[[str], bool], anywhere: dict[str, Span]
+    ) -> None:
         reported: set[str] = set()
         for expr in exprs:
             if type(expr) is ast.Number:  # no variables in it
@@ -468,33 +493,54 @@ class _Checker:
                     reported.add(e.name)
                     name = self.spelling(e.span) or e.name
                     if "V" + e.name in anywhere:
-                        self.error(f"variable {name} is used before it is given a value", e.span,
-                                   hint="a path from the start reaches here without assigning it")
+                        self.error(
+                            f"variable {name} is used before it is given a value",
+                            e.span,
+                            hint="a path from the start reaches here without assigning it",
+                        )
                     else:
-                        self.error(f"variable {name} is used but never given a value", e.span,
-                                   hint=f"give it one first: {name} = ...")
+                        self.error(
+                            f"variable {name} is used but never given a value",
+                            e.span,
+                            hint=f"give it one first: {name} = ...",
+                        )
         loc = _used_location(stmt)
         if loc is not None and not holds("L" + loc.name) and loc.name not in self.cell_locations:
             name = self.spelling(loc.span) or loc.name
             if "L" + loc.name in anywhere:
-                self.error(f"location {name} is used before it is defined", loc.span,
-                           hint="a path from the start reaches here without POINT or HERE defining it")
+                self.error(
+                    f"location {name} is used before it is defined",
+                    loc.span,
+                    hint="a path from the start reaches here without POINT or HERE defining it",
+                )
             else:
-                self.error(f"location {name} is used but never defined", loc.span,
-                           hint="define it with POINT or HERE, or in the cell file's [locations]")
+                self.error(
+                    f"location {name} is used but never defined",
+                    loc.span,
+                    hint="define it with POINT or HERE, or in the cell file's [locations]",
+                )
         if isinstance(stmt, ast.Ftrack):
             if not holds(_FSEL):
                 earlier = _FSEL in anywhere and anywhere[_FSEL].line < stmt.span.line
-                self.error("FTRACK needs an FSEL before it", stmt.span,
-                           hint="FSEL chooses the force-controlled directions; "
-                           + ("a path from the start reaches here without one" if earlier else "put one before it"))
+                self.error(
+                    "FTRACK needs an FSEL before it",
+                    stmt.span,
+                    hint="FSEL chooses the force-controlled directions; "
+                    + ("a path from the start reaches here without one" if earlier else "put one before it"),
+                )
             if not holds(_CALIBRATED):
-                self.warning("FTRACK before CALIBRATE FS", stmt.span,
-                             hint="CALIBRATE FS zeroes the sensor and activates the adaptation")
+                self.warning(
+                    "FTRACK before CALIBRATE FS",
+                    stmt.span,
+                    hint="CALIBRATE FS zeroes the sensor and activates the adaptation",
+                )
 
 
 def check(
-    program: ast.Program, *, locations: Collection[str] = (), channels: int = 3,
+    program: ast.Program,
+    *,
+    locations: Collection[str] = (),
+    channels: int = 3,
     sensor_range: tuple[float, float] | None = None,
 ) -> list[Diagnostic]:
     """Semantic errors and warnings of a program, sorted by position.

@@ -178,15 +178,20 @@ def ftrack_rule(direction: int, ctx: Context) -> Rule | None:
         force_range = ctx.sensor_range[1 if rotation else 0]
         key = "sensor.range_torque" if rotation else "sensor.range"
         return Rule(
-            f"FTRACK {'torque about' if rotation else 'force along'} {name}", "Nm" if rotation else "N",
-            high=force_range, symmetric=True, limit=f"the force sensor's range, cell key {key}",
+            f"FTRACK {'torque about' if rotation else 'force along'} {name}",
+            "Nm" if rotation else "N",
+            high=force_range,
+            symmetric=True,
+            limit=f"the force sensor's range, cell key {key}",
         )
     if ctx.max_speed is None:
         return None
     limit = ctx.max_speed[1 if rotation else 0]
     return Rule(
-        f"FTRACK {'speed about' if rotation else 'speed along'} {name}", "deg/s" if rotation else "mm/s",
-        high=limit, symmetric=True,
+        f"FTRACK {'speed about' if rotation else 'speed along'} {name}",
+        "deg/s" if rotation else "mm/s",
+        high=limit,
+        symmetric=True,
         limit=f"the MAXSP {'rotational' if rotation else 'translational'} speed in force here",
     )
 
@@ -202,8 +207,10 @@ _RULES: dict[type, Callable[[Any, Context | None], list[tuple[ast.Expr, Rule | N
     ast.Point: lambda s, ctx: list(zip(s.pose, _POINT)) if s.pose is not None else _NO_RULES,
     ast.Appro: lambda s, ctx: list(zip(s.offset, _APPRO)),
     ast.Depart: lambda s, ctx: list(zip(s.offset, _DEPART)),
-    ast.Ftrack: lambda s, ctx: [(e, None if ctx is None else ftrack_rule(k, ctx)) for k, e in enumerate(s.values)]
-    + ([(s.until.seconds, _UNTIL_TIME)] if isinstance(s.until, ast.UntilTime) else []),
+    ast.Ftrack: lambda s, ctx: (
+        [(e, None if ctx is None else ftrack_rule(k, ctx)) for k, e in enumerate(s.values)]
+        + ([(s.until.seconds, _UNTIL_TIME)] if isinstance(s.until, ast.UntilTime) else [])
+    ),
     ast.Delay: lambda s, ctx: [(s.seconds, _DELAY)],
     ast.IfGoto: lambda s, ctx: [(s.left, None), (s.right, None)],
     ast.Assign: lambda s, ctx: [(s.value, None)],

@@ -189,10 +189,7 @@ class Arm:
         # Distance from the nearest point of the shoulder circle (J1 axis along base z).
         dist = float(np.hypot(radial - self._shoulder_offset_m, w[2]))
         if dist > self._reach_m * (1.0 + 1e-9):
-            return (
-                f"wrist centre {dist * 1000:.0f} mm from the shoulder, "
-                f"the arm reaches {self._reach_m * 1000:.0f} mm"
-            )
+            return f"wrist centre {dist * 1000:.0f} mm from the shoulder, the arm reaches {self._reach_m * 1000:.0f} mm"
         return None
 
     # --- forward kinematics and Jacobian ---------------------------------------------

@@ -211,20 +211,42 @@ def forces_figure(result: "RunResult") -> "Figure":
                         continue
                     if abs(d.desired) > 1e-12:
                         lo, hi = sorted(((1 - BAND) * d.desired, (1 + BAND) * d.desired))
-                        ax.add_patch(Rectangle((span.start_s, lo), span.end_s - span.start_s, hi - lo, color="tab:green",
-                                               alpha=0.18, lw=0, gid=f"band-line{span.line}",
-                                               label=f"desired ± {100 * BAND:g} %" if first_desired else "_band"))
+                        ax.add_patch(
+                            Rectangle(
+                                (span.start_s, lo),
+                                span.end_s - span.start_s,
+                                hi - lo,
+                                color="tab:green",
+                                alpha=0.18,
+                                lw=0,
+                                gid=f"band-line{span.line}",
+                                label=f"desired ± {100 * BAND:g} %" if first_desired else "_band",
+                            )
+                        )
                         scale.append(np.array([lo, hi]))
-                    ax.plot([span.start_s, span.end_s], [d.desired, d.desired], color="tab:green", lw=1.0,
-                            gid=f"desired-line{span.line}", label="desired" if first_desired else "_desired")
+                    ax.plot(
+                        [span.start_s, span.end_s],
+                        [d.desired, d.desired],
+                        color="tab:green",
+                        lw=1.0,
+                        gid=f"desired-line{span.line}",
+                        label="desired" if first_desired else "_desired",
+                    )
                     scale.append(np.array([d.desired]))
                     first_desired = False
             lo, hi = _limits(scale, unit)
             ax.set_ylim(lo, hi)
             clipped = ~after_cal & ((log[name] < lo) | (log[name] > hi))
             if clipped.any():
-                ax.axvspan(float(t[0]) - MAIN_PERIOD_S, calibrated, color="0.9", lw=0, zorder=0, gid="uncalibrated",
-                           label="_uncalibrated" if shaded else "before CALIBRATE:\nuncalibrated, off scale")
+                ax.axvspan(
+                    float(t[0]) - MAIN_PERIOD_S,
+                    calibrated,
+                    color="0.9",
+                    lw=0,
+                    zorder=0,
+                    gid="uncalibrated",
+                    label="_uncalibrated" if shaded else "before CALIBRATE:\nuncalibrated, off scale",
+                )
                 shaded = True
             ax.set_ylabel(_LABELS[name])
         if ftracks:
@@ -256,8 +278,11 @@ def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSp
     for k, span in enumerate(ftracks):
         inside = (t > span.start_s + 1e-9) & (t <= span.end_s + 1e-9)
         summary = _summary_for(span, result.ftracks)
-        if (summary is not None and summary.settled_s is not None
-                and span.end_s - summary.settled_s >= _MIN_SETTLED_SHOWN_S - 1e-9):
+        if (
+            summary is not None
+            and summary.settled_s is not None
+            and span.end_s - summary.settled_s >= _MIN_SETTLED_SHOWN_S - 1e-9
+        ):
             ref = summary.settled_s
         elif (inside & contact).any():
             ref = float(t[np.argmax(inside & contact)])
@@ -268,18 +293,38 @@ def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSp
         if not np.isfinite(gap).any():
             continue
         over = float(np.nanmean(gap))
-        ax.plot(t[shown], surface[shown], color="k", lw=1.4, zorder=3, gid=f"surface-line{span.line}",
-                label="surface under the tool face" if k == 0 else "_surface")
-        ax.plot(t[shown], tcp[shown] - over, color="tab:blue", lw=0.8, gid=f"tcp-line{span.line}",
-                label=(f"TCP {-over:+.1f} mm\n(its mean height over the\nsurface over this part)"
-                       if k == 0 else "_tcp"))
+        ax.plot(
+            t[shown],
+            surface[shown],
+            color="k",
+            lw=1.4,
+            zorder=3,
+            gid=f"surface-line{span.line}",
+            label="surface under the tool face" if k == 0 else "_surface",
+        )
+        ax.plot(
+            t[shown],
+            tcp[shown] - over,
+            color="tab:blue",
+            lw=0.8,
+            gid=f"tcp-line{span.line}",
+            label=(f"TCP {-over:+.1f} mm\n(its mean height over the\nsurface over this part)" if k == 0 else "_tcp"),
+        )
         if k > 0:
             i = int(np.argmax(shown))
             ax.text(float(t[i]), float(tcp[i] - over), f" TCP {-over:+.1f} mm", fontsize=7, color="tab:blue")
         scale += [surface[shown], tcp[shown] - over]
     if not scale:
-        ax.text(0.5, 0.5, "the tool face was not over the workpiece during FTRACK", transform=ax.transAxes,
-                ha="center", va="center", fontsize=8, color="0.3")
+        ax.text(
+            0.5,
+            0.5,
+            "the tool face was not over the workpiece during FTRACK",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="0.3",
+        )
     lo, hi = _limits(scale, "mm")
     ax.set_ylim(lo, hi)
     ax.set_ylabel("height in the\nworkpiece frame (mm)")

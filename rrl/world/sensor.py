@@ -254,9 +254,7 @@ class ForceSensor:
         self._zero = readings - self._gravity_known @ R_tool[2]
         self._is_calibrated = True
         # per channel: the zero and the known gravity's coefficients of base Z in the tool
-        self._calibration_rows = [
-            (z, *g) for z, g in zip(self._zero.tolist(), self._gravity_known.tolist())
-        ]
+        self._calibration_rows = [(z, *g) for z, g in zip(self._zero.tolist(), self._gravity_known.tolist())]
         # the compensation's twin of the anti-alias filter, at rest: base Z seen from the
         # tool, filtered, and the last sampled one (see compensated)
         self._load_direction = R_tool[2].tolist()
