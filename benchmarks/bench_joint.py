@@ -34,11 +34,12 @@ from __future__ import annotations
 import argparse
 import functools
 import time
+from itertools import pairwise
 
 import numpy as np
+from machine import reference_s  # benchmarks/machine.py
 from scipy.integrate import solve_ivp
 
-from machine import reference_s  # benchmarks/machine.py
 from rrl.control.design import design_force_loop
 from rrl.control.servo import JointServos, paper_joint3, plant_matrices, zoh
 
@@ -54,9 +55,9 @@ PI_ZERO = 0.997
 
 def events(seconds: float) -> list[tuple[int, bool, bool]]:
     """(ticks to the next event, axis sample now, main-CPU sample now) from t = 0."""
-    total = int(round(seconds / TICK_S))
+    total = round(seconds / TICK_S)
     marks = sorted({t for t in range(0, total, 4)} | {t for t in range(0, total, 25)} | {total})
-    return [(b - a, a % 4 == 0, a % 25 == 0) for a, b in zip(marks[:-1], marks[1:])]
+    return [(b - a, a % 4 == 0, a % 25 == 0) for a, b in pairwise(marks)]
 
 
 def contact_force(q: float) -> float:

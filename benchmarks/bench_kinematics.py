@@ -10,8 +10,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from machine import reference_s  # benchmarks/machine.py
+
 from rrl.robot.kinematics import DEBURR_START_POSE, DEBURR_TOOL, Arm
 from rrl.robot.pose import offset_in_tool, pose_to_matrix
 

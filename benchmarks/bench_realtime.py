@@ -24,7 +24,8 @@ import argparse
 import subprocess
 import sys
 import time
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import TypeVar
 
 from machine import reference_s  # benchmarks/machine.py
 from scenario import PROGRAM, ROOT, deburring  # benchmarks/scenario.py

@@ -50,7 +50,9 @@ def main() -> None:
         wp = Workpiece(WorkpieceParams(W, paper_profile(), 1.0), face)
         label = f"r={face.radius_mm:g} mm, {wp.n_points} points"
         T = tcp_at(wp, 60.0, 70.0)
-        rows.append((f"contact, on the shape change ({label})", per_call_us(lambda: wp.contact(T), n)))
+        rows.append(
+            (f"contact, on the shape change ({label})", per_call_us(lambda wp=wp, T=T: wp.contact(T), n))
+        )  # bound now, not at the loop's end
     wp = Workpiece(WorkpieceParams(W, paper_profile(), 1.0), ToolFace())
     T_in, T_clear = tcp_at(wp, 60.0, 70.0), tcp_at(wp, 60.0, -5.0)
     rows.append(("contact, clear of the surface", per_call_us(lambda: wp.contact(T_clear), n)))

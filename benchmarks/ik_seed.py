@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from scenario import deburring  # benchmarks/scenario.py
+
 from rrl.robot import kinematics
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import Interpreter

@@ -16,6 +16,7 @@ import pstats
 from pathlib import Path
 
 from scenario import deburring  # benchmarks/scenario.py
+
 from rrl.sim.clock import MAIN_TICKS
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import Interpreter

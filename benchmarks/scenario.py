@@ -6,8 +6,8 @@ benchmarks build controllers themselves to time, profile or watch the run alone.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from rrl.cell import Cell, load_cell
 from rrl.lang import ast, read_source

@@ -36,7 +36,8 @@ def main() -> None:
     ]
     print("Fig. 2: force loop of joint 3 at 1 N/mm (K_se = 350 N/rad), dominant damping 0.5")
     print(
-        f"{'model':<40} {'critical L':>11} {'zeta=0.5 L':>11} {'ratio':>6} {'critical rad/N':>15} {'zeta=0.5 rad/N':>15}"
+        f"{'model':<40} {'critical L':>11} {'zeta=0.5 L':>11} {'ratio':>6} "
+        f"{'critical rad/N':>15} {'zeta=0.5 rad/N':>15}"
     )
     designs = []
     for name, kw in cases:
@@ -55,7 +56,8 @@ def main() -> None:
     )
     phys = designs[0][2]
     print(
-        f"paper's gains / ours (PI zero 0.997): critical {PAPER_CRITICAL_RAD_PER_N / phys.critical_gain_rad_per_n:.1f}x, "
+        "paper's gains / ours (PI zero 0.997): "
+        f"critical {PAPER_CRITICAL_RAD_PER_N / phys.critical_gain_rad_per_n:.1f}x, "
         f"design {PAPER_DESIGN_RAD_PER_N / phys.design_gain_rad_per_n:.1f}x"
     )
 
@@ -63,7 +65,7 @@ def main() -> None:
     fig = Figure(figsize=(15, 5))
     axes = fig.subplots(1, 3)
     theta = np.linspace(0, 2 * np.pi, 400)
-    for ax, (name, kw, d) in zip(axes, designs):
+    for ax, (name, kw, d) in zip(axes, designs, strict=True):
         gains = np.r_[0.0, np.geomspace(d.critical_loop_gain * 1e-3, d.critical_loop_gain * 1.5, n_gains)]
         _, poles = root_locus(gains, **kw)
         ax.plot(np.cos(theta), np.sin(theta), "k:", lw=0.8)

@@ -50,7 +50,8 @@ def main() -> None:
     target = designer_gain_mm_per_n(STIFFNESS)
     print(f"Fig. 6: adaptive press, {PRESS_FORCE_N:g} N on {STIFFNESS:g} N/mm (design 1 N/mm), {duration:g} s")
     print(
-        f"{'joints':<40} {'ringing p-p (N)':>15} {'overshoot':>9} {'settle (s)':>10} {'lift-offs':>9} {'K_f / designer':>14}"
+        f"{'joints':<40} {'ringing p-p (N)':>15} {'overshoot':>9} {'settle (s)':>10} "
+        f"{'lift-offs':>9} {'K_f / designer':>14}"
     )
     runs = []
     for name, fr, bl in cases:
@@ -61,7 +62,8 @@ def main() -> None:
         settle = "never" if m.settle_s is None else f"{m.settle_s:.2f}"
         faults = " ".join(f.code for f in result.faults)
         print(
-            f"{name:<40} {ring:15.1f} {100 * m.overshoot:8.1f}% {settle:>10} {m.liftoffs:9d} {m.kf_final / target:14.3f} {faults}"
+            f"{name:<40} {ring:15.1f} {100 * m.overshoot:8.1f}% {settle:>10} "
+            f"{m.liftoffs:9d} {m.kf_final / target:14.3f} {faults}"
         )
         runs.append((name, rows, m))
 
@@ -83,13 +85,14 @@ STYLES = (
 )
 
 
-def figure(runs, target: float, duration: float) -> "Figure":
+def figure(runs, target: float, duration: float) -> Figure:
     """Force, force minus the linear joints' force, and gain against time from contact."""
     fig = Figure(figsize=(10, 8.5))
     axes = fig.subplots(3, 1, sharex=True)
     t_lin = runs[0][1]["t"] - runs[0][2].contact_s
     f_lin = runs[0][1]["f_contact"]
-    for k, ((name, rows, m), style) in enumerate(zip(runs, STYLES)):
+    # --fast runs 2 of the 5 styled cases: the styles outnumber the runs
+    for k, ((name, rows, m), style) in enumerate(zip(runs, STYLES, strict=False)):
         t = rows["t"] - m.contact_s
         # markers staggered in time so that coinciding curves still show each marker;
         # the first curves drawn widest, so a later one on top leaves their edges visible

@@ -28,7 +28,7 @@ def main() -> None:
     out = output_dir()
     # fast: stop just after the shape change (input 0 at workpiece x = 95 mm instead of 130)
     overrides = {"signals.input": [{"signal": 0, "workpiece_x": 95.0}]} if fast else None
-    result, rows, m = deburr(1.0, True, overrides=overrides)
+    result, rows, _ = deburr(1.0, True, overrides=overrides)
     (summary,) = result.ftracks
     settled = summary.settled_s
     after = rows["t"] >= settled
@@ -41,11 +41,13 @@ def main() -> None:
     )
     for d in summary.directions:
         print(
-            f"  {d.direction:<5} desired {d.desired:6.1f} {d.unit:<2}  mean {d.mean:8.3f}  rms error {d.rms_error:.3f} {d.unit} (sensor)"
+            f"  {d.direction:<5} desired {d.desired:6.1f} {d.unit:<2}  mean {d.mean:8.3f}  "
+            f"rms error {d.rms_error:.3f} {d.unit} (sensor)"
         )
     f = rows["f_contact"][after]
     print(
-        f"  true normal force after settling: mean {f.mean():.2f} N, rms error {np.sqrt(np.mean((f - DEBURR_FORCE_N) ** 2)):.2f} N, "
+        f"  true normal force after settling: mean {f.mean():.2f} N, "
+        f"rms error {np.sqrt(np.mean((f - DEBURR_FORCE_N) ** 2)):.2f} N, "
         f"{100 * np.mean(np.abs(f - DEBURR_FORCE_N) <= BAND * DEBURR_FORCE_N):.1f} % of samples within {100 * BAND:g} %"
     )
     print(f"  speed along the workpiece {speed:.2f} mm/s (programmed 10)")
@@ -68,7 +70,7 @@ def main() -> None:
     print(f"wrote {path}")
 
 
-def figure(result, rows, settled_abs_s: float) -> "Figure":
+def figure(result, rows, settled_abs_s: float) -> Figure:
     """Force, the two wrist torques, and the TCP's height against the surface under the
     tool, over the FTRACK; the shape change (workpiece x 50 to 90 mm) shaded."""
     start = rows["t"][0] - MAIN_PERIOD_S  # the FTRACK's start: its first row closes its first period

@@ -66,14 +66,15 @@ def table(kind: str, stiffnesses, noises, duration: float, fast: bool) -> None:
         for noise in noises:
             over = {"sensor.noise": noise}
             if kind == "press":
-                result, rows, m = press(k, True, duration_s=duration, overrides=over)
+                result, _, m = press(k, True, duration_s=duration, overrides=over)
             else:
                 if fast:
                     over["signals.input"] = [{"signal": 0, "workpiece_x": 40.0}]
-                result, rows, m = deburr(k, True, overrides=over)
+                result, _, m = deburr(k, True, overrides=over)
             faults = " ".join(f.code for f in result.faults)
             print(
-                f"{k:5g} {noise:5g} {_fmt_s(m.settle_mean_s):>15} {_fmt_s(m.settle_s):>17} {m.liftoffs_after_settle_mean:9d} "
+                f"{k:5g} {noise:5g} {_fmt_s(m.settle_mean_s):>15} {_fmt_s(m.settle_s):>17} "
+                f"{m.liftoffs_after_settle_mean:9d} "
                 f"{m.rms_after_1s:7.2f} {100 * m.overshoot:8.1f}% {m.kf_final / designer_gain_mm_per_n(k):12.3f}  "
                 f"{verdict(m)} {faults}",
                 flush=True,
@@ -94,7 +95,7 @@ def stability_map(stiffnesses, scales, duration: float, out) -> None:
     for i, s in enumerate(scales):
         cells = []
         for j, k in enumerate(stiffnesses):
-            result, rows, m = press(k, False, duration_s=duration, overrides={"force.design_stiffness": 1.0 / s})
+            result, _, m = press(k, False, duration_s=duration, overrides={"force.design_stiffness": 1.0 / s})
             if result.faults:
                 codes[i, j] = 3
                 fault_seen.update(f.code for f in result.faults)
@@ -115,13 +116,13 @@ MAP_NAMES = ("stable", "not settled", "bouncing", "fault")
 MAP_COLORS = ("tab:green", "tab:orange", "tab:red", "k")
 
 
-def stability_map_figure(stiffnesses, scales, codes: np.ndarray, boundary: float, fault_codes=()) -> "Figure":
+def stability_map_figure(stiffnesses, scales, codes: np.ndarray, boundary: float, fault_codes=()) -> Figure:
     """The map: one square per press, coloured by its outcome (``codes``, rows = scales).
     The legend sits outside the axes, so it covers no square, and names every outcome
     (an outcome no press had is marked so)."""
     fig = Figure(figsize=(9.5, 5))
     ax = fig.subplots()
-    for code, (name, color) in enumerate(zip(MAP_NAMES, MAP_COLORS)):
+    for code, (name, color) in enumerate(zip(MAP_NAMES, MAP_COLORS, strict=True)):
         ii, jj = np.nonzero(codes == code)
         label = name
         if code == 3 and fault_codes:
@@ -162,7 +163,7 @@ def gradient(gradients, out) -> None:
     )
     fig = Figure(figsize=(11, 6.5))
     axes = fig.subplots(2, 1, sharex=True)
-    for g, ls in zip(gradients, ("-", "--")):
+    for g, ls in zip(gradients, ("-", "--"), strict=False):  # --fast draws 1 of the 2 gradients
         for adaptive, color in ((False, "tab:red"), (True, "tab:blue")):
             result = rrl.run_file(
                 "programs/stiff_contour.rrl", overrides={"workpiece.stiffness_gradient": g, "force.adaptive": adaptive}
@@ -176,7 +177,8 @@ def gradient(gradients, out) -> None:
                 f"  gradient {g:g} N/mm per mm (to {k_end:.1f} N/mm), {'adaptive' if adaptive else 'fixed   '}: "
                 f"lift-offs {m.liftoffs:3d}, after settling {m.liftoffs_after_settle_mean:3d}, "
                 f"settled (0.1 s mean) {_fmt_s(m.settle_mean_s, ' s')}, rms {m.rms_after_1s:6.2f} N, "
-                f"K_f at the end {m.kf_final:.4f} mm/N (designer for {k_end:.1f} N/mm: {designer_gain_mm_per_n(k_end):.4f}) {faults}"
+                f"K_f at the end {m.kf_final:.4f} mm/N "
+                f"(designer for {k_end:.1f} N/mm: {designer_gain_mm_per_n(k_end):.4f}) {faults}"
             )
             t = rows["t"] - rows["t"][0]
             label = f"{'adaptive' if adaptive else 'fixed'}, +{g:g} N/mm per mm"

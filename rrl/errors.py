@@ -14,8 +14,9 @@ Message format (gcc style)::
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, NamedTuple, Sequence
+from typing import Literal, NamedTuple
 
 Severity = Literal["error", "warning", "fault"]
 
@@ -39,10 +40,10 @@ class Span(NamedTuple):
     end_column: int
 
     @staticmethod
-    def point(line: int, column: int, width: int = 1) -> "Span":
+    def point(line: int, column: int, width: int = 1) -> Span:
         return Span(line, column, line, column + max(width, 1))
 
-    def to(self, other: "Span") -> "Span":
+    def to(self, other: Span) -> Span:
         """The span from the start of self to the end of other."""
         return Span(self[0], self[1], other[2], other[3])
 
@@ -166,7 +167,7 @@ class RobotFault(RRLError):
         self.span = span
         self.time_s = time_s
 
-    def located(self, source: Source, span: Span | None) -> "RobotFault":
+    def located(self, source: Source, span: Span | None) -> RobotFault:
         """The same fault, attached to the statement that was executing (a span the fault
         already has, e.g. one argument, is kept)."""
         return RobotFault(self.code, self.message, source=source, span=self.span or span, time_s=self.time_s)
@@ -198,10 +199,7 @@ def render_diagnostic(diag: Diagnostic, source: Source | None) -> str:
         gutter = f"{span.line:>5} | "
         out.append(gutter + text)
         start = min(max(span.column - 1, 0), len(text))
-        if span.end_line == span.line:
-            end = max(span.end_column - 1, start + 1)
-        else:
-            end = max(len(text), start + 1)
+        end = max(span.end_column - 1, start + 1) if span.end_line == span.line else max(len(text), start + 1)
         # Tabs before the span are copied so the carets line up in any terminal.
         lead = "".join("\t" if c == "\t" else " " for c in text[:start])
         out.append(" " * (len(gutter) - 2) + "| " + lead + "^" * (end - start))

@@ -13,8 +13,10 @@ tool does to the work. ``sensor_*`` figures give the same on the measured force.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -91,7 +93,7 @@ class ForceMetrics:
 def force_metrics(rows: Mapping[str, np.ndarray], desired: float, axis: str = "y", band: float = BAND) -> ForceMetrics:
     """Measures of one FTRACK's force in direction ``axis`` (true force: ``f_contact``)."""
     t, f, contact = rows["t"], rows["f_contact"], rows["contact"]
-    measured = rows["f" + axis] if ("f" + axis) in rows else f
+    measured = rows.get("f" + axis, f)
     kf = rows["kf_" + axis]
     touched = contact > 0
     if not touched.any():
@@ -216,7 +218,7 @@ def liftoff_durations_s(rows: Mapping[str, np.ndarray]) -> list[float]:
     edges = np.flatnonzero(np.diff(np.concatenate([[0], off.astype(int), [0]])))
     starts, ends = edges[0::2], edges[1::2]  # first sample off, first sample on again
     period = float(t[1] - t[0]) if len(t) > 1 else 0.01
-    return [float((e - b) * period) for b, e in zip(starts, ends)]
+    return [float((e - b) * period) for b, e in zip(starts, ends, strict=True)]
 
 
 # An ideal sensor: the decay of a fixed-gain press is then the loop's alone.
@@ -267,12 +269,11 @@ def fast_mode(argv: list[str] | None = None) -> bool:
     return "--fast" in args or os.environ.get("RRL_EXAMPLES_FAST", "") not in ("", "0")
 
 
-def output_dir(argv: list[str] | None = None) -> "Path":
+def output_dir(argv: list[str] | None = None) -> Path:
     """Where example scripts write figures: ``--out DIR`` or the environment
     ``RRL_EXAMPLES_OUT``, else docs/img of the repository."""
     import os
     import sys
-    from pathlib import Path
 
     args = sys.argv[1:] if argv is None else argv
     if "--out" in args:

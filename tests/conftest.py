@@ -8,8 +8,8 @@ of comparing with it. Regenerating is a deliberate act: review the diff
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pytest
 

@@ -7,8 +7,8 @@ output does not depend on the machine. ``pytest --regen-golden`` rewrites the fi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pytest
 

@@ -177,7 +177,8 @@ def _line(draw: st.DrawFn) -> str:
     for w in words:
         text += w + draw(st.sampled_from([" ", " ", " ", "  ", "\t", ""]))
     flips = draw(st.lists(st.booleans(), max_size=len(text)))
-    text = "".join(c.lower() if f else c for c, f in zip(text, flips + [False] * len(text)))
+    padded = flips + [False] * len(text)  # longer than the text on purpose: zip stops at the text's end
+    text = "".join(c.lower() if f else c for c, f in zip(text, padded, strict=False))
     label = draw(st.sampled_from(["", "", "", "10 ", "0020\t", "7", "1234567890 ", "12 "]))
     comment = draw(st.sampled_from(["", "", "", "", " * note", "*"]))
     return label + (comment.lstrip() if comment and not words else text + comment)
@@ -279,5 +280,5 @@ def test_a_line_alone_parses_as_it_does_in_its_program(lines: list[str], first: 
             else:
                 assert mine == [], (line, mine)
         elif isinstance(alone, ast.Line):
-            (same,) = [l for l in whole.lines if l.line == number]
+            (same,) = [w for w in whole.lines if w.line == number]
             assert same.statement == alone.statement

@@ -51,7 +51,7 @@ def test_pose_round_trip(x, y, z, roll, p, yaw):
     assert back.shape == (6,)
     assert np.allclose(back[:3], pose[:3], atol=POS_TOL_MM)
     # Angles agree modulo 360 (input -180 comes back as +180).
-    for a, b in zip(back[3:], pose[3:]):
+    for a, b in zip(back[3:], pose[3:], strict=True):
         assert abs(_wrap(a - b)) < 1e-7
 
 

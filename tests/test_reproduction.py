@@ -5,6 +5,9 @@ Scenarios and measures come from rrl.reproduce, the module the example scripts u
 
 from __future__ import annotations
 
+import typing
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -21,7 +24,6 @@ from rrl.reproduce import (
     press,
     shape_tracking,
 )
-
 
 # --- Fig. 2 -------------------------------------------------------------------------
 
@@ -46,7 +48,7 @@ def test_fig2_gains_of_both_models() -> None:
 def test_fig5_fixed_gain_bounces_adaptive_settles() -> None:
     _, _, fixed = press(4.0, False, duration_s=2.0)
     assert fixed.liftoffs >= 10 and fixed.settle_s is None
-    _, rows, m = press(4.0, True, duration_s=2.0)
+    _, _, m = press(4.0, True, duration_s=2.0)
     assert m.settle_s is not None and m.settle_s <= 1.0  # within 5 % within 1 s and staying
     assert m.liftoffs == 0
     assert m.overshoot < 0.25
@@ -164,3 +166,16 @@ def test_stiffness_growing_in_contact_keeps_the_adaptive_loop_stable() -> None:
     assert m.liftoffs == 0
     assert m.rms_after_1s < 3.0
     assert m.kf_final < 0.25 * designer_gain_mm_per_n(1.0)  # the gain came down as the work stiffened
+
+
+# --- the example scripts' helpers ----------------------------------------------------
+
+
+def test_output_dir_annotation_resolves(tmp_path: Path) -> None:
+    """output_dir's return annotation names pathlib.Path (it once named an undefined Path,
+    so typing.get_type_hints and the documentation tools failed on rrl.reproduce)."""
+    import rrl.reproduce
+
+    assert typing.get_type_hints(rrl.reproduce.output_dir)["return"] is Path
+    assert rrl.reproduce.output_dir(["--out", str(tmp_path / "figs")]) == tmp_path / "figs"
+    assert (tmp_path / "figs").is_dir()

@@ -25,7 +25,7 @@ import numpy as np
 BAND = 0.05  # "within 5 % of the desired force"
 
 
-def outside_band(values: np.ndarray, desired: np.ndarray, band: float = BAND) -> np.ndarray:
+def outside_band(values: np.ndarray, desired: np.ndarray | float, band: float = BAND) -> np.ndarray:
     """Per sample (rows of ``values``, or one sample): outside the band in any direction
     whose desired value is nonzero."""
     values = np.asarray(values, dtype=float)
@@ -64,7 +64,8 @@ class _Sums:
 
     def add(self, values: list[float], desired: list[float]) -> None:
         self.n += 1
-        for j, (v, d) in enumerate(zip(values, desired)):
+        # strict=False: every 10 ms; values and desired have the record's width (reset)
+        for j, (v, d) in enumerate(zip(values, desired, strict=False)):
             self.total[j] += v
             self.squares[j] += (v - d) ** 2
 
@@ -90,7 +91,8 @@ class SettlingStatistics:
 
     def add(self, t_s: float, values: np.ndarray | list[float]) -> None:
         v = values.tolist() if isinstance(values, np.ndarray) else list(values)
-        outside = any(abs(v[j] - d) > tol for j, (d, tol) in zip(self._nonzero, self._limits))
+        # strict=False: every 10 ms; the two lists are built together in __init__
+        outside = any(abs(v[j] - d) > tol for j, (d, tol) in zip(self._nonzero, self._limits, strict=False))
         self._all.add(v, self._desired)
         if outside:
             self._since.reset(len(v))

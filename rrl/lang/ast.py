@@ -12,7 +12,7 @@ is case-insensitive. Locations named by a number are stored as the decimal digit
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Union
+from typing import Literal
 
 from rrl.errors import Source, Span
 
@@ -33,7 +33,7 @@ class Variable:
 
 @dataclass(frozen=True, slots=True)
 class Negate:
-    operand: "Expr"
+    operand: Expr
     span: Span
 
 
@@ -43,12 +43,12 @@ BinaryOperator = Literal["+", "-", "*", "/"]
 @dataclass(frozen=True, slots=True)
 class Binary:
     op: BinaryOperator
-    left: "Expr"
-    right: "Expr"
+    left: Expr
+    right: Expr
     span: Span
 
 
-Expr = Union[Number, Variable, Negate, Binary]
+Expr = Number | Variable | Negate | Binary
 
 Comparison = Literal["=", "<>", "<", ">", "<=", ">="]
 
@@ -167,7 +167,7 @@ class UntilTime:
     span: Span
 
 
-Until = Union[UntilSignal, UntilTime]
+Until = UntilSignal | UntilTime
 
 
 @dataclass(frozen=True, slots=True)
@@ -236,27 +236,27 @@ class End:
     span: Span
 
 
-Statement = Union[
-    Maxsp,
-    Speed,
-    Tcp,
-    Point,
-    Here,
-    Move,
-    Appro,
-    Depart,
-    Home,
-    Calibrate,
-    Fsel,
-    Ftrack,
-    Delay,
-    Signal,
-    WaitSignal,
-    Goto,
-    IfGoto,
-    Assign,
-    End,
-]
+Statement = (
+    Maxsp
+    | Speed
+    | Tcp
+    | Point
+    | Here
+    | Move
+    | Appro
+    | Depart
+    | Home
+    | Calibrate
+    | Fsel
+    | Ftrack
+    | Delay
+    | Signal
+    | WaitSignal
+    | Goto
+    | IfGoto
+    | Assign
+    | End
+)
 
 
 @dataclass(frozen=True, slots=True)

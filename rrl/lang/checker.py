@@ -20,8 +20,9 @@ evaluated (the run checks it).
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import Callable, Collection, Iterator
+from collections.abc import Callable, Collection, Iterator
 
 from rrl.errors import Diagnostic, Span
 from rrl.lang import ast, values
@@ -73,7 +74,8 @@ def _approach_suggestion(tool: int, x: float, y: float, z: float) -> str | None:
     for k in range(3):
         others = [coords[j] for j in range(3) if j != k]
         if coords[k] != 0 and all(o == 0 for o in others):
-            return f"TCP {tool} = {values.number(x)} {values.number(y)} {values.number(z)} {turns[(k, 1 if coords[k] > 0 else -1)]}"
+            turn = turns[(k, 1 if coords[k] > 0 else -1)]
+            return f"TCP {tool} = {values.number(x)} {values.number(y)} {values.number(z)} {turn}"
     return None
 
 
@@ -93,10 +95,9 @@ def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) ->
     """The value of an expression without variables (None if it has some, or fails).
     Where its arithmetic fails (rrl.lang.values.arithmetic), the message and the
     operation's span go to ``problems``."""
-    kind = type(expr)
-    if kind is ast.Number:
-        return expr.value if math.isfinite(expr.value) else None  # type: ignore[union-attr]
-    if kind is ast.Variable:
+    if isinstance(expr, ast.Number):
+        return expr.value if math.isfinite(expr.value) else None
+    if isinstance(expr, ast.Variable):
         return None
     if isinstance(expr, ast.Negate):
         v = _constant(expr.operand, problems)
@@ -113,50 +114,35 @@ def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) ->
 
 
 _NO_EXPRESSIONS: tuple[ast.Expr, ...] = ()
-# The expressions of each statement type, by exact type (the common case, and cheaper
-# than the isinstance chain of _expressions_of, which handles any other class).
-_EXPRESSIONS_BY_TYPE: dict[type, Callable[[ast.Statement], tuple[ast.Expr, ...]]] = {
-    ast.Maxsp: lambda s: (s.linear, s.rotational),  # type: ignore[attr-defined]
-    ast.Speed: lambda s: (s.percent,),  # type: ignore[attr-defined]
-    ast.Tcp: lambda s: s.pose,  # type: ignore[attr-defined]
-    ast.Point: lambda s: s.pose or (),  # type: ignore[attr-defined]
-    ast.Appro: lambda s: s.offset,  # type: ignore[attr-defined]
-    ast.Depart: lambda s: s.offset,  # type: ignore[attr-defined]
-    ast.Ftrack: lambda s: s.values + ((s.until.seconds,) if isinstance(s.until, ast.UntilTime) else ()),  # type: ignore
-    ast.Delay: lambda s: (s.seconds,),  # type: ignore[attr-defined]
-    ast.IfGoto: lambda s: (s.left, s.right),  # type: ignore[attr-defined]
-    ast.Assign: lambda s: (s.value,),  # type: ignore[attr-defined]
-}
-for _cls in (ast.Here, ast.Move, ast.Home, ast.Calibrate, ast.Fsel, ast.Signal, ast.WaitSignal, ast.Goto, ast.End):
-    _EXPRESSIONS_BY_TYPE[_cls] = lambda s: _NO_EXPRESSIONS
-del _cls
 
 
 def _expressions(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
-    get = _EXPRESSIONS_BY_TYPE.get(type(stmt))
-    return get(stmt) if get is not None else _expressions_of(stmt)
-
-
-def _expressions_of(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
-    if isinstance(stmt, ast.Maxsp):
-        return (stmt.linear, stmt.rotational)
-    if isinstance(stmt, ast.Speed):
-        return (stmt.percent,)
-    if isinstance(stmt, ast.Tcp):
-        return stmt.pose
-    if isinstance(stmt, ast.Point):
-        return stmt.pose or ()
-    if isinstance(stmt, (ast.Appro, ast.Depart)):
-        return stmt.offset
-    if isinstance(stmt, ast.Ftrack):
-        return stmt.values + ((stmt.until.seconds,) if isinstance(stmt.until, ast.UntilTime) else ())
-    if isinstance(stmt, ast.Delay):
-        return (stmt.seconds,)
-    if isinstance(stmt, ast.IfGoto):
-        return (stmt.left, stmt.right)
-    if isinstance(stmt, ast.Assign):
-        return (stmt.value,)
-    return ()
+    """The expressions a statement evaluates, in source order."""
+    # The statements without expressions first: they are most of a program's lines.
+    match stmt:
+        case ast.Move() | ast.Here() | ast.Home() | ast.Goto() | ast.Signal() | ast.WaitSignal() | ast.End():
+            return _NO_EXPRESSIONS
+        case ast.Calibrate() | ast.Fsel():
+            return _NO_EXPRESSIONS
+        case ast.Maxsp():
+            return (stmt.linear, stmt.rotational)
+        case ast.Speed():
+            return (stmt.percent,)
+        case ast.Tcp():
+            return stmt.pose
+        case ast.Point():
+            return stmt.pose or ()
+        case ast.Appro() | ast.Depart():
+            return stmt.offset
+        case ast.Ftrack():
+            return stmt.values + ((stmt.until.seconds,) if isinstance(stmt.until, ast.UntilTime) else ())
+        case ast.Delay():
+            return (stmt.seconds,)
+        case ast.IfGoto():
+            return (stmt.left, stmt.right)
+        case ast.Assign():
+            return (stmt.value,)
+    return _NO_EXPRESSIONS
 
 
 def _used_location(stmt: ast.Statement) -> ast.LocationRef | None:
@@ -329,7 +315,7 @@ class _Checker:
             exprs = _expressions(stmt)
             self.local(stmt, exprs)
             if facts.reachable(i):
-                self.flow(stmt, exprs, lambda fact, i=i: facts.holds(i, fact), defined_anywhere)
+                self.flow(stmt, exprs, functools.partial(facts.holds, i), defined_anywhere)
                 if isinstance(stmt, ast.Ftrack) and configs is not None:
                     in_force = configs.at(i)
                     if in_force is not None:
@@ -362,13 +348,12 @@ class _Checker:
                     stmt.span,
                     hint="SIGNAL -n switches output n off, and -0 could not",
                 )
-        elif isinstance(stmt, (ast.Goto, ast.IfGoto)):
-            if stmt.label not in self.program.labels:
-                self.error(
-                    f"GOTO {stmt.label}: no such label",
-                    stmt.label_span,
-                    hint="a label is the number at the start of a line",
-                )
+        elif isinstance(stmt, (ast.Goto, ast.IfGoto)) and stmt.label not in self.program.labels:
+            self.error(
+                f"GOTO {stmt.label}: no such label",
+                stmt.label_span,
+                hint="a label is the number at the start of a line",
+            )
 
     def expression(self, expr: ast.Expr) -> None:
         for e in _walk(expr):
@@ -450,7 +435,8 @@ class _Checker:
         suggestion = _approach_suggestion(stmt.tool, x, y, z)
         self.warning(
             f"tool {stmt.tool} cannot press on the work: rrl's tools press along tool +y, and this TCP's +y "
-            f"points {_direction_text(axis)} while the tool reaches {_direction_text((x / length, y / length, z / length))}",
+            f"points {_direction_text(axis)} "
+            f"while the tool reaches {_direction_text((x / length, y / length, z / length))}",
             span,
             hint="the tool face is a disc normal to tool y (docs/world.md); turn tool y onto the tool's direction"
             + (f": {suggestion}" if suggestion else " with roll, pitch, yaw"),
@@ -458,7 +444,7 @@ class _Checker:
 
     def fsel(self, stmt: ast.Fsel) -> None:
         seen: dict[int, int] = {}
-        for k, (s, span) in enumerate(zip(stmt.selection, stmt.value_spans)):
+        for k, (s, span) in enumerate(zip(stmt.selection, stmt.value_spans, strict=True)):
             channel = abs(s)
             if channel == 0:
                 continue

@@ -15,14 +15,26 @@ hundred kilometres away or a force no sensor measures (docs/language.md, "Values
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
+
 from rrl.lang import ast
 
 __all__ = [
-    "Rule", "Context", "number", "out_of_range", "arithmetic", "argument_rules",
-    "LENGTH_LIMIT_MM", "ANGLE_LIMIT_DEG", "TIME_LIMIT_S", "MAXSP_LIMIT_MM_S", "MAXSP_LIMIT_DEG_S",
-    "DEFAULT_MAXSP", "DEFAULT_SENSOR_RANGE",
+    "ANGLE_LIMIT_DEG",
+    "DEFAULT_MAXSP",
+    "DEFAULT_SENSOR_RANGE",
+    "LENGTH_LIMIT_MM",
+    "MAXSP_LIMIT_DEG_S",
+    "MAXSP_LIMIT_MM_S",
+    "TIME_LIMIT_S",
+    "Context",
+    "Rule",
+    "argument_rules",
+    "arithmetic",
+    "number",
+    "out_of_range",
 ]  # fmt: skip
 
 # Absurd magnitudes. The arm's wrist centre reaches 0.90 m (rrl.robot.kinematics
@@ -203,10 +215,11 @@ _NO_RULES: list[tuple[ast.Expr, Rule | None]] = []
 _RULES: dict[type, Callable[[Any, Context | None], list[tuple[ast.Expr, Rule | None]]]] = {
     ast.Maxsp: lambda s, ctx: [(s.linear, _MAXSP[0]), (s.rotational, _MAXSP[1])],
     ast.Speed: lambda s, ctx: [(s.percent, _SPEED)],
-    ast.Tcp: lambda s, ctx: list(zip(s.pose, _TCP)),
-    ast.Point: lambda s, ctx: list(zip(s.pose, _POINT)) if s.pose is not None else _NO_RULES,
-    ast.Appro: lambda s, ctx: list(zip(s.offset, _APPRO)),
-    ast.Depart: lambda s, ctx: list(zip(s.offset, _DEPART)),
+    ast.Tcp: lambda s, ctx: list(zip(s.pose, _TCP, strict=True)),
+    ast.Point: lambda s, ctx: list(zip(s.pose, _POINT, strict=True)) if s.pose is not None else _NO_RULES,
+    # An offset of 3 values (x y z) takes the first 3 of the 6 rules: zip stops at the shorter on purpose.
+    ast.Appro: lambda s, ctx: list(zip(s.offset, _APPRO, strict=False)),
+    ast.Depart: lambda s, ctx: list(zip(s.offset, _DEPART, strict=False)),
     ast.Ftrack: lambda s, ctx: (
         [(e, None if ctx is None else ftrack_rule(k, ctx)) for k, e in enumerate(s.values)]
         + ([(s.until.seconds, _UNTIL_TIME)] if isinstance(s.until, ast.UntilTime) else [])

@@ -239,8 +239,9 @@ class Arm:
 
     def within_limits(self, q: np.ndarray) -> bool:
         """True when every joint is inside its position limits."""
-        # A Python loop over 6 floats is faster here than numpy's vectorised compare.
-        for lo, x, hi in zip(self._lower_list, np.asarray(q).tolist(), self._upper_list):
+        # A Python loop over 6 floats is faster here than numpy's vectorised compare; strict=False:
+        # called every 10 ms, and q has the 6 joints (the motions build it).
+        for lo, x, hi in zip(self._lower_list, np.asarray(q).tolist(), self._upper_list, strict=False):
             if x < lo or x > hi:
                 return False
         return True
@@ -408,7 +409,7 @@ class Arm:
         q = q.copy()
         lo, hi = self.limits.lower_rad, self.limits.upper_rad
         for i in range(6):
-            best = None
+            best: tuple[tuple[bool, float], float] | None = None
             for k in range(-2, 3):
                 v = q[i] + k * _TWO_PI
                 inside = lo[i] <= v <= hi[i]
@@ -416,6 +417,7 @@ class Arm:
                 key = (not inside, abs(v - seed[i]))
                 if best is None or key < best[0]:
                     best = (key, v)
+            assert best is not None  # five candidates were weighed
             q[i] = best[1]
         return q
 
@@ -470,7 +472,7 @@ class Arm:
                 candidates.append(flipped)
             for q, J in candidates:
                 result = self._judge(self._into_limits(q, seed), J)
-                if result.ok:
+                if result.ok and result.q is not None:
                     valid.append(result.q)
                 else:
                     rejected.append(result)
@@ -487,6 +489,5 @@ class Arm:
         for reason in ("singular", "joint_limit"):
             found = [r for r in rejected if r.reason == reason]
             if found:
-                best = min(found, key=lambda r: float(np.max(np.abs(r.q - seed))))
-                return best
+                return min(found, key=lambda r: float(np.max(np.abs(r.q - seed))))
         return IKResult(None, False, "unreachable", "no joint configuration reaches this pose")

@@ -10,7 +10,7 @@ happens.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -76,7 +76,7 @@ def matrix_to_rpy_many(R: np.ndarray) -> np.ndarray:
     return np.stack((roll, pitch, yaw), axis=1)
 
 
-def pose_to_matrix(pose: Sequence[float]) -> np.ndarray:
+def pose_to_matrix(pose: Sequence[float] | np.ndarray) -> np.ndarray:
     """4x4 matrix (metres) of a user pose ``[x, y, z, roll, pitch, yaw]`` (mm, deg)."""
     p = np.asarray(pose, dtype=float)
     if p.shape != (6,):
@@ -212,7 +212,7 @@ class PoseInterpolation:
             [
                 (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22,
                  (1.0 - s) * p0 + s * p1)
-                for (a, b, c), p0, p1 in zip(self._R0, self._p0, self._p1)
+                for (a, b, c), p0, p1 in zip(self._R0, self._p0, self._p1, strict=False)  # every 10 ms; 3 rows each
             ]
             + [(0.0, 0.0, 0.0, 1.0)]
         )  # fmt: skip

@@ -25,9 +25,10 @@ fixed sizes, and a PNG without the software version in its metadata.
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -42,7 +43,7 @@ if TYPE_CHECKING:
 
 WRENCH = ("fx", "fy", "fz", "mx", "my", "mz")
 _LABELS = {"fx": "fx (N)", "fy": "fy (N)", "fz": "fz (N)", "mx": "mx (Nm)", "my": "my (Nm)", "mz": "mz (Nm)"}
-_MARK_STYLE = {"CALIBRATE": dict(color="tab:purple", ls=":", lw=1.0), "FTRACK": dict(color="0.2", ls="--", lw=0.9)}
+_MARK_STYLE: dict[str, dict[str, Any]] = {"CALIBRATE": dict(color="tab:purple", ls=":", lw=1.0), "FTRACK": dict(color="0.2", ls="--", lw=0.9)}
 # Smallest span of a panel's vertical axis, per unit: a held force or a flat surface is
 # shown as a line with its noise, not its noise blown up to the full panel.
 _MIN_SPAN = {"N": 1.0, "Nm": 0.01, "mm": 1.0}
@@ -63,7 +64,7 @@ class StatementSpan:
     end_s: float
 
 
-def statement_spans(result: "RunResult") -> list[StatementSpan]:
+def statement_spans(result: RunResult) -> list[StatementSpan]:
     """Every execution of a CALIBRATE or FTRACK line, from the log's line column.
 
     Each log row closes a 10 ms period, so a run of rows with one line number covers
@@ -86,7 +87,7 @@ def statement_spans(result: "RunResult") -> list[StatementSpan]:
     # start of each run of equal line numbers
     starts = np.flatnonzero(np.r_[True, lines[1:] != lines[:-1]])
     ends = np.r_[starts[1:], len(t)] - 1
-    for i0, i1 in zip(starts, ends):
+    for i0, i1 in zip(starts, ends, strict=True):
         number = int(lines[i0])
         if number in kinds:
             spans.append(StatementSpan(kinds[number], number, float(t[i0]) - MAIN_PERIOD_S, float(t[i1])))
@@ -99,7 +100,7 @@ def calibrated_from_s(spans: Sequence[StatementSpan]) -> float | None:
     return min(ends) if ends else None
 
 
-def _summary_for(span: StatementSpan, summaries: Sequence["FtrackSummary"]) -> "FtrackSummary | None":
+def _summary_for(span: StatementSpan, summaries: Sequence[FtrackSummary]) -> FtrackSummary | None:
     from rrl.sim.clock import MAIN_PERIOD_S
 
     for s in summaries:
@@ -108,7 +109,7 @@ def _summary_for(span: StatementSpan, summaries: Sequence["FtrackSummary"]) -> "
     return None
 
 
-def tcp_in_workpiece_mm(result: "RunResult") -> np.ndarray:
+def tcp_in_workpiece_mm(result: RunResult) -> np.ndarray:
     """Per log row, the TCP's position in the workpiece frame W (mm), shape (n, 3): x
     along the profile, z along the normal of its flat reference."""
     from rrl.robot.pose import pose_to_matrix
@@ -118,7 +119,7 @@ def tcp_in_workpiece_mm(result: "RunResult") -> np.ndarray:
     return (p - W[:3, 3] * 1e3) @ W[:3, :3]
 
 
-def heights_in_workpiece(result: "RunResult") -> tuple[np.ndarray, np.ndarray]:
+def heights_in_workpiece(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
     """Per log row: the TCP's height along the workpiece normal (W z, mm) and the
     surface height under the tool face (mean of h over the face's sample points, mm;
     NaN where no face point is over the part). The face and the workpiece are the
@@ -161,7 +162,7 @@ def _limits(values: Sequence[np.ndarray], unit: str) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
-def _mark_statements(ax: "Axes", spans: Sequence[StatementSpan], legend: bool) -> None:
+def _mark_statements(ax: Axes, spans: Sequence[StatementSpan], legend: bool) -> None:
     """Start and end of each CALIBRATE and FTRACK; with ``legend``, one entry per keyword."""
     labelled: set[str] = set() if legend else {"CALIBRATE", "FTRACK"}
     for s in spans:
@@ -172,7 +173,7 @@ def _mark_statements(ax: "Axes", spans: Sequence[StatementSpan], legend: bool) -
             ax.axvline(t, gid=f"{s.keyword.lower()}-{edge}-line{s.line}", label=label, **style)
 
 
-def forces_figure(result: "RunResult") -> "Figure":
+def forces_figure(result: RunResult) -> Figure:
     """The Fig. 9 view of ``result`` as a matplotlib Figure (no pyplot, no backend)."""
     import matplotlib
     from matplotlib.figure import Figure
@@ -196,7 +197,8 @@ def forces_figure(result: "RunResult") -> "Figure":
         axes = fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
         shaded = False  # the uncalibrated span is in a legend once
         contact_panel = next((c for c in channels if c.startswith("f")), channels[0])
-        for ax, name in zip(axes, channels):
+        # strict=False: with an FTRACK there is one panel more than channels (the height panel)
+        for ax, name in zip(axes, channels, strict=False):
             unit = "N" if name.startswith("f") else "Nm"
             ax.plot(t, log[name], lw=0.8, color="tab:blue", label=f"measured {name}")
             scale = [log[name][after_cal]]
@@ -263,7 +265,7 @@ def forces_figure(result: "RunResult") -> "Figure":
     return fig
 
 
-def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSpan]) -> None:
+def _height_panel(ax: Axes, result: RunResult, ftracks: Sequence[StatementSpan]) -> None:
     """TCP and surface heights in the workpiece frame over each FTRACK, from its settling
     on (from its first contact when it never settled or settled less than
     _MIN_SETTLED_SHOWN_S before its end, from its start when it never touched).
@@ -331,7 +333,7 @@ def _height_panel(ax: "Axes", result: "RunResult", ftracks: Sequence[StatementSp
     ax.set_gid("height-over-surface")
 
 
-def png_bytes(fig: "Figure", dpi: int = _DPI) -> bytes:
+def png_bytes(fig: Figure, dpi: int = _DPI) -> bytes:
     """The figure as PNG bytes, without the software version in the metadata (a PNG has
     no date): the same figure gives the same bytes."""
     buf = io.BytesIO()
@@ -339,11 +341,11 @@ def png_bytes(fig: "Figure", dpi: int = _DPI) -> bytes:
     return buf.getvalue()
 
 
-def save_png(fig: "Figure", path: str | Path, dpi: int = _DPI) -> None:
+def save_png(fig: Figure, path: str | Path, dpi: int = _DPI) -> None:
     """Write ``fig`` as PNG to ``path`` atomically (rrl.files); UsageError if it cannot."""
     atomic_write(path, png_bytes(fig, dpi))
 
 
-def plot_forces(result: "RunResult", path: str | Path) -> None:
+def plot_forces(result: RunResult, path: str | Path) -> None:
     """The Fig. 9 view of ``result`` as a PNG at ``path`` (UsageError if not writable)."""
     save_png(forces_figure(result), path)

@@ -14,10 +14,10 @@ from rrl.world.workpiece import (
 
 __all__ = [
     "COMPONENTS",
-    "Contact",
-    "ForceSensor",
     "PAPER_CHANGE_X_MM",
     "PAPER_START_X_MM",
+    "Contact",
+    "ForceSensor",
     "SensorParams",
     "SurfaceProfile",
     "ToolFace",

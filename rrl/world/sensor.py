@@ -26,9 +26,9 @@ load, the change of the tool's gravity since the calibration pose.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from operator import mul
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -187,7 +187,8 @@ class ForceSensor:
             self._alpha = -math.expm1(-self.params.filter_pole_rad_s * dt_s)
         alpha = self._alpha
         self._input = self._analog_input(wrench_tool, R_tool)
-        self._state = [y + alpha * (u - y) for y, u in zip(self._state, self._input)]
+        # strict=False: every plant step; both lists have the channel count, fixed at construction
+        self._state = [y + alpha * (u - y) for y, u in zip(self._state, self._input, strict=False)]
 
     def advance_ramp(
         self, dt_s: float, wrench_start: np.ndarray, wrench_end: np.ndarray, R_start: np.ndarray, R_end: np.ndarray
@@ -206,7 +207,10 @@ class ForceSensor:
         e, one_minus_e, ramp = _ramp_coefficients(self.params.filter_pole_rad_s * dt_s)
         u0s = self._input
         u1s = self._input = self._analog_input(wrench_end, R_end)
-        self._state = [e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._state, u0s, u1s)]
+        # strict=False: every 10 ms; all three lists have the channel count, fixed at construction
+        self._state = [
+            e * y + one_minus_e * u0 + ramp * (u1 - u0) for y, u0, u1 in zip(self._state, u0s, u1s, strict=False)
+        ]
 
     @property
     def analog(self) -> np.ndarray:
@@ -223,7 +227,8 @@ class ForceSensor:
         noise = self._noise_rows[self._noise_next]
         self._noise_next += 1
         out = []
-        for y, e, (offset, sigma, step, full_scale) in zip(self._state, noise, self._ad):
+        # strict=False: every 10 ms; state, noise row and A/D table have the channel count by construction
+        for y, e, (offset, sigma, step, full_scale) in zip(self._state, noise, self._ad, strict=False):
             v = y + offset + sigma * e
             if step > 0.0:
                 v = math.floor(v / step + 0.5) * step  # nearest count, halves upward
@@ -233,7 +238,8 @@ class ForceSensor:
     def saturated(self, reading: np.ndarray) -> int | None:
         """Index of the first channel at its range limit, or None."""
         values = reading.tolist() if isinstance(reading, np.ndarray) else list(reading)
-        for i, (v, limit) in enumerate(zip(values, self._saturation_limits)):
+        # strict=False: every 10 ms; a reading has the channel count (sample's output)
+        for i, (v, limit) in enumerate(zip(values, self._saturation_limits, strict=False)):
             if v >= limit or v <= -limit:
                 return i
         return None
@@ -254,7 +260,9 @@ class ForceSensor:
         self._zero = readings - self._gravity_known @ R_tool[2]
         self._is_calibrated = True
         # per channel: the zero and the known gravity's coefficients of base Z in the tool
-        self._calibration_rows = [(z, *g) for z, g in zip(self._zero.tolist(), self._gravity_known.tolist())]
+        self._calibration_rows = [
+            (z, *g) for z, g in zip(self._zero.tolist(), self._gravity_known.tolist(), strict=True)
+        ]
         # the compensation's twin of the anti-alias filter, at rest: base Z seen from the
         # tool, filtered, and the last sampled one (see compensated)
         self._load_direction = R_tool[2].tolist()
@@ -290,18 +298,20 @@ class ForceSensor:
         u1s = R_tool[2].tolist()
         self._load_direction = [
             e * y + one_minus_e * u0 + ramp * (u1 - u0)
-            for y, u0, u1 in zip(self._load_direction, self._load_input, u1s)
+            # strict=False: every 10 ms; three components of base Z each
+            for y, u0, u1 in zip(self._load_direction, self._load_input, u1s, strict=False)
         ]
         self._load_input = u1s
         return self._minus_load(reading, self._load_direction)
 
     def _minus_load(self, reading: np.ndarray, z: list[float]) -> np.ndarray:
         """Reading minus the zero and the known gravity for base Z seen from the tool = z."""
-        # on floats: three channels of a few multiply-adds, every 10 ms
+        # on floats: three channels of a few multiply-adds, every 10 ms (so strict=False: the
+        # reading and the calibration rows both have the channel count)
         z0, z1, z2 = z
         return np.array(
             [(v - c) - (g0 * z0 + g1 * z1 + g2 * z2)
-             for v, (c, g0, g1, g2) in zip(reading.tolist(), self._calibration_rows)]
+             for v, (c, g0, g1, g2) in zip(reading.tolist(), self._calibration_rows, strict=False)]
         )  # fmt: skip
 
     # -- helpers ------------------------------------------------------------------------
