@@ -43,7 +43,10 @@ if TYPE_CHECKING:
 
 WRENCH = ("fx", "fy", "fz", "mx", "my", "mz")
 _LABELS = {"fx": "fx (N)", "fy": "fy (N)", "fz": "fz (N)", "mx": "mx (Nm)", "my": "my (Nm)", "mz": "mz (Nm)"}
-_MARK_STYLE: dict[str, dict[str, Any]] = {"CALIBRATE": dict(color="tab:purple", ls=":", lw=1.0), "FTRACK": dict(color="0.2", ls="--", lw=0.9)}
+_MARK_STYLE: dict[str, dict[str, Any]] = {
+    "CALIBRATE": dict(color="tab:purple", ls=":", lw=1.0),
+    "FTRACK": dict(color="0.2", ls="--", lw=0.9),
+}
 # Smallest span of a panel's vertical axis, per unit: a held force or a flat surface is
 # shown as a line with its noise, not its noise blown up to the full panel.
 _MIN_SPAN = {"N": 1.0, "Nm": 0.01, "mm": 1.0}
