@@ -20,10 +20,10 @@ from __future__ import annotations
 import os
 import stat
 import tempfile
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
 
 from rrl.errors import UsageError
 
@@ -63,11 +63,9 @@ def read_user_file(path: str | Path, what: str, *, limit: int = MAX_INPUT_BYTES)
         if stat.S_ISDIR(info.st_mode):
             raise UsageError(f"{name}: is a directory, not a {what}")
         if not stat.S_ISREG(info.st_mode):
-            raise UsageError(f"{name}: not a regular file (a pipe, a device or a socket); "
-                             f"give the {what} as a file")
+            raise UsageError(f"{name}: not a regular file (a pipe, a device or a socket); give the {what} as a file")
         if info.st_size > limit:
-            raise UsageError(f"{name}: {info.st_size} bytes, more than the {limit} bytes "
-                             f"a {what} may have")
+            raise UsageError(f"{name}: {info.st_size} bytes, more than the {limit} bytes a {what} may have")
         chunks = []
         total = 0
         while True:
@@ -169,8 +167,9 @@ def append_durable(path: str | Path, text: str, what: str) -> None:
         raise UsageError(f"{name}: cannot write the {what}: {_os_reason(exc)}") from None
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise UsageError(f"{name}: not a regular file (a pipe, a device or a socket); "
-                             f"remove it so the {what} can be written")
+            raise UsageError(
+                f"{name}: not a regular file (a pipe, a device or a socket); remove it so the {what} can be written"
+            )
         os.write(fd, text.encode("utf-8", errors="replace"))
         os.fsync(fd)
     except OSError as exc:
@@ -252,30 +251,35 @@ def output_target(
         if _is_devnull(info):
             return OutputTarget(name, Path(os.devnull), discard=True, format=None)
         if stat.S_ISDIR(info.st_mode):
-            raise UsageError(f"{name}: is a directory; give a file name for the {what}, "
-                             f"e.g. {option} {os.path.join(name, example)}")
+            raise UsageError(
+                f"{name}: is a directory; give a file name for the {what}, e.g. {option} {os.path.join(name, example)}"
+            )
         if not stat.S_ISREG(info.st_mode):
-            raise UsageError(f"{name}: not a regular file (a pipe, a device or a socket); "
-                             f"give a file name for the {what}")
+            raise UsageError(
+                f"{name}: not a regular file (a pipe, a device or a socket); give a file name for the {what}"
+            )
         for path, description in protected:
             try:
                 if _same_file(info, os.stat(path)):
-                    raise UsageError(f"{name}: is {description} ({path}); writing the {what} would "
-                                     f"destroy it: give another file name")
+                    raise UsageError(
+                        f"{name}: is {description} ({path}); writing the {what} would "
+                        f"destroy it: give another file name"
+                    )
             except (OSError, ValueError):  # a protected file that is not there (or no file name)
                 continue
     for candidate in (Path(name), real):
         for suffix, description in _SOURCE_SUFFIXES.items():
             if candidate.name.lower().endswith(suffix):
-                raise UsageError(f"{name}: names {description} ({candidate.name}); writing the {what} "
-                                 f"would destroy it: give another file name, e.g. {option} {example}")
+                raise UsageError(
+                    f"{name}: names {description} ({candidate.name}); writing the {what} "
+                    f"would destroy it: give another file name, e.g. {option} {example}"
+                )
     fmt: str | None = None
     if formats is not None:
         ext = Path(name).suffix.lower().lstrip(".")
         choices = ", ".join(f".{f}" for f in formats)
         if not ext:
-            raise UsageError(f"{name}: no extension to tell the {what}'s format; "
-                             f"give a name ending in {choices}")
+            raise UsageError(f"{name}: no extension to tell the {what}'s format; give a name ending in {choices}")
         if ext not in formats:
             raise UsageError(f"{name}: cannot write a {what} as .{ext}; give a name ending in {choices}")
         fmt = ext
@@ -296,7 +300,7 @@ def output_target(
 def distinct_targets(targets: Sequence[tuple[OutputTarget, str]]) -> None:
     """Refuse two outputs (``(target, "--log")`` pairs) that would write one file."""
     for i, (a, option_a) in enumerate(targets):
-        for b, option_b in targets[i + 1:]:
+        for b, option_b in targets[i + 1 :]:
             if a.discard or b.discard:
                 continue
             same = a.path == b.path
@@ -306,8 +310,9 @@ def distinct_targets(targets: Sequence[tuple[OutputTarget, str]]) -> None:
                 except OSError:
                     same = False
             if same:
-                raise UsageError(f"{option_a} {a.name} and {option_b} {b.name} name the same file; "
-                                 f"give each its own name")
+                raise UsageError(
+                    f"{option_a} {a.name} and {option_b} {b.name} name the same file; give each its own name"
+                )
 
 
 @contextmanager

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -11,8 +12,7 @@ import pytest
 
 from rrl import cache
 from rrl.errors import Source, SourceError, Span
-from rrl.lang import ast
-from rrl.lang import parser
+from rrl.lang import ast, parser
 from rrl.lang.parser import MAX_DEPTH, MAX_LINE_LENGTH, parse, parse_line
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -185,7 +185,7 @@ def test_numbers() -> None:
 def test_comments_blank_lines_and_labels() -> None:
     text = " 1 * numbered comment\n\n* comment\n  \t \n10 HOME\n20\n30 * c\nEND\n"
     p = parse(Source("t", text))
-    assert [type(l.statement) for l in p.lines] == [ast.Home, ast.End]
+    assert [type(line.statement) for line in p.lines] == [ast.Home, ast.End]
     assert p.lines[0].label == 10 and p.lines[0].line == 5
     assert p.labels == {1: 0, 10: 0, 20: 1, 30: 1}
     assert parse_line("* just a comment") is None
@@ -195,9 +195,9 @@ def test_comments_blank_lines_and_labels() -> None:
 
 def test_paper_listing_is_a_program() -> None:
     p = parse(Source("deburr.rrl", (ROOT / "programs/deburr.rrl").read_text()))
-    kinds = [ast.keyword(l.statement) for l in p.lines]
+    kinds = [ast.keyword(line.statement) for line in p.lines]
     assert kinds == ["MAXSP", "SPEED", "TCP", "APPRO", "CALIBRATE FS", "FSEL", "FTRACK", "DEPART", "HOME"]
-    assert [l.label for l in p.lines] == [4, 5, 6, 8, 9, 11, 13, 14, 15]
+    assert [line.label for line in p.lines] == [4, 5, 6, 8, 9, 11, 13, 14, 15]
     ftrack = p.lines[6].statement
     assert isinstance(ftrack, ast.Ftrack) and ftrack.span == Span(13, 4, 13, 40)
 
@@ -224,24 +224,30 @@ def test_parse_line_spans_use_the_line_number() -> None:
 
 def test_every_line_error_reported_in_order() -> None:
     msgs = errors("FSEL 0 1 0 0 2\nHOME\nFTRAK 1\nMOVE 1\n")
-    assert msgs == ["FSEL takes 6 values, got 5", "unknown statement 'FTRAK' (did you mean FTRACK?)",
-                    "unexpected '1', expected TO"]
+    assert msgs == [
+        "FSEL takes 6 values, got 5",
+        "unknown statement 'FTRAK' (did you mean FTRACK?)",
+        "unexpected '1', expected TO",
+    ]
 
 
-@pytest.mark.parametrize("text, message", [
-    ("TCP 1 = 1 2 3 4", "TCP takes 6 values, got 4"),
-    ("APPRO TO 1 FOR 1 2 3 4", "APPRO ... FOR takes 3 or 6 values, got 4"),
-    ("DEPART FOR 1 2", "DEPART FOR takes 3 or 6 values, got 2"),
-    ("FSEL 0 1 0 0 2", "FSEL takes 6 values, got 5"),
-    ("FSEL 0 1.5 0 0 2 0", "FSEL values are integer literals (A/D channel numbers), got '1.5'"),
-    ("FTRACK 1 2 3 4 5 6 UNTIL", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t"),
-    ("ftrak 1 2 3 4 5 6", "unknown statement 'ftrak' (did you mean FTRACK?)"),
-    ("10 HOME\n10 END", "label 10 is used twice (first on line 1)"),
-    ("FOR = 1", "'FOR' cannot start a statement"),
-    ("SIGNAL -0", "SIGNAL -0 cannot switch an output off: outputs are numbered from 1"),
-    ("MOVE TO 1.5", "MOVE TO: a location is named by a number or a name, got '1.5'"),
-    ("GOTO 99999999999", "GOTO: integer too large, got '99999999999'"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("TCP 1 = 1 2 3 4", "TCP takes 6 values, got 4"),
+        ("APPRO TO 1 FOR 1 2 3 4", "APPRO ... FOR takes 3 or 6 values, got 4"),
+        ("DEPART FOR 1 2", "DEPART FOR takes 3 or 6 values, got 2"),
+        ("FSEL 0 1 0 0 2", "FSEL takes 6 values, got 5"),
+        ("FSEL 0 1.5 0 0 2 0", "FSEL values are integer literals (A/D channel numbers), got '1.5'"),
+        ("FTRACK 1 2 3 4 5 6 UNTIL", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t"),
+        ("ftrak 1 2 3 4 5 6", "unknown statement 'ftrak' (did you mean FTRACK?)"),
+        ("10 HOME\n10 END", "label 10 is used twice (first on line 1)"),
+        ("FOR = 1", "'FOR' cannot start a statement"),
+        ("SIGNAL -0", "SIGNAL -0 cannot switch an output off: outputs are numbered from 1"),
+        ("MOVE TO 1.5", "MOVE TO: a location is named by a number or a name, got '1.5'"),
+        ("GOTO 99999999999", "GOTO: integer too large, got '99999999999'"),
+    ],
+)
 def test_messages(text: str, message: str) -> None:
     assert message in errors(text)
 
@@ -282,10 +288,12 @@ def test_too_deep_is_reported_on_the_statement() -> None:
 
 def test_huge_expressions_are_clean_errors_not_recursion() -> None:
     """10 000 terms or 10 000 parentheses: a line too long, reported at its column."""
-    for text in ("x = " + "(" * 10_000 + "1" + ")" * 10_000,
-                 "x = " + "+".join(["1"] * 10_000),
-                 "x = " + "-" * 10_000 + "1",
-                 "DELAY " + "-(" * 3_000 + "1" + ")" * 3_000):
+    for text in (
+        "x = " + "(" * 10_000 + "1" + ")" * 10_000,
+        "x = " + "+".join(["1"] * 10_000),
+        "x = " + "-" * 10_000 + "1",
+        "DELAY " + "-(" * 3_000 + "1" + ")" * 3_000,
+    ):
         with pytest.raises(SourceError) as info:
             parse(Source("t", text))
         (d,) = info.value.diagnostics()
@@ -307,10 +315,8 @@ def _best_time(text: str, repeat: int = 3) -> float:
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
-        try:
+        with contextlib.suppress(SourceError):
             parse(source)
-        except SourceError:
-            pass
         best = min(best, time.perf_counter() - start)
     return best
 
@@ -329,8 +335,15 @@ def test_trailing_blanks_cost_linear_time() -> None:
 
 def test_padded_program_costs_about_the_unpadded_one() -> None:
     """A program padded to 132 columns (old: 13.7 s against 0.26 s for 20 000 lines)."""
-    lines = ["MOVE TO 1", "APPRO TO 1 FOR 0 -10 0", "FTRACK 10.0 70.0 0 0 0 0 UNTIL SIG 0", "N = N + 1",
-             "DEPART FOR 0 (BACK - 5) 0", "* comment", ""] * 150
+    lines = [
+        "MOVE TO 1",
+        "APPRO TO 1 FOR 0 -10 0",
+        "FTRACK 10.0 70.0 0 0 0 0 UNTIL SIG 0",
+        "N = N + 1",
+        "DEPART FOR 0 (BACK - 5) 0",
+        "* comment",
+        "",
+    ] * 150
     plain = "\n".join(lines)
     padded = "\n".join(line.ljust(132) for line in lines)
     parse(Source("warm", plain))
@@ -379,13 +392,16 @@ def test_spans_are_on_their_own_line() -> None:
     assert p.lines[1].statement.span == Span(4, 3, 4, 25)
 
 
-@pytest.mark.parametrize("text, column, shown", [
-    ("MOVE TO \u0410point", 9, "'\u0410' (U+0410 CYRILLIC CAPITAL LETTER A)"),
-    ("H\u041eME", 2, "'\u041e' (U+041E CYRILLIC CAPITAL LETTER O)"),  # not "unknown statement 'H'"
-    ("DELAY \uff11", 7, "'\uff11' (U+FF11 FULLWIDTH DIGIT ONE)"),
-    ("HOME\u00a0", 5, "U+00A0 NO-BREAK SPACE"),
-    ("x = 1 \u2212 2", 7, "'\u2212' (U+2212 MINUS SIGN)"),
-])
+@pytest.mark.parametrize(
+    "text, column, shown",
+    [
+        ("MOVE TO \u0410point", 9, "'\u0410' (U+0410 CYRILLIC CAPITAL LETTER A)"),
+        ("H\u041eME", 2, "'\u041e' (U+041E CYRILLIC CAPITAL LETTER O)"),  # not "unknown statement 'H'"
+        ("DELAY \uff11", 7, "'\uff11' (U+FF11 FULLWIDTH DIGIT ONE)"),
+        ("HOME\u00a0", 5, "U+00A0 NO-BREAK SPACE"),
+        ("x = 1 \u2212 2", 7, "'\u2212' (U+2212 MINUS SIGN)"),
+    ],
+)
 def test_look_alike_characters_are_named_by_code_point(text: str, column: int, shown: str) -> None:
     with pytest.raises(SourceError) as info:
         parse(Source("t", text))
@@ -410,16 +426,35 @@ def test_expected_lists_are_what_the_parser_accepts() -> None:
 
 
 def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None:
-    assert parser.KEYWORDS == set(parser.STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"}
-    assert parser.STATEMENT_KEYWORDS == ("MAXSP", "SPEED", "TCP", "POINT", "HERE", "MOVE", "MOVES", "APPRO",
-                                         "DEPART", "HOME", "CALIBRATE", "FSEL", "FTRACK", "DELAY", "SIGNAL",
-                                         "WAIT", "GOTO", "IF", "END")
+    assert set(parser.STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"} == parser.KEYWORDS
+    assert parser.STATEMENT_KEYWORDS == (
+        "MAXSP",
+        "SPEED",
+        "TCP",
+        "POINT",
+        "HERE",
+        "MOVE",
+        "MOVES",
+        "APPRO",
+        "DEPART",
+        "HOME",
+        "CALIBRATE",
+        "FSEL",
+        "FTRACK",
+        "DELAY",
+        "SIGNAL",
+        "WAIT",
+        "GOTO",
+        "IF",
+        "END",
+    )
     assert parser.USAGE["APPRO"] == "APPRO TO p FOR dx dy dz [droll dpitch dyaw]"
 
 
 def test_parsing_from_threads_needs_no_lock() -> None:
     texts = [(ROOT / "programs/deburr.rrl").read_text()] + [
-        "\n" * k + f"x = (a + {k}) * -b\nAPPRO TO 1 FOR 0 -{k} 0\nFSEL 0 1 0 0 2 3" for k in range(7)]
+        "\n" * k + f"x = (a + {k}) * -b\nAPPRO TO 1 FOR 0 -{k} 0\nFSEL 0 1 0 0 2 3" for k in range(7)
+    ]
     expected = [parse(Source("t", t)) for t in texts]
     results: dict[int, list[object]] = {}
 

@@ -44,8 +44,9 @@ def pose(R: np.ndarray, p_mm) -> np.ndarray:
     return T
 
 
-def make(profile=FLAT, k=1.0, face=ToolFace(), W=np.eye(4), **kw) -> Workpiece:
-    return Workpiece(WorkpieceParams(W, profile, k, **kw), face)
+def make(profile=FLAT, k=1.0, face: ToolFace | None = None, W: np.ndarray | None = None, **kw) -> Workpiece:
+    frame = np.eye(4) if W is None else W
+    return Workpiece(WorkpieceParams(frame, profile, k, **kw), ToolFace() if face is None else face)
 
 
 def test_face_layout():

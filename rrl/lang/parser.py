@@ -28,17 +28,19 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import itertools
 import os
 import re
 import string
 import sys
 import time
 import unicodedata
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Iterator, NamedTuple, Sequence, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import lark as lark_module
 from lark import Lark, Token, Transformer, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, v_args
@@ -47,7 +49,7 @@ from rrl import cache as user_cache
 from rrl.errors import Diagnostic, Source, SourceError, Span, split_lines
 from rrl.lang import ast
 
-__all__ = ["parse", "parse_line", "MAX_DEPTH", "MAX_LINE_LENGTH", "STATEMENT_KEYWORDS", "USAGE"]
+__all__ = ["MAX_DEPTH", "MAX_LINE_LENGTH", "STATEMENT_KEYWORDS", "USAGE", "parse", "parse_line"]
 
 #: Deepest expression accepted: each pair of parentheses, each unary sign and each
 #: operator level (a chain of + and -, or of * and /, is one level) counts one.
@@ -79,10 +81,12 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 
 def _statement(*usages: str) -> Callable[[_F], _F]:
     """Register the usage of the statement a transformer method builds (one per keyword)."""
+
     def register(method: _F) -> _F:
         for usage in usages:
             USAGE[usage.split()[0]] = usage
         return method
+
     return register
 
 
@@ -102,7 +106,7 @@ class _Bad:
     ``quotes[0]``, ``quotes[1]`` ..., filled in when the line is finished (the
     transformer sees only the upper-cased text)."""
 
-    __slots__ = ("message", "span", "hint", "quotes")
+    __slots__ = ("hint", "message", "quotes", "span")
 
     def __init__(self, message: str, span: Span, hint: str | None = None, quotes: tuple[Span, ...] = ()) -> None:
         self.message, self.span, self.hint, self.quotes = message, span, hint, quotes
@@ -168,12 +172,16 @@ def _signed_name(tok: Token) -> ast.Expr:
 
 def _separation(items: Sequence[Any]) -> _Bad | None:
     """Values of an argument list must be separated by blanks."""
-    for a, b in zip(items, items[1:]):
+    for a, b in itertools.pairwise(items):
         sa, sb = _item_span(a), _item_span(b)
         if sa.end_column >= sb.column:
             both = sa.to(sb)
-            return _Bad("'{0}': separate values with blanks; write arithmetic in parentheses", both,
-                        hint="e.g. ({0}) for one value", quotes=(both,))
+            return _Bad(
+                "'{0}': separate values with blanks; write arithmetic in parentheses",
+                both,
+                hint="e.g. ({0}) for one value",
+                quotes=(both,),
+            )
     return None
 
 
@@ -197,8 +205,11 @@ def _values(what: str, items: Sequence[Any], counts: tuple[int, ...], after: Tok
         want = " or ".join(str(c) for c in counts)
         noun = "value" if counts == (1,) else "values"
         usage = USAGE.get(what.split()[0])
-        return _Bad(f"{what} takes {want} {noun}, got {len(items)}", _list_span(items, after),
-                    hint=f"write {usage}" if usage else None)
+        return _Bad(
+            f"{what} takes {want} {noun}, got {len(items)}",
+            _list_span(items, after),
+            hint=f"write {usage}" if usage else None,
+        )
     return tuple(_expr(i) for i in items)
 
 
@@ -209,8 +220,10 @@ def _integer_literal(item: Any) -> bool:
 def _int(what: str, items: Sequence[Any], after: Token, *, signed: bool) -> tuple[int, Span, bool] | _Bad:
     """Exactly one integer literal: (value, span, negative)."""
     if len(items) != 1:
-        return _Bad(f"{what} takes one {'' if signed else 'unsigned '}integer, got {_plural(len(items))}",
-                    _list_span(items, after))
+        return _Bad(
+            f"{what} takes one {'' if signed else 'unsigned '}integer, got {_plural(len(items))}",
+            _list_span(items, after),
+        )
     item = items[0]
     span = _item_span(item)
     if not _integer_literal(item):
@@ -227,8 +240,11 @@ def _int(what: str, items: Sequence[Any], after: Token, *, signed: bool) -> tupl
 
 def _location(what: str, items: Sequence[Any], after: Token) -> ast.LocationRef | _Bad:
     if len(items) != 1:
-        return _Bad(f"{what} takes one location, got {_plural(len(items))}", _list_span(items, after),
-                    hint="a location is named by a number or a name")
+        return _Bad(
+            f"{what} takes one location, got {_plural(len(items))}",
+            _list_span(items, after),
+            hint="a location is named by a number or a name",
+        )
     return _location_item(what, items[0])
 
 
@@ -253,7 +269,7 @@ _OFFSET_COUNTS = (3, 6)
 
 
 @v_args(inline=True)
-class _Build(Transformer):  # type: ignore[type-arg]
+class _Build(Transformer[Token, Any]):
     """Lark callbacks: tokens -> AST nodes, spans on line 1. A bad statement becomes a
     _Bad (never an exception, except _TooDeep, which stops the line at once)."""
 
@@ -355,8 +371,11 @@ class _Build(Transformer):  # type: ignore[type-arg]
         if bad is not None:
             return bad
         if len(items) != 6:
-            return _Bad(f"POINT takes 6 values or a location to copy, got {len(items)}", _list_span(items, kw),
-                        hint=f"write {USAGE['POINT']}")
+            return _Bad(
+                f"POINT takes 6 values or a location to copy, got {len(items)}",
+                _list_span(items, kw),
+                hint=f"write {USAGE['POINT']}",
+            )
         return ast.Point(loc, tuple(_expr(i) for i in items), None, _end_span(kw, items, kw))
 
     @_statement("HERE p")
@@ -404,17 +423,23 @@ class _Build(Transformer):  # type: ignore[type-arg]
         if bad is not None:
             return bad
         if len(items) != 6:
-            return _Bad(f"FSEL takes 6 values, got {len(items)}", _list_span(items, kw),
-                        hint="one per direction x y z roll pitch yaw: 0 = position control, n = A/D channel n")
+            return _Bad(
+                f"FSEL takes 6 values, got {len(items)}",
+                _list_span(items, kw),
+                hint="one per direction x y z roll pitch yaw: 0 = position control, n = A/D channel n",
+            )
         selection: list[int] = []
         spans: list[Span] = []
         for item in items:
             span = _item_span(item)
             channel = _small_integer(item.lstrip("+-")) if _integer_literal(item) else None
             if channel is None:
-                return _Bad("FSEL values are integer literals (A/D channel numbers), got '{0}'", span,
-                            hint="0 = position control, n = force control on channel n, -n = reversed sign",
-                            quotes=(span,))
+                return _Bad(
+                    "FSEL values are integer literals (A/D channel numbers), got '{0}'",
+                    span,
+                    hint="0 = position control, n = force control on channel n, -n = reversed sign",
+                    quotes=(span,),
+                )
             selection.append(-channel if item[0] == "-" else channel)
             spans.append(span)
         return ast.Fsel(tuple(selection), tuple(spans), _end_span(kw, items, kw))
@@ -477,8 +502,7 @@ class _Build(Transformer):  # type: ignore[type-arg]
         return ast.Goto(n[0], n[1], _span(kw).to(n[1]))
 
     @_statement("IF expr op expr THEN GOTO label")
-    def ifgoto(self, kw: Token, left: _Expr, op: str, right: _Expr, _then: Token, goto: Token,
-               items: list[Any]) -> Any:
+    def ifgoto(self, kw: Token, left: _Expr, op: str, right: _Expr, _then: Token, goto: Token, items: list[Any]) -> Any:
         n = _int("GOTO", items, goto, signed=False)
         if isinstance(n, _Bad):
             return n
@@ -520,7 +544,8 @@ def _moved(value: Any, line: int) -> Any:
 
 _FIELDS: dict[type, tuple[str, ...]] = {
     cls: tuple(f.name for f in dataclasses.fields(cls))
-    for cls in vars(ast).values() if isinstance(cls, type) and dataclasses.is_dataclass(cls)
+    for cls in vars(ast).values()
+    if isinstance(cls, type) and dataclasses.is_dataclass(cls)
 }
 
 
@@ -614,9 +639,19 @@ def _parser() -> Lark:
 
 # Names of terminals as a user reads them in "expected ..." lists.
 _SHOWN = {
-    "_VALUE": "a value", "NUMBER": "a number", "NAME": "a name", "LPAR": "'('", "RPAR": "')'", "$END": "end of line",
-    "_NL": "end of line", "_EQ": "'='", "CMP": "a comparison (= <> < > <= >=)",
-    "PLUS": "an operator", "MINUS": "an operator", "STAR": "an operator", "SLASH": "an operator",
+    "_VALUE": "a value",
+    "NUMBER": "a number",
+    "NAME": "a name",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "$END": "end of line",
+    "_NL": "end of line",
+    "_EQ": "'='",
+    "CMP": "a comparison (= <> < > <= >=)",
+    "PLUS": "an operator",
+    "MINUS": "an operator",
+    "STAR": "an operator",
+    "SLASH": "an operator",
 }
 _NOT_SHOWN = {"NUMBER", "SNAME", "SLPAR", "LABEL", "_COMMENT"}
 _OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH"}
@@ -660,20 +695,29 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
     col = getattr(exc, "column", 0)
     if isinstance(exc, UnexpectedCharacters) and 0 < col <= len(original) and not original[col - 1].isascii():
         # a look-alike of an ASCII character: name it, even inside the first word
-        return Diagnostic("error", f"unexpected character {_character(original[col - 1])}", Span.point(lineno, col),
-                          hint="RRL statements are written in ASCII; retype the character")
+        return Diagnostic(
+            "error",
+            f"unexpected character {_character(original[col - 1])}",
+            Span.point(lineno, col),
+            hint="RRL statements are written in ASCII; retype the character",
+        )
     if m and m.group(1) not in KEYWORDS and not m.group(2):
         word_span = Span(lineno, m.start(1) + 1, lineno, m.end(1) + 1)
         word = original[m.start(1) : m.end(1)]
         close = difflib.get_close_matches(m.group(1), STATEMENT_KEYWORDS, n=1, cutoff=0.6)
         message = f"unknown statement '{word}'" + (f" (did you mean {close[0]}?)" if close else "")
-        return Diagnostic("error", message, word_span,
-                          hint=None if close else "a variable is given a value with name = expr")
+        return Diagnostic(
+            "error", message, word_span, hint=None if close else "a variable is given a value with name = expr"
+        )
     hint = _usage_hint(upper)
     if m and m.group(1) not in USAGE and isinstance(exc, UnexpectedToken) and exc.token.column == m.start(1) + 1:
         word_span = Span(lineno, m.start(1) + 1, lineno, m.end(1) + 1)
-        return Diagnostic("error", f"'{original[m.start(1) : m.end(1)]}' cannot start a statement", word_span,
-                          hint=f"{m.group(1)} is a keyword; statements are {', '.join(STATEMENT_KEYWORDS)}")
+        return Diagnostic(
+            "error",
+            f"'{original[m.start(1) : m.end(1)]}' cannot start a statement",
+            word_span,
+            hint=f"{m.group(1)} is a keyword; statements are {', '.join(STATEMENT_KEYWORDS)}",
+        )
     if isinstance(exc, UnexpectedCharacters):
         ch = original[col - 1] if 0 < col <= len(original) else ""
         shown = _character(ch) if ch else "character"
@@ -685,7 +729,7 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
             span = Span.point(lineno, len(original.rstrip()) + 1)
             got = "end of line"
         else:
-            span = Span(lineno, tok.column, lineno, tok.end_column)  # type: ignore[arg-type]
+            span = Span(lineno, tok.column, lineno, tok.end_column)
             got = f"'{original[span.column - 1 : span.end_column - 1]}'"
         if tok.type in _OPERATORS and "NUMBER" in expected and "MINUS" not in expected:
             before = re.search(r"(\S+)[ \t]*\Z", original[: span.column - 1])
@@ -694,8 +738,9 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
             note = "values are separated by blanks"
             if tok in "+-" and after:
                 note += f"; a sign belongs directly before its number: {tok}{after.group(1)}"
-            return Diagnostic("error", f"'{tok}' between values: write arithmetic in parentheses: {example}", span,
-                              hint=note)
+            return Diagnostic(
+                "error", f"'{tok}' between values: write arithmetic in parentheses: {example}", span, hint=note
+            )
         if expected and expected <= {"SIG", "TIME"}:
             return Diagnostic("error", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t", span)
         names = _shown(expected)
@@ -717,18 +762,27 @@ def _parse_line(original: str, lineno: int) -> tuple[_Label | None, Any] | Diagn
     if not stripped or stripped[0] == "*":
         return None
     if len(upper) > MAX_LINE_LENGTH:
-        return Diagnostic("error", f"line too long: {len(upper)} characters, at most {MAX_LINE_LENGTH}",
-                          Span.point(lineno, MAX_LINE_LENGTH + 1),
-                          hint="split the statement: give parts of a long expression to variables first")
+        return Diagnostic(
+            "error",
+            f"line too long: {len(upper)} characters, at most {MAX_LINE_LENGTH}",
+            Span.point(lineno, MAX_LINE_LENGTH + 1),
+            hint="split the statement: give parts of a long expression to variables first",
+        )
     try:
-        tok, stmt = _parser().parse(upper, start="line")
+        # the transformer runs inside parse, so lark returns its (label, statement) pair,
+        # not the Tree its annotation promises
+        parsed: Any = _parser().parse(upper, start="line")
+        tok, stmt = parsed
     except UnexpectedInput as exc:
         return _syntax_error(original, upper, lineno, exc)
     except _TooDeep:
         start = _STATEMENT_START.match(upper).end() + 1  # type: ignore[union-attr]
-        return Diagnostic("error", f"expression nested too deeply (more than {MAX_DEPTH} levels)",
-                          Span(lineno, start, lineno, len(upper) + 1),
-                          hint="assign parts of it to variables first")
+        return Diagnostic(
+            "error",
+            f"expression nested too deeply (more than {MAX_DEPTH} levels)",
+            Span(lineno, start, lineno, len(upper) + 1),
+            hint="assign parts of it to variables first",
+        )
     label = None if tok is None else (str(tok), tok.column, tok.end_column)
     if isinstance(stmt, _Bad):
         return label, stmt.diagnostic(original, lineno)
@@ -760,8 +814,8 @@ def _assemble(source: Source, lines: Sequence[str], first: int) -> ast.Program:
             else:
                 label = number
                 if label in labels:
-                    errors.append(Diagnostic("error", f"label {label} is used twice (first on line {first_seen[label]})",
-                                             span, hint="labels must be unique"))
+                    message = f"label {label} is used twice (first on line {first_seen[label]})"
+                    errors.append(Diagnostic("error", message, span, hint="labels must be unique"))
                 else:
                     labels[label] = len(program)
                     first_seen[label] = lineno

@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from rrl import cache
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
@@ -76,7 +77,7 @@ class SurfaceProfile:
     table_slope: np.ndarray = field(repr=False)  # dh/dx, mm/mm
 
     @staticmethod
-    def from_points(points_mm: Sequence[Sequence[float]], step_mm: float = _TABLE_STEP_MM) -> "SurfaceProfile":
+    def from_points(points_mm: Sequence[Sequence[float]], step_mm: float = _TABLE_STEP_MM) -> SurfaceProfile:
         """Profile through ``[(x_mm, h_mm), ...]`` (x strictly increasing, at least 2 points).
 
         The curve is a PCHIP interpolant: C1, no overshoot, so flat stretches stay flat.
@@ -90,7 +91,7 @@ class SurfaceProfile:
             raise ValueError("profile x values must be strictly increasing")
         if step_mm <= 0.0:
             raise ValueError("profile table step must be > 0 mm")
-        n = int(math.ceil((pts[-1, 0] - pts[0, 0]) / step_mm)) + 1
+        n = math.ceil((pts[-1, 0] - pts[0, 0]) / step_mm) + 1
         x = np.linspace(pts[0, 0], pts[-1, 0], max(n, 2))
         height, slope = _profile_table(pts[:, 0], pts[:, 1], x)
         return SurfaceProfile(
@@ -108,11 +109,11 @@ class SurfaceProfile:
     def x_max_mm(self) -> float:
         return float(self.table_x_mm[-1])
 
-    def height_mm(self, x_mm):
+    def height_mm(self, x_mm: float | npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | np.float64:
         """Surface height (mm) at x (mm); vectorised."""
         return np.interp(x_mm, self.table_x_mm, self.table_h_mm)
 
-    def slope(self, x_mm):
+    def slope(self, x_mm: float | npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | np.float64:
         """Surface slope dh/dx (mm/mm) at x (mm); vectorised."""
         return np.interp(x_mm, self.table_x_mm, self.table_slope)
 
@@ -274,8 +275,15 @@ class Workpiece:
         sin_a = prof.table_slope * cos_a
         # per grid interval: start value and increment of height (m), cos and sin
         self._table = list(
-            zip(h[:-1].tolist(), np.diff(h).tolist(), cos_a[:-1].tolist(), np.diff(cos_a).tolist(),
-                sin_a[:-1].tolist(), np.diff(sin_a).tolist())
+            zip(
+                h[:-1].tolist(),
+                np.diff(h).tolist(),
+                cos_a[:-1].tolist(),
+                np.diff(cos_a).tolist(),
+                sin_a[:-1].tolist(),
+                np.diff(sin_a).tolist(),
+                strict=True,
+            )
         )
         self._half_width = 0.5 * params.width_mm * MM
         # |TCP y| in W up to which no face point can reach beyond the sides
@@ -413,7 +421,19 @@ class Workpiece:
             return Contact(np.zeros(6), 0.0, False, deepest / MM)
         return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM)
 
-    def _tool_wrench(self, T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv) -> np.ndarray:
+    def _tool_wrench(
+        self,
+        T_wt: list[list[float]],
+        fx: float,
+        fy: float,
+        fz: float,
+        xu: float,
+        xv: float,
+        yu: float,
+        yv: float,
+        zu: float,
+        zv: float,
+    ) -> np.ndarray:
         """[f; m] in the tool frame from the sums of contact() (W components)."""
         # Row j of R_wt is W's axis j seen from the tool (a, e, b for X, Y, Z): a force
         # with W components F is sum_j F_j row_j, and sum_i r_i x F_i is
