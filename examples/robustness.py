@@ -44,7 +44,7 @@ CONTOUR_LINE = 9  # FTRACK of programs/stiff_contour.rrl
 CONTOUR_FORCE_N = 40.0
 
 
-def _fmt_s(v: float | None, unit: str = "") -> str:
+def format_seconds(v: float | None, unit: str = "") -> str:
     """A settling time for the tables (``unit`` "" under a "(s)" header) and for prose
     (``unit`` " s"): "never" carries no unit."""
     return "never" if v is None else f"{v:.2f}{unit}"
@@ -73,7 +73,7 @@ def table(kind: str, stiffnesses, noises, duration: float, fast: bool) -> None:
                 result, _, m = deburr(k, True, overrides=over)
             faults = " ".join(f.code for f in result.faults)
             print(
-                f"{k:5g} {noise:5g} {_fmt_s(m.settle_mean_s):>15} {_fmt_s(m.settle_s):>17} "
+                f"{k:5g} {noise:5g} {format_seconds(m.settle_mean_s):>15} {format_seconds(m.settle_s):>17} "
                 f"{m.liftoffs_after_settle_mean:9d} "
                 f"{m.rms_after_1s:7.2f} {100 * m.overshoot:8.1f}% {m.kf_final / designer_gain_mm_per_n(k):12.3f}  "
                 f"{verdict(m)} {faults}",
@@ -176,7 +176,7 @@ def gradient(gradients, out) -> None:
             print(
                 f"  gradient {g:g} N/mm per mm (to {k_end:.1f} N/mm), {'adaptive' if adaptive else 'fixed   '}: "
                 f"lift-offs {m.liftoffs:3d}, after settling {m.liftoffs_after_settle_mean:3d}, "
-                f"settled (0.1 s mean) {_fmt_s(m.settle_mean_s, ' s')}, rms {m.rms_after_1s:6.2f} N, "
+                f"settled (0.1 s mean) {format_seconds(m.settle_mean_s, ' s')}, rms {m.rms_after_1s:6.2f} N, "
                 f"K_f at the end {m.kf_final:.4f} mm/N "
                 f"(designer for {k_end:.1f} N/mm: {designer_gain_mm_per_n(k_end):.4f}) {faults}"
             )

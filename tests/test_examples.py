@@ -58,9 +58,9 @@ def _example(name: str) -> ModuleType:
 
 def test_settle_times_in_prose_have_no_unit_after_never() -> None:
     robustness = _example("robustness")
-    assert robustness._fmt_s(None, " s") == "never"
-    assert robustness._fmt_s(0.5, " s") == "0.50 s"
-    assert robustness._fmt_s(0.5) == "0.50"
+    assert robustness.format_seconds(None, " s") == "never"
+    assert robustness.format_seconds(0.5, " s") == "0.50 s"
+    assert robustness.format_seconds(0.5) == "0.50"
 
 
 def test_stability_map_legend_hides_no_square_and_names_every_colour() -> None:
