@@ -140,7 +140,7 @@ def _plural(n: int, word: str = "value") -> str:
 
 def _span(tok: Token) -> Span:
     """The span of a token, on line 1 (the transformer's spans are relative to the line)."""
-    return Span(1, tok.column, 1, tok.end_column)  # type: ignore[arg-type]
+    return Span(1, tok.column, 1, tok.end_column)  # type: ignore[arg-type]  # lark types a token's columns Optional; a lexed token always has them
 
 
 def _nested(node: ast.Expr, outer: Span, depth: int, chain: str = "") -> _Expr:
@@ -266,6 +266,9 @@ def _is_location(item: Any) -> bool:
 
 #: APPRO and DEPART take a translation, or a translation and a rotation.
 _OFFSET_COUNTS = (3, 6)
+# the grammar's operator tokens as the AST's literal types (a lookup, so the types follow)
+_OPERATOR_OF: dict[str, ast.BinaryOperator] = {"+": "+", "-": "-", "*": "*", "/": "/"}
+_COMPARISONS: dict[str, ast.Comparison] = {c: c for c in ("=", "<>", "<", ">", "<=", ">=")}
 
 
 @v_args(inline=True)
@@ -309,7 +312,7 @@ class _Build(Transformer[Token, Any]):
         # an operand of a chain is one level down; the chain itself grows flat
         depth = max(left.depth if left.chain == chain else left.depth + 1, right.depth + 1)
         span = left.outer.to(right.outer)
-        return _nested(ast.Binary(str(op), left.node, right.node, span), span, depth, chain)  # type: ignore[arg-type]
+        return _nested(ast.Binary(_OPERATOR_OF[str(op)], left.node, right.node, span), span, depth, chain)
 
     def paren(self, lpar: Token, inner: _Expr, rpar: Token) -> _Expr:
         span = _span(lpar).to(_span(rpar))
@@ -328,8 +331,8 @@ class _Build(Transformer[Token, Any]):
     def args(self, *items: Any) -> list[Any]:
         return list(items)
 
-    def comparison(self, *tok: Token) -> str:
-        return str(tok[0]) if tok else "="
+    def comparison(self, *tok: Token) -> ast.Comparison:
+        return _COMPARISONS[str(tok[0])] if tok else "="
 
     # ------------------------------------------------------------ statements
 
@@ -502,11 +505,13 @@ class _Build(Transformer[Token, Any]):
         return ast.Goto(n[0], n[1], _span(kw).to(n[1]))
 
     @_statement("IF expr op expr THEN GOTO label")
-    def ifgoto(self, kw: Token, left: _Expr, op: str, right: _Expr, _then: Token, goto: Token, items: list[Any]) -> Any:
+    def ifgoto(
+        self, kw: Token, left: _Expr, op: ast.Comparison, right: _Expr, _then: Token, goto: Token, items: list[Any]
+    ) -> Any:
         n = _int("GOTO", items, goto, signed=False)
         if isinstance(n, _Bad):
             return n
-        return ast.IfGoto(left.node, op, right.node, n[0], n[1], _span(kw).to(n[1]))  # type: ignore[arg-type]
+        return ast.IfGoto(left.node, op, right.node, n[0], n[1], _span(kw).to(n[1]))
 
     def assign(self, name: Token, value: _Expr) -> Any:
         return ast.Assign(str(name), value.node, _span(name).to(value.outer))
@@ -776,7 +781,7 @@ def _parse_line(original: str, lineno: int) -> tuple[_Label | None, Any] | Diagn
     except UnexpectedInput as exc:
         return _syntax_error(original, upper, lineno, exc)
     except _TooDeep:
-        start = _STATEMENT_START.match(upper).end() + 1  # type: ignore[union-attr]
+        start = _STATEMENT_START.match(upper).end() + 1  # type: ignore[union-attr]  # the pattern matches any text (all its parts are optional)
         return Diagnostic(
             "error",
             f"expression nested too deeply (more than {MAX_DEPTH} levels)",

@@ -266,13 +266,14 @@ def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], 
             continue
         m = LABEL.match(text)
         rows.append((i, int(m.group(1)) if m else None, text))
-    labels = [label for _, label, _ in rows]
-    keep = all(label is not None and 1 <= label <= MAX_LINE for label in labels) and all(
-        a < b  # type: ignore[operator]  # every label is an int here: checked just before
-        for a, b in itertools.pairwise(labels)
+    labelled = [(label, text) for _, label, text in rows if label is not None]
+    keep = (
+        len(labelled) == len(rows)
+        and all(1 <= label <= MAX_LINE for label, _ in labelled)
+        and all(a < b for (a, _), (b, _) in itertools.pairwise(labelled))
     )
     if keep:
-        return {label: _strip_label(text) for _, label, text in rows}, 0  # type: ignore[misc]
+        return {label: _strip_label(text) for label, text in labelled}, 0
     if len(rows) > MAX_LINE:
         raise UsageError(
             f"{source.name}: {len(rows)} lines; a program in the teach session has at most "

@@ -444,8 +444,9 @@ class Controller:
         q_list = q_new.tolist()
         if not all(map(math.isfinite, q_list)):
             raise self.fault("E_DIVERGED", "the commanded joint set point is not finite")
-        if not self.arm.within_limits(q_new):
-            j, value, limit = self.arm.limit_violation(q_new)  # type: ignore[misc]
+        violation = None if self.arm.within_limits(q_new) else self.arm.limit_violation(q_new)
+        if violation is not None:
+            j, value, limit = violation
             raise self.fault(
                 "E_JOINT_LIMIT",
                 f"joint {j + 1} would reach {math.degrees(value):.1f} deg, its limit is {math.degrees(limit):.1f} deg",
@@ -494,8 +495,9 @@ class Controller:
                 continue
             if event.at_time_s is not None:
                 due = self.time_s >= event.at_time_s - 1e-9
-            else:
-                due = self.workpiece.along_x_mm(self.T_act) >= event.workpiece_x_mm  # type: ignore[operator]
+            else:  # the cell gives every input a time or a workpiece x
+                assert event.workpiece_x_mm is not None
+                due = self.workpiece.along_x_mm(self.T_act) >= event.workpiece_x_mm
             if due:
                 self.program.inputs[event.signal] = event.on
                 self._fired.add(i)
