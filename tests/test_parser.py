@@ -446,6 +446,7 @@ def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None
         "WAIT",
         "GOTO",
         "IF",
+        "PRINT",
         "END",
     )
     assert parser.USAGE["APPRO"] == "APPRO TO p FOR dx dy dz [droll dpitch dyaw]"

@@ -232,6 +232,22 @@ class Assign:
 
 
 @dataclass(frozen=True, slots=True)
+class Text:
+    """A string literal of PRINT: its characters as the user wrote them, quotes left out."""
+
+    value: str
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Print:
+    """PRINT item, item ...: text and values into the run's trace (docs/language.md)."""
+
+    items: tuple[Text | Expr, ...]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
 class End:
     span: Span
 
@@ -255,6 +271,7 @@ Statement = (
     | Goto
     | IfGoto
     | Assign
+    | Print
     | End
 )
 
@@ -304,6 +321,7 @@ KEYWORD: dict[type, str] = {
     Goto: "GOTO",
     IfGoto: "IF",
     Assign: "=",
+    Print: "PRINT",
     End: "END",
 }
 

@@ -142,6 +142,8 @@ def _expressions(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
             return (stmt.left, stmt.right)
         case ast.Assign():
             return (stmt.value,)
+        case ast.Print():
+            return tuple(item for item in stmt.items if not isinstance(item, ast.Text))
     return _NO_EXPRESSIONS
 
 

@@ -516,6 +516,13 @@ class _Build(Transformer[Token, Any]):
     def assign(self, name: Token, value: _Expr) -> Any:
         return ast.Assign(str(name), value.node, _span(name).to(value.outer))
 
+    @_statement('PRINT item, item ...  (an item is "text" or an expression)')
+    def print(self, kw: Token, *items: Any) -> ast.Print:
+        # a string's letters are upper-cased here; _parse_line puts back the user's text
+        nodes = tuple(ast.Text(str(i)[1:-1], _span(i)) if isinstance(i, Token) else i.node for i in items)
+        end = _span(items[-1]) if items and isinstance(items[-1], Token) else (items[-1].outer if items else None)
+        return ast.Print(nodes, _span(kw) if end is None else _span(kw).to(end))
+
     @_statement("END")
     def end(self, kw: Token) -> ast.End:
         return ast.End(_span(kw))
@@ -652,6 +659,8 @@ _SHOWN = {
     "$END": "end of line",
     "_NL": "end of line",
     "_EQ": "'='",
+    "_COMMA": "','",
+    "STRING": '"text"',
     "CMP": "a comparison (= <> < > <= >=)",
     "PLUS": "an operator",
     "MINUS": "an operator",
@@ -725,6 +734,13 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
         )
     if isinstance(exc, UnexpectedCharacters):
         ch = original[col - 1] if 0 < col <= len(original) else ""
+        if ch == '"':
+            return Diagnostic(
+                "error",
+                'unterminated string: a string ends with " on the same line',
+                Span.point(lineno, col),
+                hint='e.g. PRINT "found", x',
+            )
         shown = _character(ch) if ch else "character"
         return Diagnostic("error", f"unexpected character {shown}", Span.point(lineno, col), hint=hint)
     if isinstance(exc, UnexpectedToken):
@@ -789,9 +805,20 @@ def _parse_line(original: str, lineno: int) -> tuple[_Label | None, Any] | Diagn
             hint="assign parts of it to variables first",
         )
     label = None if tok is None else (str(tok), tok.column, tok.end_column)
+    if isinstance(stmt, ast.Print):
+        stmt = _with_user_text(stmt, original)
     if isinstance(stmt, _Bad):
         return label, stmt.diagnostic(original, lineno)
     return label, (stmt if stmt is None or lineno == 1 else _moved(stmt, lineno))
+
+
+def _with_user_text(stmt: ast.Print, original: str) -> ast.Print:
+    """PRINT with its string literals as the user wrote them (the lexer saw them upper-cased)."""
+    items = tuple(
+        ast.Text(original[i.span.column : i.span.end_column - 2], i.span) if isinstance(i, ast.Text) else i
+        for i in stmt.items
+    )
+    return ast.Print(items, stmt.span)
 
 
 def _assemble(source: Source, lines: Sequence[str], first: int) -> ast.Program:

@@ -15,7 +15,7 @@ hundred kilometres away or a force no sensor measures (docs/language.md, "Values
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +35,7 @@ __all__ = [
     "arithmetic",
     "number",
     "out_of_range",
+    "printed",
 ]  # fmt: skip
 
 # Absurd magnitudes. The arm's wrist centre reaches 0.90 m (rrl.robot.kinematics
@@ -60,6 +61,12 @@ def number(value: float) -> str:
     """A number as messages print it: at most six significant digits, short forms for
     huge and tiny ones (1e+300), ``nan`` and ``inf`` as such."""
     return f"{value:.6g}"
+
+
+def printed(parts: Sequence[str | float]) -> str:
+    """What PRINT writes for its items: a text as written, a value as :func:`number`
+    writes it (-0 as 0), the items separated by one blank (docs/language.md, PRINT)."""
+    return " ".join(part if isinstance(part, str) else number(part + 0.0) for part in parts)
 
 
 @dataclass(frozen=True)

@@ -695,6 +695,8 @@ class TeachSession:
                 out.add(f"{statement.name} = {self.interpreter.state.variables[statement.name]:g}")
             case ast.Calibrate():
                 out.add("force sensor calibrated")
+            case ast.Print() if self.interpreter.printed is not None:
+                out.add(self.interpreter.printed)
         for summary in self.interpreter.ftracks[ftracks_before:]:
             out.add(summary.text())
         if moving:

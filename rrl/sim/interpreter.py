@@ -36,6 +36,8 @@ STATEMENTS_PER_PERIOD = 10_000
 # The trace (RunResult.trace) keeps the last TRACE_KEPT lines after a line that says how
 # many came before them; on_trace still receives every line as it happens.
 TRACE_KEPT = 10_000
+# Between a PRINT's statement and its output in the trace line.
+PRINT_ARROW = "   ->  "
 # FTRACK summaries kept (the last ones); ``ftracks_dropped`` counts the others.
 FTRACKS_KEPT = 1_000
 _ANY_VALUE = values.Rule("the value")  # a value with no range of its own: finite
@@ -123,6 +125,8 @@ class Interpreter:
         self.ftracks: list[FtrackSummary] = []
         self.ftracks_dropped = 0
         self.state = ExecutionState()
+        #: What the last PRINT wrote (the teach session shows it), None before any.
+        self.printed: str | None = None
         self._source_line: Callable[[int], str] = lambda n: ""
         # The number a trace line shows for a source line: its step number (label) when
         # every line of the program has one (VAL's listing numbers; what the teach
@@ -184,11 +188,15 @@ class Interpreter:
 
     # ------------------------------------------------------------ statements
 
-    def _trace(self, statement: ast.Statement) -> None:
+    def _trace(self, statement: ast.Statement, printed: str | None = None) -> None:
+        """One trace line: the time, the line (or step) and the statement as written;
+        PRINT's output after an arrow (PRINT_ARROW)."""
         text = self._source_line(statement.span.line)[statement.span.column - 1 : statement.span.end_column - 1]
         if statement.span.end_line != statement.span.line:
             text = self._source_line(statement.span.line)[statement.span.column - 1 :]
         row = f"{self.c.time_s:9.3f} s  line {self._step(statement.span.line):>4}  {text.strip()}"
+        if printed is not None:
+            row = (row + PRINT_ARROW + printed).rstrip()  # no trailing blanks in a trace
         self.trace.append(row)
         if len(self.trace) > 2 * TRACE_KEPT:  # trimmed in halves: amortised O(1) per line
             self._trim_trace(TRACE_KEPT)
@@ -211,6 +219,9 @@ class Interpreter:
         """Execute one statement. Returns a label to jump to, "END", or None."""
         c = self.c
         c.executing(s.span.line)
+        if isinstance(s, ast.Print):
+            self._print(s)
+            return None
         self._trace(s)
         if isinstance(s, ast.Ftrack) and c.selection is None:
             raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
@@ -272,6 +283,17 @@ class Interpreter:
             case ast.End():
                 return "END"
         return None
+
+    def _print(self, s: ast.Print) -> None:
+        """PRINT: its items' values into the statement's trace line. A value that cannot
+        be computed is a fault at it, after the trace line without output."""
+        try:
+            parts = [item.value if isinstance(item, ast.Text) else self.value(item) for item in s.items]
+        except RobotFault:
+            self._trace(s)
+            raise
+        self.printed = values.printed(parts)
+        self._trace(s, self.printed)
 
     def _straight(self, target: np.ndarray) -> None:
         c = self.c

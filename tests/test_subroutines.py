@@ -1,0 +1,122 @@
+"""PRINT (issue 12, item 6) and GOSUB/RETURN (item 4): parsing, checking, running."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from rrl.errors import Source, SourceError, Span
+from rrl.lang import ast, check, parse
+from rrl.lang.parser import parse_line
+from rrl.repl.session import TeachSession
+from rrl.sim.run import run_text
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def one(text: str) -> ast.Statement:
+    line = parse_line(text)
+    assert line is not None
+    return line.statement
+
+
+def syntax_errors(text: str) -> list[tuple[str, str | None, int]]:
+    with pytest.raises(SourceError) as info:
+        parse(Source("t.rrl", text))
+    return [(d.message, d.hint, d.span.column if d.span else 0) for d in info.value.diagnostics()]
+
+
+def check_messages(text: str) -> list[str]:
+    return [d.message for d in check(parse(Source("t.rrl", text)))]
+
+
+# ---------------------------------------------------------------- PRINT: parsing
+
+
+def test_print_items_are_texts_and_expressions_in_order_and_texts_keep_their_case() -> None:
+    stmt = one('print "Found It", x + 1, -2')
+    assert isinstance(stmt, ast.Print)
+    text, total, number = stmt.items
+    assert text == ast.Text("Found It", Span(1, 7, 1, 17))
+    assert isinstance(total, ast.Binary) and total.op == "+"
+    assert total.left == ast.Variable("X", Span(1, 19, 1, 20))
+    assert number == ast.Number(-2.0, Span(1, 26, 1, 28))
+    assert stmt.span == Span(1, 1, 1, 28)
+
+
+def test_print_alone_has_no_items_and_a_string_may_hold_blanks_commas_and_stars() -> None:
+    alone = one("PRINT")
+    assert isinstance(alone, ast.Print) and alone.items == ()
+    odd = one('PRINT " a, *b "')
+    assert isinstance(odd, ast.Print) and odd.items == (ast.Text(" a, *b ", Span(1, 7, 1, 16)),)
+
+
+def test_an_unterminated_string_is_named_at_its_quote() -> None:
+    assert syntax_errors('PRINT "found, x') == [
+        ('unterminated string: a string ends with " on the same line', 'e.g. PRINT "found", x', 7)
+    ]
+
+
+def test_print_items_need_commas_and_a_trailing_comma_needs_an_item() -> None:
+    usage = 'write PRINT item, item ...  (an item is "text" or an expression)'
+    assert syntax_errors('PRINT "a" x') == [("unexpected 'x', expected end of line or ','", usage, 11)]
+    assert syntax_errors('PRINT "a",') == [('unexpected end of line, expected "text" or a value', usage, 11)]
+
+
+# ---------------------------------------------------------------- PRINT: checking
+
+
+def test_print_uses_variables_only_after_they_have_a_value() -> None:
+    assert check_messages("PRINT y\ny = 1\nPRINT y") == ["variable y is used before it is given a value"]
+
+
+def test_print_of_a_constant_division_by_zero_is_a_check_error() -> None:
+    assert check_messages("PRINT 1 / 0") == ["division by zero: 1 / 0"]
+
+
+# ---------------------------------------------------------------- PRINT: running
+
+
+def test_print_writes_into_its_trace_line_after_the_time_the_robot_reached() -> None:
+    result = run_text('DELAY 0.25\nx = 12.5\nPRINT "found", x, x / 3, -0, 1e20')
+    assert result.ok
+    printed = '    0.250 s  line    3  PRINT "found", x, x / 3, -0, 1e20   ->  found 12.5 4.16667 0 1e+20'
+    assert result.trace[-1] == printed
+
+
+def test_print_alone_leaves_no_trailing_blanks_in_the_trace() -> None:
+    result = run_text("PRINT")
+    assert result.trace == ["    0.000 s  line    1  PRINT   ->"]
+
+
+def test_a_value_print_cannot_compute_is_a_fault_at_it_after_the_plain_trace_line() -> None:
+    result = run_text('z = 0\nPRINT "ratio", 1 / z')
+    assert [f.code for f in result.faults] == ["E_PROGRAM"]
+    assert "division by zero: 1 / 0" in str(result.faults[0])
+    assert result.trace[-1] == '    0.000 s  line    2  PRINT "ratio", 1 / z'
+
+
+def test_the_example_of_docs_language_md_prints_what_the_docs_say() -> None:
+    section = (ROOT / "docs/language.md").read_text(encoding="utf-8").split("### PRINT", 1)[1].split("\n### ", 1)[0]
+    blocks = re.findall(r"((?:\n    [^\n]+)+)", section)
+    program, trace = (textwrap_dedent(b) for b in blocks[:2])
+    assert run_text(program).trace == trace.split("\n")
+
+
+def textwrap_dedent(block: str) -> str:
+    """An indented block of markdown, its four blanks of indentation removed."""
+    return "\n".join(line[4:] for line in block.strip("\n").split("\n"))
+
+
+def test_the_teach_session_shows_what_print_writes_and_helps_with_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    session = TeachSession()
+    session.start()
+    session.execute("x = 2")
+    assert session.execute('print "x is", x * 3').strip() == "x is 6"
+    help_text = session.execute("HELP PRINT")
+    assert "PRINT item, item ..." in help_text and "unterminated string" in help_text
