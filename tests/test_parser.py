@@ -447,6 +447,8 @@ def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None
         "GOTO",
         "IF",
         "PRINT",
+        "GOSUB",
+        "RETURN",
         "END",
     )
     assert parser.USAGE["APPRO"] == "APPRO TO p FOR dx dy dz [droll dpitch dyaw]"

@@ -7,10 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from rrl.errors import Source, SourceError, Span
+from rrl.cell import default_cell
+from rrl.errors import RobotFault, Source, SourceError, Span
 from rrl.lang import ast, check, parse
 from rrl.lang.parser import parse_line
 from rrl.repl.session import TeachSession
+from rrl.sim.controller import Controller
+from rrl.sim.interpreter import MAX_GOSUB_DEPTH, PRINT_ARROW, Interpreter
 from rrl.sim.run import run_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,3 +123,70 @@ def test_the_teach_session_shows_what_print_writes_and_helps_with_it(
     assert session.execute('print "x is", x * 3').strip() == "x is 6"
     help_text = session.execute("HELP PRINT")
     assert "PRINT item, item ..." in help_text and "unterminated string" in help_text
+
+
+# ---------------------------------------------------------------- GOSUB / RETURN: parsing and checking
+
+
+def test_gosub_takes_a_label_and_return_nothing() -> None:
+    gosub = one("10 gosub 100")
+    assert gosub == ast.Gosub(100, Span(1, 10, 1, 13), Span(1, 4, 1, 13))
+    assert one("RETURN") == ast.Return(Span(1, 1, 1, 7))
+    assert syntax_errors("GOSUB n") == [("GOSUB takes an integer literal, got 'n'", None, 7)]
+
+
+def test_a_gosub_to_a_missing_label_is_a_check_error_naming_it() -> None:
+    assert check_messages("GOSUB 20\nEND") == ["GOSUB 20: no such label"]
+
+
+def test_a_return_the_main_program_runs_into_is_a_check_error() -> None:
+    assert check_messages("GOSUB 100\n100 x = 1\nRETURN") == [
+        "RETURN without GOSUB: a path from the start reaches it with no subroutine to return from"
+    ]
+    assert check_messages("GOSUB 100\nEND\n100 x = 1\nRETURN") == []
+
+
+def test_what_a_subroutine_sets_on_every_call_is_known_after_each_call() -> None:
+    program = "GOSUB 100\nPRINT x\ny = 1\nGOSUB 100\nPRINT x, y\nEND\n100 x = 2\nRETURN"
+    assert check_messages(program) == []
+
+
+def test_what_only_some_calls_set_in_the_subroutine_is_not_known_after_any_call() -> None:
+    # the second call's path sets z before the RETURN; the first call's does not
+    program = "n = 0\nGOSUB 100\nPRINT z\nEND\n100 IF n = 0 THEN GOTO 110\nz = 1\n110 RETURN"
+    assert check_messages(program) == ["variable z is used before it is given a value"]
+
+
+# ---------------------------------------------------------------- GOSUB / RETURN: running
+
+
+def test_return_goes_on_after_the_innermost_gosub() -> None:
+    program = 'GOSUB 100\nPRINT "back"\nEND\n100 GOSUB 200\nPRINT "in 100"\nRETURN\n200 PRINT "in 200"\nRETURN'
+    printed = [row.split(PRINT_ARROW)[1] for row in run_text(program).trace if PRINT_ARROW in row]
+    assert printed == ["in 200", "in 100", "back"]
+
+
+def test_gosub_nests_up_to_its_limit_and_one_more_is_fault_e_gosub_depth() -> None:
+    calls = f"n = 0\nGOSUB 100\nEND\n100 n = n + 1\nIF n >= {MAX_GOSUB_DEPTH} THEN GOTO 110\nGOSUB 100\n110 RETURN"
+    deepest = run_text(calls)
+    assert deepest.ok
+    one_more = run_text(calls.replace(f"n >= {MAX_GOSUB_DEPTH}", f"n >= {MAX_GOSUB_DEPTH + 1}"))
+    assert [f.code for f in one_more.faults] == ["E_GOSUB_DEPTH"]
+    assert f"more than {MAX_GOSUB_DEPTH} subroutine calls nested" in str(one_more.faults[0])
+    assert MAX_GOSUB_DEPTH == 32  # V+'s limit, as docs/language.md says
+
+
+def test_a_return_with_no_call_is_fault_e_return_when_run_without_the_check() -> None:
+    interpreter = Interpreter(Controller(default_cell()))
+    with pytest.raises(RobotFault) as info:
+        interpreter.run_program(parse(Source("t.rrl", "x = 1\nRETURN")))
+    assert info.value.code == "E_RETURN"
+    assert "RETURN without GOSUB" in str(info.value)
+
+
+def test_the_teach_session_runs_gosub_only_in_a_program(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    session = TeachSession()
+    session.start()
+    assert "GOSUB works only in a program" in session.execute("GOSUB 10")
+    assert "RETURN works only in a program" in session.execute("RETURN")

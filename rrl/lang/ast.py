@@ -248,6 +248,22 @@ class Print:
 
 
 @dataclass(frozen=True, slots=True)
+class Gosub:
+    """GOSUB label: call the subroutine at label; its RETURN goes on after this line."""
+
+    label: int
+    label_span: Span
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Return:
+    """RETURN: back to the line after the GOSUB that called the subroutine."""
+
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
 class End:
     span: Span
 
@@ -272,6 +288,8 @@ Statement = (
     | IfGoto
     | Assign
     | Print
+    | Gosub
+    | Return
     | End
 )
 
@@ -322,6 +340,8 @@ KEYWORD: dict[type, str] = {
     IfGoto: "IF",
     Assign: "=",
     Print: "PRINT",
+    Gosub: "GOSUB",
+    Return: "RETURN",
     End: "END",
 }
 

@@ -168,17 +168,53 @@ def _defined(stmt: ast.Statement) -> str | None:
     return None
 
 
-def _successors(program: ast.Program, i: int) -> tuple[int, ...]:
+def _successors(program: ast.Program, i: int, return_points: tuple[int, ...] = ()) -> tuple[int, ...]:
+    """The statements that can run after statement i. A GOSUB goes on at its label; a
+    RETURN at the line after any GOSUB (``return_points``): which one is known only
+    when it runs, so every one is a successor (what _Facts makes of that: _return_edge)."""
     stmt = program.lines[i].statement
     if isinstance(stmt, ast.End):
         return ()
-    if isinstance(stmt, ast.Goto):
+    if isinstance(stmt, (ast.Goto, ast.Gosub)):
         target = program.labels.get(stmt.label)
         return () if target is None else (target,)
     if isinstance(stmt, ast.IfGoto):
         target = program.labels.get(stmt.label)
         return (i + 1,) if target is None else (i + 1, target)
+    if isinstance(stmt, ast.Return):
+        return return_points
     return (i + 1,)
+
+
+def _return_points(program: ast.Program) -> tuple[int, ...]:
+    """Where a RETURN can go on: the line after each GOSUB whose label exists."""
+    return tuple(
+        i + 1
+        for i, line in enumerate(program.lines)
+        if isinstance(line.statement, ast.Gosub) and line.statement.label in program.labels
+    )
+
+
+def _returns_without_gosub(program: ast.Program) -> list[int]:
+    """The RETURNs a path from the start reaches with no GOSUB to return to, by index
+    in ``program.lines``: the paths of the main program, where each GOSUB is stepped
+    over (its subroutine returns to the next line, where the main program goes on)."""
+    seen = [False] * (len(program.lines) + 1)
+    todo = [0] if program.lines else []
+    found: list[int] = []
+    while todo:
+        i = todo.pop()
+        if i >= len(program.lines) or seen[i]:
+            continue
+        seen[i] = True
+        stmt = program.lines[i].statement
+        if isinstance(stmt, ast.Return):
+            found.append(i)
+        elif isinstance(stmt, ast.Gosub):
+            todo.append(i + 1)
+        else:
+            todo.extend(_successors(program, i))
+    return sorted(found)
 
 
 class _Facts:
@@ -187,6 +223,14 @@ class _Facts:
     A set of facts is an int used as a bit set (bit k = fact k), so that unions,
     intersections and comparisons stay cheap when a program defines thousands of
     locations.
+
+    Subroutines: a RETURN may go on after any GOSUB (_successors), so the facts at the
+    RETURN hold on every path through the subroutine, from whichever call. After a
+    GOSUB, the facts that held before it also hold: no statement takes a fact back
+    (a variable keeps its value, a location stays defined), so the facts arriving over
+    a RETURN's edge are those at the RETURN joined with those before its GOSUB. This is
+    conservative: a fact the subroutine establishes on only some calls' paths is not
+    known after any call.
     """
 
     def __init__(self, program: ast.Program) -> None:
@@ -197,7 +241,13 @@ class _Facts:
             fact = _defined(line.statement)
             if fact is not None:
                 gen[i] = 1 << self.bit.setdefault(fact, len(self.bit))
-        successors = self.successors = [_successors(program, i) for i in range(n)]
+        return_points = _return_points(program)
+        successors = self.successors = [_successors(program, i, return_points) for i in range(n)]
+        returns = [isinstance(line.statement, ast.Return) for line in program.lines]
+        # A RETURN's edges read the facts before their GOSUB, which a later statement of
+        # the same pass may still change: with subroutines, a pass that changes anything
+        # is followed by another.
+        any_change = bool(return_points)
         facts: list[int | None] = [None] * (n + 1)
         if n:
             facts[0] = 0
@@ -210,11 +260,17 @@ class _Facts:
                     continue
                 after = before | gen[i]
                 for s in successors[i]:
+                    arriving = after
+                    if returns[i]:
+                        call = facts[s - 1]  # the GOSUB this edge returns from
+                        if call is None:
+                            continue  # not called (yet): this edge is no path
+                        arriving = after | call | gen[s - 1]
                     old = facts[s]
-                    new = after if old is None else old & after
+                    new = arriving if old is None else old & arriving
                     if new != old:
                         facts[s] = new
-                        if s <= i:
+                        if s <= i or any_change:
                             changed = True
         self.facts = facts
 
@@ -309,6 +365,12 @@ class _Checker:
             if fact is not None and fact not in defined_anywhere:
                 defined_anywhere[fact] = line.statement.span
         facts = _Facts(program)
+        for i in _returns_without_gosub(program):
+            self.error(
+                "RETURN without GOSUB: a path from the start reaches it with no subroutine to return from",
+                program.lines[i].statement.span,
+                hint="end the main program with END before its subroutines",
+            )
         configs = None
         if any(isinstance(line.statement, ast.Ftrack) for line in program.lines):
             configs = _Configs(program, facts.successors)
@@ -350,9 +412,9 @@ class _Checker:
                     stmt.span,
                     hint="SIGNAL -n switches output n off, and -0 could not",
                 )
-        elif isinstance(stmt, (ast.Goto, ast.IfGoto)) and stmt.label not in self.program.labels:
+        elif isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub)) and stmt.label not in self.program.labels:
             self.error(
-                f"GOTO {stmt.label}: no such label",
+                f"{'GOSUB' if isinstance(stmt, ast.Gosub) else 'GOTO'} {stmt.label}: no such label",
                 stmt.label_span,
                 hint="a label is the number at the start of a line",
             )

@@ -523,6 +523,17 @@ class _Build(Transformer[Token, Any]):
         end = _span(items[-1]) if items and isinstance(items[-1], Token) else (items[-1].outer if items else None)
         return ast.Print(nodes, _span(kw) if end is None else _span(kw).to(end))
 
+    @_statement("GOSUB label")
+    def gosub(self, kw: Token, items: list[Any]) -> Any:
+        n = _int("GOSUB", items, kw, signed=False)
+        if isinstance(n, _Bad):
+            return n
+        return ast.Gosub(n[0], n[1], _span(kw).to(n[1]))
+
+    @_statement("RETURN")
+    def return_(self, kw: Token) -> ast.Return:
+        return ast.Return(_span(kw))
+
     @_statement("END")
     def end(self, kw: Token) -> ast.End:
         return ast.End(_span(kw))

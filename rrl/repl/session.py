@@ -286,7 +286,7 @@ def number_lines(source: Source, program: ast.Program) -> tuple[dict[int, str], 
     jumps = {
         line.statement.span.line: line.statement
         for line in program.lines
-        if isinstance(line.statement, (ast.Goto, ast.IfGoto))
+        if isinstance(line.statement, (ast.Goto, ast.IfGoto, ast.Gosub))
     }
     buffer: dict[int, str] = {}
     for i, label, text in rows:
@@ -664,7 +664,7 @@ class TeachSession:
             return
         statement = parsed.statement
         span = statement.span
-        if isinstance(statement, (ast.Goto, ast.IfGoto)):
+        if isinstance(statement, (ast.Goto, ast.IfGoto, ast.Gosub, ast.Return)):
             raise CommandError(
                 f"{ast.keyword(statement)} works only in a program: store it with a line number and RUN",
                 span.column,

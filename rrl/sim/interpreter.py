@@ -36,6 +36,9 @@ STATEMENTS_PER_PERIOD = 10_000
 # The trace (RunResult.trace) keeps the last TRACE_KEPT lines after a line that says how
 # many came before them; on_trace still receives every line as it happens.
 TRACE_KEPT = 10_000
+# Deepest nesting of GOSUB (V+ allows 32 nested subroutine calls); one more is the
+# fault E_GOSUB_DEPTH at the GOSUB.
+MAX_GOSUB_DEPTH = 32
 # Between a PRINT's statement and its output in the trace line.
 PRINT_ARROW = "   ->  "
 # FTRACK summaries kept (the last ones); ``ftracks_dropped`` counts the others.
@@ -111,6 +114,8 @@ class ExecutionState:
     variables: dict[str, float] = field(default_factory=dict)
     index: int = 0
     executed: int = 0
+    #: Where each RETURN goes on (indexes of program lines), innermost GOSUB last.
+    returns: list[int] = field(default_factory=list)
 
 
 class Interpreter:
@@ -146,6 +151,7 @@ class Interpreter:
         state = self.state
         state.index = 0
         state.executed = 0
+        state.returns.clear()
         lines = program.lines
         instant = 0  # statements since the robot time last advanced
         first_line = last_line = 0  # the lines they came from (for the fault)
@@ -275,6 +281,20 @@ class Interpreter:
                 c.run(motions.WaitSignal(s.signal, s.on, c.cell.limits.ftrack_timeout_s))
             case ast.Goto():
                 return s.label
+            case ast.Gosub():
+                returns = self.state.returns
+                if len(returns) >= MAX_GOSUB_DEPTH:
+                    raise c.fault(
+                        "E_GOSUB_DEPTH",
+                        f"GOSUB {s.label}: more than {MAX_GOSUB_DEPTH} subroutine calls nested "
+                        "(a subroutine that calls itself, or GOTO out of a subroutine instead of RETURN)",
+                    )
+                returns.append(self.state.index)  # the line after this one
+                return s.label
+            case ast.Return():
+                if not self.state.returns:
+                    raise c.fault("E_RETURN", "RETURN without GOSUB: no subroutine call to return from")
+                self.state.index = self.state.returns.pop()
             case ast.IfGoto():
                 if _compare(args[0], s.op, args[1]):
                     return s.label
