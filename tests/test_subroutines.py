@@ -11,7 +11,7 @@ from rrl.cell import default_cell
 from rrl.errors import RobotFault, Source, SourceError, Span
 from rrl.lang import ast, check, parse
 from rrl.lang.parser import parse_line
-from rrl.repl.session import TeachSession
+from rrl.repl.session import TeachSession, number_lines
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import MAX_GOSUB_DEPTH, PRINT_ARROW, Interpreter
 from rrl.sim.run import run_text
@@ -190,3 +190,10 @@ def test_the_teach_session_runs_gosub_only_in_a_program(tmp_path: Path, monkeypa
     session.start()
     assert "GOSUB works only in a program" in session.execute("GOSUB 10")
     assert "RETURN works only in a program" in session.execute("RETURN")
+
+
+def test_load_numbers_a_programs_lines_and_its_gosub_targets_follow_them() -> None:
+    source = Source("job.rrl", "GOSUB 7\nEND\n7 RETURN")
+    buffer, step = number_lines(source, parse(source))
+    assert step == 10
+    assert buffer == {10: "GOSUB 30", 20: "END", 30: "RETURN"}
