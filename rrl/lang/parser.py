@@ -238,6 +238,14 @@ def _int(what: str, items: Sequence[Any], after: Token, *, signed: bool) -> tupl
     return (-value if negative else value), span, negative
 
 
+def _jump(what: str, node: type[ast.Goto] | type[ast.Gosub], kw: Token, items: Sequence[Any]) -> Any:
+    """GOTO label or GOSUB label: the node, or what is wrong with its label."""
+    n = _int(what, items, kw, signed=False)
+    if isinstance(n, _Bad):
+        return n
+    return node(n[0], n[1], _span(kw).to(n[1]))
+
+
 def _location(what: str, items: Sequence[Any], after: Token) -> ast.LocationRef | _Bad:
     if len(items) != 1:
         return _Bad(
@@ -499,10 +507,7 @@ class _Build(Transformer[Token, Any]):
 
     @_statement("GOTO label")
     def goto(self, kw: Token, items: list[Any]) -> Any:
-        n = _int("GOTO", items, kw, signed=False)
-        if isinstance(n, _Bad):
-            return n
-        return ast.Goto(n[0], n[1], _span(kw).to(n[1]))
+        return _jump("GOTO", ast.Goto, kw, items)
 
     @_statement("IF expr op expr THEN GOTO label")
     def ifgoto(
@@ -525,10 +530,7 @@ class _Build(Transformer[Token, Any]):
 
     @_statement("GOSUB label")
     def gosub(self, kw: Token, items: list[Any]) -> Any:
-        n = _int("GOSUB", items, kw, signed=False)
-        if isinstance(n, _Bad):
-            return n
-        return ast.Gosub(n[0], n[1], _span(kw).to(n[1]))
+        return _jump("GOSUB", ast.Gosub, kw, items)
 
     @_statement("RETURN")
     def return_(self, kw: Token) -> ast.Return:
