@@ -48,7 +48,7 @@ def build_force_loop(cell: Cell) -> ForceLoop:
         threshold, f.contact_speed_limit_mm_s * MM,
     )  # fmt: skip
     adaptation = StiffnessAdaptation(
-        loop_gain, k_design, force_noise(cell), np.array([1e-6] * 3 + [1e-5] * 3),
+        loop_gain, k_design, noise, np.array([1e-6] * 3 + [1e-5] * 3),
         MAIN_PERIOD_S, cell.sensor.filter_pole_rad_s, AdaptationSettings(forgetting=f.forgetting),
     )  # fmt: skip
     return ForceLoop(law, adaptation)
