@@ -470,7 +470,7 @@ def _compute_design(
 
 # --- the design cache -------------------------------------------------------------
 #
-# A design costs some 0.1 s (300 root-finds of the closed loop) and needs scipy.signal,
+# A design costs some 300 root-finds of the closed loop and needs scipy.signal,
 # scipy.optimize and scipy.linalg, whose imports are most of a start-up: `rrl run` takes
 # its design from the user's cache (rrl.cache: the directory, names and ownership rules)
 # instead. A design's file is JSON (data, never code), named by a digest of the inputs and
