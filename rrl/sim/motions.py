@@ -147,7 +147,6 @@ class ForceTrack:
     started: bool = False
     stats: SettlingStatistics | None = None  # the forces measured, for the summary
     contact_losses: int = 0  # true contact lost after the first contact (the summary)
-    _touched: bool = False  # true contact seen
     _in_contact: bool = False
     _held: bool = False  # contact held since the start (see the docstring)
     _free_s: float = 0.0  # time since contact was last held
@@ -232,9 +231,7 @@ class ForceTrack:
         """The summary's count of true contact losses, and E_CONTACT_LOST on the force
         law's sensed contact."""
         touching = c.contact.in_contact
-        if touching and not self._touched:
-            self._touched = True
-        elif self._in_contact and not touching:
+        if self._in_contact and not touching:
             self.contact_losses += 1
         self._in_contact = touching
         if not self._translational:
