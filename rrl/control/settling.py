@@ -85,14 +85,13 @@ class SettlingStatistics:
         self._since = _Sums()
         self._since.reset(width)
         self._candidate_s: float | None = None  # time of the first sample after the last outside one
-        # The band per direction as floats: one comparison per direction per 10 ms.
-        self._limits = [(d, band * abs(d)) for d in self._desired if abs(d) > 1e-12]
-        self._nonzero = [j for j, d in enumerate(self._desired) if abs(d) > 1e-12]
+        # (index, desired, band) of each direction with a nonzero desired value, as floats:
+        # one comparison per direction per 10 ms.
+        self._bands = [(j, d, band * abs(d)) for j, d in enumerate(self._desired) if abs(d) > 1e-12]
 
     def add(self, t_s: float, values: np.ndarray | list[float]) -> None:
         v = values.tolist() if isinstance(values, np.ndarray) else list(values)
-        # strict=False: every 10 ms; the two lists are built together in __init__
-        outside = any(abs(v[j] - d) > tol for j, (d, tol) in zip(self._nonzero, self._limits, strict=False))
+        outside = any(abs(v[j] - d) > tol for j, d, tol in self._bands)
         self._all.add(v, self._desired)
         if outside:
             self._since.reset(len(v))
