@@ -12,7 +12,7 @@ do not take part.
 Two forms of the same rule: :func:`settle_index` on a whole record (rrl.reproduce, the
 example scripts) and :class:`SettlingStatistics`, which follows it sample by sample
 with constant memory (the FTRACK summary of a run of any length). Both classify a
-sample with :func:`outside_band`; tests/test_settling.py checks that they agree.
+sample with :func:`outside_band`; tests/test_contact_lost.py checks that they agree.
 """
 
 from __future__ import annotations
