@@ -14,8 +14,8 @@ What the figure shows, and why (docs/controller.md, "Output"):
   Samples off that scale are clipped, and the panel says so;
 - when an FTRACK ran, the TCP's height and the surface under the tool face in the
   workpiece frame, from the FTRACK's settling on: the TCP curve is shifted by its
-  height over the surface at settling (the contact's compression, 70 mm at 70 N on
-  1 N/mm, stated in the legend), so a tool that rides the shape 1:1 lies on the
+  mean height over the surface over that part (the contact's compression, 70 mm at
+  70 N on 1 N/mm, stated in the legend), so a tool that rides the shape 1:1 lies on the
   surface curve, on a millimetre scale.
 
 Output is deterministic: matplotlib's built-in defaults (not the user's matplotlibrc),
