@@ -20,8 +20,9 @@ from rrl.errors import UsageError
 from rrl.files import PLOT_FORMATS, OutputTarget, output_target, replacing
 
 # The ranges of the options (docs/reliability.md). The designer's work grows with the
-# delay (each sample is one more closed-loop pole to find at every gain it tries: 500
-# samples took 74 s); 20 samples, 0.2 s, is ten times the paper's loop delay. The
+# delay (each sample is one more closed-loop pole to find at every gain it tries:
+# design_force_loop(delay_samples=500) had not finished after 150 s on a 2-core machine);
+# 20 samples, 0.2 s, is ten times the paper's loop delay. The
 # stiffness is that of a cell's workpiece (rrl.cell.BOUNDS, the one rule): a loop can be
 # designed for every workpiece a cell may hold.
 _STIFFNESS = BOUNDS["workpiece.stiffness"]
