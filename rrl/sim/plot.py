@@ -115,9 +115,7 @@ def _summary_for(span: StatementSpan, summaries: Sequence[FtrackSummary]) -> Ftr
 def tcp_in_workpiece_mm(result: RunResult) -> np.ndarray:
     """Per log row, the TCP's position in the workpiece frame W (mm), shape (n, 3): x
     along the profile, z along the normal of its flat reference."""
-    from rrl.robot.pose import pose_to_matrix
-
-    W = pose_to_matrix(result.cell.workpiece.pose)
+    W = result.cell.workpiece.frame  # the frame the controller's workpiece uses
     p = np.stack([result.log["x"], result.log["y"], result.log["z"]], axis=1)  # mm, base frame
     return (p - W[:3, 3] * 1e3) @ W[:3, :3]
 
