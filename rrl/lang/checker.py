@@ -113,38 +113,12 @@ def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) ->
     return result
 
 
-_NO_EXPRESSIONS: tuple[ast.Expr, ...] = ()
-
-
-def _expressions(stmt: ast.Statement) -> tuple[ast.Expr, ...]:
-    """The expressions a statement evaluates, in source order."""
-    # The statements without expressions first: they are most of a program's lines.
-    match stmt:
-        case ast.Move() | ast.Here() | ast.Home() | ast.Goto() | ast.Signal() | ast.WaitSignal() | ast.End():
-            return _NO_EXPRESSIONS
-        case ast.Calibrate() | ast.Fsel():
-            return _NO_EXPRESSIONS
-        case ast.Maxsp():
-            return (stmt.linear, stmt.rotational)
-        case ast.Speed():
-            return (stmt.percent,)
-        case ast.Tcp():
-            return stmt.pose
-        case ast.Point():
-            return stmt.pose or ()
-        case ast.Appro() | ast.Depart():
-            return stmt.offset
-        case ast.Ftrack():
-            return stmt.values + ((stmt.until.seconds,) if isinstance(stmt.until, ast.UntilTime) else ())
-        case ast.Delay():
-            return (stmt.seconds,)
-        case ast.IfGoto():
-            return (stmt.left, stmt.right)
-        case ast.Assign():
-            return (stmt.value,)
-        case ast.Print():
-            return tuple(item for item in stmt.items if not isinstance(item, ast.Text))
-    return _NO_EXPRESSIONS
+def _expressions(stmt: ast.Statement, rules: list[tuple[ast.Expr, values.Rule | None]]) -> tuple[ast.Expr, ...]:
+    """The expressions a statement evaluates, in source order: those of its
+    ``rules`` (rrl.lang.values.argument_rules), or PRINT's items that are not text."""
+    if isinstance(stmt, ast.Print):
+        return tuple(item for item in stmt.items if not isinstance(item, ast.Text))
+    return tuple(expr for expr, _ in rules)
 
 
 def _used_location(stmt: ast.Statement) -> ast.LocationRef | None:
@@ -376,8 +350,9 @@ class _Checker:
             configs = _Configs(program, facts.successors)
         for i, line in enumerate(program.lines):
             stmt = line.statement
-            exprs = _expressions(stmt)
-            self.local(stmt, exprs)
+            rules = values.argument_rules(stmt)
+            exprs = _expressions(stmt, rules)
+            self.local(stmt, exprs, rules)
             if facts.reachable(i):
                 self.flow(stmt, exprs, functools.partial(facts.holds, i), defined_anywhere)
                 if isinstance(stmt, ast.Ftrack) and configs is not None:
@@ -389,7 +364,9 @@ class _Checker:
 
     # ------------------------------------------------------------ one statement
 
-    def local(self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...]) -> None:
+    def local(
+        self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...], rules: list[tuple[ast.Expr, values.Rule | None]]
+    ) -> None:
         for expr in exprs:
             kind = type(expr)
             if kind is ast.Number:  # the common case, as expression() would check it
@@ -398,7 +375,7 @@ class _Checker:
             elif kind is not ast.Variable:
                 self.expression(expr)
         # FTRACK's values depend on the FSEL and MAXSP in force: ftrack_values checks them
-        self.in_range(values.argument_rules(stmt))
+        self.in_range(rules)
         if isinstance(stmt, ast.Tcp):
             if stmt.tool < 1:
                 self.error(f"tool {stmt.tool} does not exist: tools are numbered from 1", stmt.tool_span)
