@@ -94,17 +94,17 @@ def test_an_internal_error_keeps_the_program_and_says_where_a_copy_is(
     assert again.buffer == {10: "HOME", 20: "MOVE TO 1"}
 
 
-def test_the_terminal_survives_a_superscript_digit() -> None:
+def _type_into_terminal(session: TeachSession, keys: str) -> list[str]:
+    """Run the terminal loop of ``session`` on the typed ``keys``; what it printed."""
     from prompt_toolkit.history import InMemoryHistory
     from prompt_toolkit.input import create_pipe_input
     from prompt_toolkit.output import DummyOutput
 
     from rrl.repl.terminal import run_terminal
 
-    session = _session()
     printed: list[str] = []
     with create_pipe_input() as pipe:
-        pipe.send_text("10 HOME\r²\r\u00a010 HOME\r\x1c\rLIST\rEXIT\ry\r")
+        pipe.send_text(keys)
         run_terminal(
             None,
             None,
@@ -114,6 +114,12 @@ def test_the_terminal_survives_a_superscript_digit() -> None:
             write=printed.append,
             session=session,
         )
+    return printed
+
+
+def test_the_terminal_survives_a_superscript_digit() -> None:
+    session = _session()
+    printed = _type_into_terminal(session, "10 HOME\r²\r\u00a010 HOME\r\x1c\rLIST\rEXIT\ry\r")
     text = "\n".join(printed)
     assert "unexpected character '²'" in text and "no-break space" in text
     assert "10 HOME" in text  # LIST ran: the session outlived the odd lines
@@ -535,12 +541,6 @@ def test_fuzz_random_lines_never_end_a_piped_session(lines: list[str], tmp_path:
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(lines=st.lists(_LINE, min_size=1, max_size=3))
 def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> None:
-    from prompt_toolkit.history import InMemoryHistory
-    from prompt_toolkit.input import create_pipe_input
-    from prompt_toolkit.output import DummyOutput
-
-    from rrl.repl.terminal import run_terminal
-
     typed = [
         line.translate({ord(c): " " for c in "\r\n\x03\x04\x1b\x1a\x11\x13\x0f\x16\x07\x08\x7f"})
         for line in lines
@@ -550,18 +550,7 @@ def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> N
     typed = [t for t in typed if not t.strip(" \t").isdigit()]  # a lone number deletes its line: line 10 is checked
     session = _session()
     session.execute("10 HOME")
-    printed: list[str] = []
-    with create_pipe_input() as pipe:
-        pipe.send_text("".join(t + "\r" for t in typed) + "EXIT\ry\r")
-        run_terminal(
-            None,
-            None,
-            input=pipe,
-            output=DummyOutput(),
-            history=InMemoryHistory(),
-            write=printed.append,
-            session=session,
-        )
+    printed = _type_into_terminal(session, "".join(t + "\r" for t in typed) + "EXIT\ry\r")
     text = "\n".join(printed)
     assert "internal error" not in text and "a defect of rrl" not in text
     assert session.finished and 10 in session.buffer
