@@ -4,14 +4,24 @@
 test input, such as ``tests/check/NAME.check.out``) from the current behaviour instead
 of comparing with it. Regenerating is a deliberate act: review the diff
 (``git diff``) before committing the new files.
+
+Property tests (hypothesis) draw the same examples on every run and machine (profile
+``ci``, the default), so CI runs what a developer ran. ``HYPOTHESIS_PROFILE=explore``
+draws new random examples each run, to look for new failures.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

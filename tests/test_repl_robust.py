@@ -105,6 +105,7 @@ def _type_into_terminal(session: TeachSession, keys: str) -> list[str]:
     printed: list[str] = []
     with create_pipe_input() as pipe:
         pipe.send_text(keys)
+        pipe.close()  # the keys end there: a session still asking gets end of input, never waits
         run_terminal(
             None,
             None,
@@ -541,8 +542,10 @@ def test_fuzz_random_lines_never_end_a_piped_session(lines: list[str], tmp_path:
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(lines=st.lists(_LINE, min_size=1, max_size=3))
 def test_fuzz_random_lines_never_end_the_terminal_session(lines: list[str]) -> None:
+    # Lines as typed text: control characters are keys with bindings of their own
+    # (Ctrl-R searches the history, Tab completes) and are tested apart.
     typed = [
-        line.translate({ord(c): " " for c in "\r\n\x03\x04\x1b\x1a\x11\x13\x0f\x16\x07\x08\x7f"})
+        "".join(c if c.isprintable() else " " for c in line)
         for line in lines
         if not line.strip().upper().startswith(("EXIT", "RUN", "NEW", "LOAD"))
     ]

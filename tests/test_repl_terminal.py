@@ -47,6 +47,7 @@ def _drive(keys: str, session: TeachSession | None = None, **kwargs: object) -> 
     session = session if session is not None else _started()
     with create_pipe_input() as pipe:
         pipe.send_text(keys)
+        pipe.close()  # the keys end there: a session still asking gets end of input, never waits
         run_terminal(
             None,
             None,
@@ -233,6 +234,25 @@ def test_ctrl_d_quits_and_asks_about_unsaved_work() -> None:
     session, printed = _drive("HERE p" + ENTER + CTRL_D + "n" + ENTER + "EXIT" + ENTER + "y" + ENTER)
     assert session.finished
     assert any("taught locations stay in the journal" in t for t in printed)
+
+
+def test_a_terminal_whose_input_ends_at_a_question_ends_the_session_keeping_the_program(tmp_path: Path) -> None:
+    """The input ending while the session asks (a closed terminal, Ctrl-D at the
+    question) answered nothing: the session must neither wait for an answer that cannot
+    come nor throw the program away. Before, it asked again and again, for ever."""
+    session, printed = _drive("10 HOME" + ENTER + "NEW" + ENTER)  # ends at the 'Discard it?' question
+    text = "\n".join(printed)
+    assert "the program is not saved. Discard it? -> no (the input ended)" in text
+    assert "Quit without saving? -> yes (the input ended)" in text
+    assert session.finished and session.buffer == {10: "HOME"}  # NEW did not discard it
+    assert (tmp_path / "untitled.rescue.rrl").read_text() == "10 HOME\n"
+
+
+def test_ctrl_d_at_the_quit_question_quits_keeping_the_program(tmp_path: Path) -> None:
+    session, printed = _drive("10 HOME" + ENTER + CTRL_D + CTRL_D)
+    assert session.finished
+    assert "a copy of the program is in untitled.rescue.rrl" in "\n".join(printed)
+    assert (tmp_path / "untitled.rescue.rrl").read_text() == "10 HOME\n"
 
 
 def test_lexer_colours_keywords_commands_numbers_and_locations() -> None:

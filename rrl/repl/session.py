@@ -73,7 +73,9 @@ MOTIONS = (ast.Move, ast.Appro, ast.Depart, ast.Home, ast.Calibrate, ast.Ftrack)
 # Errors of the statement itself, raised before anything moves: no controlled stop.
 PROGRAM_ERRORS = frozenset({"E_PROGRAM", "E_NO_FSEL"})
 
-Ask = Callable[[str, bool], bool]  # (question, default when Enter is pressed) -> answer
+# (question, default when Enter is pressed) -> answer; None when the input ended
+# before an answer came (a closed terminal, Ctrl-D at the question)
+Ask = Callable[[str, bool], bool | None]
 
 BLANKS = " \t"  # what separates words of a line, as in a program file
 DIGITS = "0123456789"  # line numbers are ASCII digits ('²' and '١' are not)
@@ -476,12 +478,20 @@ class TeachSession:
         return " and ".join(parts)
 
     def confirm(self, question: str, out: Output, *, default: bool, batch_answer: bool) -> bool:
-        """Ask a yes/no question. Interactively Enter gives ``default``; without a
-        terminal the answer is ``batch_answer`` and the output says so."""
-        if self.ask is not None:
-            return self.ask(question, default)
-        out.add(f"{question} -> {'yes' if batch_answer else 'no'} (input is not a terminal)")
-        return batch_answer
+        """Ask a yes/no question. Interactively Enter gives ``default``, and an input that
+        ends before the answer gives no (nothing is thrown away on a closed terminal);
+        without a terminal the answer is ``batch_answer``. The output says which."""
+        answer = self.ask(question, default) if self.ask is not None else None
+        if answer is not None:
+            return answer
+        given = batch_answer if self.ask is None else False
+        out.add(self._unanswered(question, given))
+        return given
+
+    def _unanswered(self, question: str, given: bool) -> str:
+        """The line saying which answer a question nobody answered was given."""
+        why = "input is not a terminal" if self.ask is None else "the input ended"
+        return f"{question} -> {'yes' if given else 'no'} ({why})"
 
     def journal(self) -> Journal:
         return Journal(journal_path(self.path if self.path is not None else self.start_program))
@@ -507,9 +517,15 @@ class TeachSession:
         """EXIT / end of input: quit, asking before unsaved work is thrown away."""
         if self.dirty:
             what = self.unsaved_description()
-            if not self.confirm(f"not saved: {what}. Quit without saving?", out, default=False, batch_answer=True):
+            # Nobody answering quits too (a closed terminal must not keep the session
+            # waiting); the program is then kept in the rescue copy.
+            question = f"not saved: {what}. Quit without saving?"
+            answer = self.ask(question, False) if self.ask is not None else None
+            if answer is None:
+                out.add(self._unanswered(question, True))
+            elif not answer:
                 return
-            if self.program_dirty and self.buffer and self.ask is None:  # nobody answered: keep it
+            if self.program_dirty and self.buffer and answer is None:  # nobody answered: keep it
                 out.add(self.rescue("the program is not saved"))
             if self.unsaved:
                 out.add(

@@ -287,13 +287,15 @@ def run_terminal(
     asked = PromptSession[str](input=input, output=output, history=InMemoryHistory())
     status = {"shown": False}
 
-    def ask(question: str, default: bool) -> bool:
+    def ask(question: str, default: bool) -> bool | None:
         hint = "[Y/n]" if default else "[y/N]"
         while True:
             try:
                 answer = asked.prompt(f"{question} {hint} ").strip().lower()
-            except (EOFError, KeyboardInterrupt):
+            except KeyboardInterrupt:
                 return False
+            except EOFError:  # the input ended: nobody can answer (the session must not wait for one)
+                return None
             if not answer:
                 return default
             if answer in ("y", "yes", "n", "no"):
