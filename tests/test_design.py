@@ -471,9 +471,21 @@ def test_cached_arrays_come_back_to_the_bit_and_damage_is_computed_again(design_
     assert len(calls) == 4
 
 
-def test_cached_arrays_without_cache_just_compute(monkeypatch):
+def test_cached_arrays_without_cache_just_compute(monkeypatch, tmp_path):
     monkeypatch.setenv(cache.CACHE_ENV, "off")
-    assert fd.cached_arrays("probe", (1,), lambda: (np.ones(2),))[0].tolist() == [1.0, 1.0]
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))  # where the cache would go
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.chdir(tmp_path)
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return (np.ones(2),)
+
+    assert fd.cached_arrays("probe", (1,), compute)[0].tolist() == [1.0, 1.0]
+    assert fd.cached_arrays("probe", (1,), compute)[0].tolist() == [1.0, 1.0]
+    assert len(calls) == 2  # nothing kept between the calls
+    assert sorted(p.name for p in tmp_path.rglob("*")) == []  # and nothing written anywhere
 
 
 def test_plain_run_imports_only_pinocchio_and_gives_the_same_trace_cold_and_warm(tmp_path):

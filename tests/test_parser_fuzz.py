@@ -260,8 +260,7 @@ def test_a_line_alone_parses_as_it_does_in_its_program(lines: list[str], first: 
     text = "\n" * (first - 1) + "\n".join(lines)
     whole = _outcome(text)
     for k, line in enumerate(lines):
-        if len(line.splitlines()) != 1:
-            continue
+        assert len(line.splitlines()) == 1, line  # the strategies draw single lines
         number = first + k
         try:
             alone: object = parse_line(line, line=number)
@@ -282,3 +281,5 @@ def test_a_line_alone_parses_as_it_does_in_its_program(lines: list[str], first: 
         elif isinstance(alone, ast.Line):
             (same,) = [w for w in whole.lines if w.line == number]
             assert same.statement == alone.statement
+        else:  # the program parsed, so each of its lines parses alone (or is blank / a comment)
+            assert alone is None or alone == [], (line, alone)

@@ -144,9 +144,13 @@ def test_height_panel_shows_the_surface_and_the_tcp_on_it(press, press_figure) -
     (surface,) = _by_gid(press_figure, "surface-line4")
     (tcp,) = _by_gid(press_figure, "tcp-line4")
     assert surface.axes is ax and tcp.axes is ax
-    # a flat work at h = 0: shifted by its mean height over it, the held TCP lies on it
+    # a flat work at h = 0: at the held force of 50 N the TCP stays 50 N / k below the
+    # surface (the legend gives that shift), and the shifted curve lies on the surface
     assert np.allclose(surface.get_ydata(), 0.0, atol=1e-9)
-    assert abs(np.mean(tcp.get_ydata())) < 1e-9
+    shift_mm = float(tcp.get_label().split()[1])
+    assert shift_mm == pytest.approx(50.0 / STIFFNESS, abs=0.3)  # as the log's depth above
+    # shown from settling on: the force stays within 5 % of 50 N, so the depth within 5 % of 50 N / k
+    assert np.max(np.abs(tcp.get_ydata() - surface.get_ydata())) <= 0.05 * 50.0 / STIFFNESS
     lo, hi = ax.get_ylim()
     assert hi - lo < 3.0  # mm, not the approach's tens of mm
 
