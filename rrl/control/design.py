@@ -285,6 +285,15 @@ def critical_loop_gain(num: np.ndarray, den: np.ndarray) -> float:
     raise ValueError("the force loop has no stable gain range (no critical gain found)")
 
 
+class DampingUnreachable(ValueError):
+    """The root locus holds no gain below the critical one that gives the asked dominant
+    damping (a damping in its allowed range that this loop never has)."""
+
+    def __init__(self, damping: float) -> None:
+        super().__init__(f"no gain below the critical one gives dominant damping {damping}")
+        self.damping = damping
+
+
 def _design_gain(num: np.ndarray, den: np.ndarray, critical: float, damping: float, sample_s: float) -> float:
     """Loop gain in (0, critical) at which the dominant complex pair has ``damping``."""
 
@@ -301,7 +310,7 @@ def _design_gain(num: np.ndarray, den: np.ndarray, critical: float, damping: flo
             g = optimize.brentq(f, gains[i], gains[i + 1], xtol=1e-14, rtol=1e-13)
             if abs(f(g)) < 1e-6:
                 return float(g)
-    raise ValueError(f"no gain below the critical one gives dominant damping {damping}")
+    raise DampingUnreachable(damping)
 
 
 def root_locus(

@@ -209,11 +209,10 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
             else:
                 pi_zero = fd.PAPER_PI_ZERO
         d = fd.design_force_loop(args.stiffness, args.zeta, delay_samples=args.delay, model=args.model, pi_zero=pi_zero)
+    except fd.DampingUnreachable as exc:  # --zeta is in range, but this loop never has it
+        raise UsageError(f"{exc}: with this loop choose another --zeta (the default is 0.5)") from None
     except ValueError as exc:
-        hint = ""
-        if "dominant damping" in str(exc):  # the damping is in range, but this loop never has it
-            hint = ": with this loop choose another --zeta (the default is 0.5)"
-        raise UsageError(f"{exc}{hint}") from None
+        raise UsageError(str(exc)) from None
     if plot is not None:
         plot_root_locus(d, plot)
     if args.json:
