@@ -53,13 +53,8 @@ class LogStore:
         self._packed: list[np.ndarray] = []
         self._packed_rows = 0
         self._pending: list[tuple] = []
-        self.stride = 1  # samples per logged row
+        self.interval = 1  # main-CPU periods (10 ms samples) between two logged rows
         self._sample = 0  # samples offered since the start
-
-    @property
-    def interval(self) -> int:
-        """Main-CPU periods between two logged rows."""
-        return self.stride
 
     def __len__(self) -> int:
         return self._packed_rows + len(self._pending)
@@ -67,7 +62,7 @@ class LogStore:
     def append(self, row: tuple) -> None:
         sample = self._sample
         self._sample = sample + 1
-        if sample % self.stride:
+        if sample % self.interval:
             return
         pending = self._pending
         pending.append(row)
@@ -81,11 +76,11 @@ class LogStore:
         self._packed_rows += len(self._pending)
         self._pending = []
         while self._packed_rows > self.max_rows:
-            # keep every second row: samples 0, 2s, 4s, ... of the present stride s
+            # keep every second row: samples 0, 2s, 4s, ... of the present interval s
             everything = np.concatenate(self._packed)[::2]
             self._packed = [everything]
             self._packed_rows = len(everything)
-            self.stride *= 2
+            self.interval *= 2
 
     def _rows_to_array(self, rows: list[tuple]) -> np.ndarray:
         ticks, lines, poses, qs, channels, f_contact, contact, gains = zip(*rows, strict=True)
