@@ -37,7 +37,7 @@ import time
 from itertools import pairwise
 
 import numpy as np
-from machine import reference_s  # benchmarks/machine.py
+from machine import best_of, reference_s  # benchmarks/machine.py
 from scipy.integrate import solve_ivp
 
 from rrl.control.design import design_force_loop
@@ -289,12 +289,7 @@ def run_radau(plan, gain) -> np.ndarray:
 
 
 def timed(fn, *args, repeat: int = 3):
-    best = float("inf")
-    for _ in range(repeat):
-        t = time.perf_counter()
-        res = fn(*args)
-        best = min(best, time.perf_counter() - t)
-    return res, best
+    return best_of(lambda _: fn(*args), repeat, lambda: None)  # benchmarks/machine.py
 
 
 def bench_advance(n_joints: int = 6, calls: int = 100_000) -> float:

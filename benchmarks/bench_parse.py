@@ -30,11 +30,9 @@ import random
 import subprocess
 import sys
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 
-from machine import reference_s  # benchmarks/machine.py
+from machine import best_time, reference_s  # benchmarks/machine.py
 
 # Put first on the path the rrl of --tree (an editable install's finder would win over
 # the path: it is taken out). The same lines start the `rrl check` processes.
@@ -105,13 +103,7 @@ def program(lines: int, seed: int = 1, pad: int = 0) -> str:
     return "\n".join(line.ljust(pad) for line in out[:lines]) + "\n"
 
 
-def best(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+best = best_time  # benchmarks/machine.py
 
 
 def startup_s(repeat: int, cache: bool) -> float:

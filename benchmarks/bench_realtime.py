@@ -23,11 +23,10 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
-import time
 from collections.abc import Callable
 from typing import TypeVar
 
-from machine import reference_s  # benchmarks/machine.py
+from machine import best_of, best_time, reference_s  # benchmarks/machine.py
 from scenario import PROGRAM, ROOT, deburring  # benchmarks/scenario.py
 
 T = TypeVar("T")
@@ -38,30 +37,17 @@ def loop_rtf(overrides: list[str], repeat: int) -> tuple[float, float]:
     from rrl.sim.interpreter import Interpreter
 
     cell, program = deburring(overrides)
-    best = float("inf")
-    robot_s = 0.0
-    for _ in range(repeat):
-        controller = Controller(cell)
-        interpreter = Interpreter(controller)
-        start = time.perf_counter()
+
+    def run(interpreter: Interpreter) -> float:
         interpreter.run_program(program)
-        best = min(best, time.perf_counter() - start)
-        robot_s = controller.time_s
-    return robot_s, best
+        return interpreter.c.time_s
+
+    return best_of(run, repeat, lambda: Interpreter(Controller(cell)))  # the controller's set-up not timed
 
 
 def process_rtf(repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "rrl", "run", str(PROGRAM), "--quiet"],
-            check=True,
-            stdout=subprocess.DEVNULL,
-            cwd=ROOT,
-        )
-        best = min(best, time.perf_counter() - start)
-    return best
+    command = [sys.executable, "-m", "rrl", "run", str(PROGRAM), "--quiet"]
+    return best_time(lambda: subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT), repeat)
 
 
 def around_reference(measure: Callable[[], T]) -> tuple[T, float]:

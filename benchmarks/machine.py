@@ -10,8 +10,12 @@ the reference is a figure that carries from run to run and from machine to machi
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 ITERATIONS = 10**7
+T = TypeVar("T")
+S = TypeVar("S")
 
 
 def reference_s(repeat: int = 1) -> float:
@@ -24,3 +28,22 @@ def reference_s(repeat: int = 1) -> float:
             total += i
         best = min(best, time.perf_counter() - start)
     return best
+
+
+def best_of(run: Callable[[S], T], repeat: int, setup: Callable[[], S]) -> tuple[T, float]:
+    """``run(setup())`` ``repeat`` times: the last result and the shortest wall time of
+    ``run`` alone (``setup`` is not timed). The one timer of the benchmarks: on a shared
+    machine the shortest of several runs is the one least disturbed by other work."""
+    best = float("inf")
+    result: T
+    for _ in range(max(repeat, 1)):
+        prepared = setup()
+        start = time.perf_counter()
+        result = run(prepared)
+        best = min(best, time.perf_counter() - start)
+    return result, best
+
+
+def best_time(run: Callable[[], object], repeat: int) -> float:
+    """The shortest wall time of ``repeat`` calls of ``run`` (best_of with no setup)."""
+    return best_of(lambda _: run(), repeat, lambda: None)[1]
