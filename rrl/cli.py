@@ -28,13 +28,21 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from rrl import __version__
-from rrl.errors import EXIT_OK, EXIT_USAGE, EXIT_USER_ERROR, RRLError, UsageError, render, render_diagnostic
+from rrl.errors import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    EXIT_USER_ERROR,
+    RRLError,
+    UsageError,
+    render,
+    render_diagnostic,
+)
 
 if TYPE_CHECKING:
     from _typeshed import SupportsWrite
 
 EXIT_INTERNAL_ERROR = 3  # a defect of rrl: neither the user's program, cell nor command line
-EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
 
 #: Where a defect of rrl is reported (said with every internal error).

@@ -24,6 +24,7 @@ EXIT_OK = 0
 EXIT_USER_ERROR = 1  # a program that fails `rrl check`, a bad cell file
 EXIT_FAULT = 2  # a robot fault during `rrl run`
 EXIT_USAGE = 2  # bad command line, unreadable file
+EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT, as shells report it)
 
 
 class Span(NamedTuple):

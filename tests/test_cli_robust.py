@@ -7,6 +7,8 @@ from __future__ import annotations
 import errno
 import hashlib
 import os
+import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -442,3 +444,30 @@ def test_design_takes_its_stiffness_range_from_the_cell() -> None:
 
     bound = BOUNDS["workpiece.stiffness"]
     assert STIFFNESS_RANGE_N_PER_MM == (bound.low, bound.high) == (0.001, 100_000)
+
+
+def test_ctrl_c_during_rrl_run_stops_the_robot_and_keeps_the_log(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT) during ``rrl run``: a controlled stop (the robot holds 0.1 s), then
+    the run ends as its end would: summary, the log up to the stop, exit 130. Before, the
+    run was lost: no summary, no log."""
+    _write(tmp_path / "long.rrl", "MOVE TO 1\nDELAY 500\n")  # 500 s of robot time: minutes of wall time
+    child = subprocess.Popen(
+        [sys.executable, "-m", "rrl", "run", "long.rrl", "--log", "l.csv"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert child.stdout is not None
+    assert "line    1  MOVE TO 1" in child.stdout.readline()  # running: the MOVE is done
+    child.send_signal(signal.SIGINT)
+    out, err = child.communicate(timeout=CHILD_TIMEOUT_S)
+    assert child.returncode == 130, err
+    assert err == ""
+    stopped = re.search(r"stopped \(Ctrl-C\) at (\d+\.\d{3}) s: the robot held 0\.1 s at rest", out)
+    assert stopped is not None, out
+    robot_time = float(re.search(r"robot time (\d+\.\d{3}) s", out).group(1))  # type: ignore[union-attr]
+    assert robot_time == pytest.approx(float(stopped.group(1)) + 0.1, abs=0.011)
+    rows = (tmp_path / "l.csv").read_text().splitlines()
+    assert rows[0].startswith("t,line,") and float(rows[-1].split(",")[0]) == pytest.approx(robot_time, abs=0.011)
+    assert robot_time < 500.0  # stopped long before the DELAY's end

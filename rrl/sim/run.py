@@ -8,7 +8,10 @@ both ``rrl run`` and the teach session's RUN print.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,8 +23,13 @@ from rrl.errors import RobotFault, Source, SourceError, UsageError
 from rrl.files import replacing
 from rrl.lang import ast, check_in_cell, read_source
 from rrl.lang.parser import parse
-from rrl.sim.controller import LOG_COLUMNS, Controller
+from rrl.sim import motions
+from rrl.sim.controller import LOG_COLUMNS, Controller, StopRequested
 from rrl.sim.interpreter import FtrackSummary, Interpreter
+
+# After a user stop (Ctrl-C) the robot holds this long, so that it is at rest at the end
+# of the log (the teach session holds as long after its Ctrl-C stop).
+STOP_HOLD_S = 0.1
 
 
 @dataclass
@@ -37,6 +45,8 @@ class RunResult:
     ftracks: list[FtrackSummary]
     outputs: dict[int, bool] = field(default_factory=dict)
     robot_time_s: float = 0.0
+    #: Robot time of a user stop (Ctrl-C) that ended the run; None when it was not stopped.
+    stopped_s: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -46,6 +56,8 @@ class RunResult:
         """Robot time, one line per FTRACK, the output signals set: what ``rrl run`` and
         the teach session's RUN print after the trace."""
         rows = [f"robot time {self.robot_time_s:.3f} s"]
+        if self.stopped_s is not None:
+            rows.append(f"stopped (Ctrl-C) at {self.stopped_s:.3f} s: the robot held {STOP_HOLD_S:g} s at rest")
         rows += [f.text() for f in self.ftracks]
         if self.outputs:
             rows.append("outputs: " + " ".join(f"{n}={'on' if v else 'off'}" for n, v in sorted(self.outputs.items())))
@@ -62,18 +74,34 @@ def load_program(source: Source, cell: Cell) -> ast.Program:
     return program
 
 
-def execute(program: ast.Program, source: Source, interpreter: Interpreter) -> RunResult:
+def execute(
+    program: ast.Program, source: Source, interpreter: Interpreter, *, stop_ends_run: bool = False
+) -> RunResult:
     """Run a checked ``program`` with ``interpreter`` on its controller, from wherever the
     robot is; the result. A robot fault ends the run and is returned in ``faults``,
     located in ``source`` (the controlled stop after it is the caller's: ``rrl run``
-    ends, the teach session restarts its controller). The one place a run becomes a
-    :class:`RunResult`: ``rrl run`` and the teach session's RUN print its summary."""
+    ends, the teach session restarts its controller). A user stop
+    (``Controller.request_stop``) raises StopRequested, unless ``stop_ends_run``: then
+    the robot holds STOP_HOLD_S and the result says when it was stopped
+    (``stopped_s``). The one place a run becomes a :class:`RunResult`: ``rrl run`` and
+    the teach session's RUN print its summary."""
     controller = interpreter.c
     faults: list[RobotFault] = []
+    stopped_s: float | None = None
     try:
         interpreter.run_program(program)
     except RobotFault as fault:
         faults.append(fault if fault.source is not None else fault.located(source, None))
+    except StopRequested:
+        if not stop_ends_run:
+            raise
+        stopped_s = controller.time_s
+        try:
+            controller.run(motions.Hold(STOP_HOLD_S))
+        except StopRequested:  # pressed again during the hold: it holds already
+            pass
+        except RobotFault as fault:
+            faults.append(fault)
     return RunResult(
         source=source,
         cell=controller.cell,
@@ -83,7 +111,33 @@ def execute(program: ast.Program, source: Source, interpreter: Interpreter) -> R
         ftracks=list(interpreter.ftracks),
         outputs=dict(controller.outputs),
         robot_time_s=controller.time_s,
+        stopped_s=stopped_s,
     )
+
+
+@contextmanager
+def ctrl_c_requests_stop(controller: Controller) -> Iterator[None]:
+    """While the block runs (in the main thread), Ctrl-C asks ``controller`` for a user
+    stop, which it makes before its next 10 ms period; a second Ctrl-C interrupts
+    (KeyboardInterrupt), for a program that is stuck elsewhere."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    presses = 0
+
+    def on_sigint(signum: int, frame: object) -> None:
+        nonlocal presses
+        presses += 1
+        if presses > 1:
+            raise KeyboardInterrupt
+        controller.request_stop()
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        controller.cancel_stop()
 
 
 Overrides = Mapping[str, Any] | Iterable[Override] | None
@@ -104,9 +158,15 @@ def _cell(cell: Cell | str | Path | None, overrides: Overrides, program: Path | 
     return cell_for_program(program, None, items)
 
 
-def _run(source: Source, the_cell: Cell, on_trace: Callable[[str], None] | None) -> RunResult:
+def _run(
+    source: Source, the_cell: Cell, on_trace: Callable[[str], None] | None, ctrl_c_stops: bool = False
+) -> RunResult:
     program = load_program(source, the_cell)
-    return execute(program, source, Interpreter(Controller(the_cell), on_trace=on_trace))
+    interpreter = Interpreter(Controller(the_cell), on_trace=on_trace)
+    if not ctrl_c_stops:
+        return execute(program, source, interpreter)
+    with ctrl_c_requests_stop(interpreter.c):
+        return execute(program, source, interpreter, stop_ends_run=True)
 
 
 def run_file(
@@ -115,6 +175,7 @@ def run_file(
     overrides: Overrides = None,
     *,
     on_trace: Callable[[str], None] | None = None,
+    ctrl_c_stops: bool = False,
 ) -> RunResult:
     """Run the RRL program in file ``path`` on a fresh virtual RIKO 106 (what ``rrl run
     FILE`` does). ``cell``: a Cell, a cell file path, or None for ``P.cell.toml`` beside
@@ -122,10 +183,12 @@ def run_file(
     ``{"workpiece.stiffness": 4}`` or ``["workpiece.stiffness=4"]``. ``on_trace``: called
     with each trace line as it happens. A file that cannot be read raises UsageError, a
     program that fails the check SourceError; robot faults are returned in
-    ``result.faults`` (the log is kept up to the fault). docs/api.md.
+    ``result.faults`` (the log is kept up to the fault). ``ctrl_c_stops``: Ctrl-C stops
+    the robot and ends the run with its result (``result.stopped_s``), as ``rrl run``
+    does, instead of raising KeyboardInterrupt (main thread only). docs/api.md.
     """
     source = read_source(path)
-    return _run(source, _cell(cell, overrides, Path(path)), on_trace)
+    return _run(source, _cell(cell, overrides, Path(path)), on_trace, ctrl_c_stops)
 
 
 def run_text(
@@ -135,6 +198,7 @@ def run_text(
     *,
     name: str = "<input>",
     on_trace: Callable[[str], None] | None = None,
+    ctrl_c_stops: bool = False,
 ) -> RunResult:
     """Run the RRL program ``text`` (or a :class:`~rrl.errors.Source`) on a fresh virtual
     RIKO 106; messages name it ``name``. A string is always program text, never a file
@@ -142,7 +206,7 @@ def run_text(
     ``cell`` is a Cell or a cell file path; None is the built-in cell. The rest as for
     :func:`run_file`."""
     source = text if isinstance(text, Source) else Source(name, text)
-    return _run(source, _cell(cell, overrides, None), on_trace)
+    return _run(source, _cell(cell, overrides, None), on_trace, ctrl_c_stops)
 
 
 def run(
@@ -151,6 +215,7 @@ def run(
     overrides: Overrides = None,
     *,
     on_trace: Callable[[str], None] | None = None,
+    ctrl_c_stops: bool = False,
 ) -> RunResult:
     """``run_file`` for a :class:`~pathlib.Path`, ``run_text`` for a string or a Source.
 
@@ -158,8 +223,8 @@ def run(
     name exists (a program ``HOME`` and a file called ``HOME`` once collided). Give a
     file name as a Path, or call :func:`run_file`."""
     if isinstance(program, Path):
-        return run_file(program, cell, overrides, on_trace=on_trace)
-    return run_text(program, cell, overrides, on_trace=on_trace)
+        return run_file(program, cell, overrides, on_trace=on_trace, ctrl_c_stops=ctrl_c_stops)
+    return run_text(program, cell, overrides, on_trace=on_trace, ctrl_c_stops=ctrl_c_stops)
 
 
 def write_log_csv(result: RunResult, path: str | Path) -> None:

@@ -5,8 +5,10 @@ The run is always reported. The log and plot names are checked before the run
 pipe or device, a plot format rrl writes, a directory that exists and can be written
 in), so a run of minutes is never thrown away for a bad name; the files are written
 atomically after the run, and a file that still cannot be written is reported after the
-run's summary and faults. Exit code: 2 for a fault, else 2 if an output was not written,
-else 0 (docs/reliability.md).
+run's summary and faults. Ctrl-C stops the robot (it holds 0.1 s) and ends the run as
+its end would: the summary, the log and the plot up to the stop, exit code 130. Exit
+code: 2 for a fault, else 130 after Ctrl-C, else 2 if an output was not written, else 0
+(docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
-from rrl.errors import EXIT_FAULT, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
+from rrl.errors import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
 from rrl.files import PLOT_FORMATS, OutputTarget, distinct_targets, output_target, replacing
 
 if TYPE_CHECKING:
@@ -126,8 +128,9 @@ def run(args: argparse.Namespace) -> int:
     from rrl.cell import command_line_overrides  # errors name the layer "--set"
 
     overrides = command_line_overrides(args.overrides)
-    result = run_file(args.file, args.cell, overrides, on_trace=None if args.quiet else trace.line)
-    # The log and the plot are written also after a fault: they show what led to it.
+    result = run_file(args.file, args.cell, overrides, on_trace=None if args.quiet else trace.line, ctrl_c_stops=True)
+    # The log and the plot are written also after a fault or a Ctrl-C stop: they show
+    # what led to it.
     not_written: list[RRLError] = []
     writers: list[tuple[OutputTarget | None, str, Callable[[OutputTarget], None]]] = [
         (log, "log", lambda target: write_log_csv(result, target.path)),
@@ -150,4 +153,6 @@ def run(args: argparse.Namespace) -> int:
         raise trace.error
     if result.faults:
         return EXIT_FAULT
+    if result.stopped_s is not None:
+        return EXIT_INTERRUPTED
     return EXIT_USAGE if not_written else EXIT_OK
