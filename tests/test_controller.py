@@ -224,6 +224,21 @@ def test_restarted_keeps_the_robots_settings_and_starts_clock_and_calibration_af
     np.testing.assert_array_equal(new.home_q, c.home_q)  # HOME stays the cell's home
 
 
+def test_restarted_in_contact_with_another_tool_starts_with_that_tools_contact() -> None:
+    """A controller restarted while the program's tool 2 presses on the work starts with
+    the contact at tool 2's TCP (the sensor and the joint torques in that state), not at
+    the cell's tool 1, whose TCP here is 18 mm above the surface."""
+    c = Controller(default_cell())
+    interpreter = Interpreter(c)
+    for text in ("TCP 2 = 0 370 0 0 0 0", "APPRO TO 1 FOR 0 2 0"):  # 2 mm into the work
+        interpreter.execute(parse_line(text).statement)
+    assert c.contact.in_contact and c.contact.normal_force_n > 1.0
+    new = c.restarted()
+    assert new.contact.in_contact
+    assert new.contact.normal_force_n == pytest.approx(c.contact.normal_force_n, rel=0.02)
+    np.testing.assert_allclose(new.T_act, c.T_act, atol=1e-9)
+
+
 def _log_row(i: int) -> tuple:
     T = np.eye(4)
     T[0, 3] = i * 1e-3

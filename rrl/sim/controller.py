@@ -158,10 +158,10 @@ class Controller:
         self._axis_q = q_start.copy()
         self.servos.command(q_start, np.zeros(6))
 
-        # The sensor's load and the contact face are those of the cell's tool 1, and so
-        # is the pose the start-up contact is evaluated at (set_tool below then moves the
-        # TCP to the program's tool).
-        self.program = ProgramState.of_cell(cell)
+        # The sensor's load and the contact face are those of the cell's tool 1; the
+        # start-up contact is evaluated at the active tool's TCP: the cell's tool 1, or
+        # the program's tool of a restarted controller (which may stand in contact).
+        self.program = ProgramState.of_cell(cell) if program is None else program
         self.T_cmd = self.arm.tcp(q_start, self.tool)
 
         self.sensor = build_sensor(cell, cell.tools[1], self.rng)
@@ -196,9 +196,6 @@ class Controller:
         self.raw = self.sensor.sample()
         self._force_limit_n = max(cell.force.max_contact_force_n, self.contact.normal_force_n)
         self._saturated_at_start = self.sensor.saturated(self.raw) is not None
-        if program is not None:
-            self.program = program
-            self.set_tool(program.tool_number, program.tool)
 
     # ------------------------------------------------------------ the program's state
 
