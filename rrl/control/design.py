@@ -34,7 +34,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -393,57 +393,49 @@ def design_force_loop(
     if not lever_m > 0.0:
         raise ValueError(f"lever must be > 0 m, got {lever_m}")
     return _design_cached(
-        float(stiffness_n_per_mm),
-        float(damping),
-        _default_delay(model, delay_samples),
-        model,
-        float(pi_zero),
-        params if params is not None else paper_joint3(),
-        float(sample_s),
-        FILTER_POLE_RAD_S if filter_pole_rad_s is None else float(filter_pole_rad_s),
-        float(lever_m),
+        DesignInputs(
+            stiffness_n_per_mm=float(stiffness_n_per_mm),
+            damping=float(damping),
+            delay_samples=_default_delay(model, delay_samples),
+            model=model,
+            pi_zero=float(pi_zero),
+            servo=params if params is not None else paper_joint3(),
+            sample_s=float(sample_s),
+            filter_pole_rad_s=FILTER_POLE_RAD_S if filter_pole_rad_s is None else float(filter_pole_rad_s),
+            lever_m=float(lever_m),
+        )
     )
 
 
-# The inputs of a design, in this order: stiffness N/mm, damping, delay samples, model,
-# PI zero, servo parameters, sample s, filter pole rad/s, lever m.
-DesignInputs = tuple[float, float, int, str, float, ServoParams, float, float, float]
+class DesignInputs(NamedTuple):
+    """Everything a design's numbers depend on besides this module's code (the cache
+    file is named by both), in the units of design_force_loop's arguments."""
+
+    stiffness_n_per_mm: float
+    damping: float
+    delay_samples: int
+    model: str
+    pi_zero: float
+    servo: ServoParams
+    sample_s: float
+    filter_pole_rad_s: float
+    lever_m: float
 
 
 @functools.lru_cache(maxsize=64)
-def _design_cached(
-    stiffness: float,
-    damping: float,
-    delay: int,
-    model: str,
-    pi_zero: float,
-    params: ServoParams,
-    sample_s: float,
-    filter_pole: float,
-    lever: float,
-) -> ForceLoopDesign:
-    inputs: DesignInputs = (stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever)
+def _design_cached(inputs: DesignInputs) -> ForceLoopDesign:
     path = design_cache_path(inputs)
     stored = _load_design(path, inputs) if path is not None else None
     if stored is not None:
         return stored
-    design = _compute_design(*inputs)
+    design = _compute_design(inputs)
     if path is not None:
         _store_design(path, inputs, design)
     return design
 
 
-def _compute_design(
-    stiffness: float,
-    damping: float,
-    delay: int,
-    model: str,
-    pi_zero: float,
-    params: ServoParams,
-    sample_s: float,
-    filter_pole: float,
-    lever: float,
-) -> ForceLoopDesign:
+def _compute_design(inputs: DesignInputs) -> ForceLoopDesign:
+    stiffness, damping, delay, model, pi_zero, params, sample_s, filter_pole, lever = inputs
     num, den = open_loop_polys(delay, model, pi_zero, params, sample_s, filter_pole)
     critical = critical_loop_gain(num, den)
     design = _design_gain(num, den, critical, damping, sample_s)
@@ -497,7 +489,7 @@ def _made_of() -> str:
 
 
 def _inputs_text(inputs: tuple) -> str:
-    return repr(inputs)  # floats by repr are exact; ServoParams' repr lists every field
+    return repr(tuple(inputs))  # floats by repr are exact; ServoParams' repr lists every field
 
 
 def design_cache_path(inputs: tuple) -> Path | None:
