@@ -38,6 +38,7 @@ from rrl.errors import (
     render,
     render_diagnostic,
 )
+from rrl.files import os_reason
 
 if TYPE_CHECKING:
     from _typeshed import SupportsWrite
@@ -245,7 +246,7 @@ def _stream_failure(exc: OSError) -> int:
     """One line on stderr (if it can still be written) for a standard stream that could
     not be written (or, failing that, any other system error); the exit code."""
     _discard_stream(1)
-    reason = exc.strerror or str(exc)
+    reason = os_reason(exc)
     if exc.errno in _STREAM_ERRORS or exc.errno is None:
         line = f"rrl: error: cannot write the output: {reason}"
     else:

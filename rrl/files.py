@@ -32,7 +32,9 @@ from rrl.errors import UsageError
 MAX_INPUT_BYTES = 16 * 1024 * 1024
 
 
-def _os_reason(exc: OSError) -> str:
+def os_reason(exc: OSError) -> str:
+    """What went wrong, in the system's words ("No space left on device"), for messages
+    that name the file themselves."""
     return exc.strerror or str(exc)
 
 
@@ -57,7 +59,7 @@ def read_user_file(path: str | Path, what: str, *, limit: int = MAX_INPUT_BYTES)
     except PermissionError:
         raise UsageError(f"{name}: permission denied") from None
     except OSError as exc:
-        raise UsageError(f"{name}: cannot read the {what}: {_os_reason(exc)}") from None
+        raise UsageError(f"{name}: cannot read the {what}: {os_reason(exc)}") from None
     try:
         info = os.fstat(fd)
         if stat.S_ISDIR(info.st_mode):
@@ -78,7 +80,7 @@ def read_user_file(path: str | Path, what: str, *, limit: int = MAX_INPUT_BYTES)
             chunks.append(chunk)
         return b"".join(chunks)
     except OSError as exc:
-        raise UsageError(f"{name}: cannot read the {what}: {_os_reason(exc)}") from None
+        raise UsageError(f"{name}: cannot read the {what}: {os_reason(exc)}") from None
     finally:
         os.close(fd)
 
@@ -119,7 +121,7 @@ def write_temporary(target: Path, data: bytes) -> Path:
     try:
         fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
     except OSError as exc:
-        raise UsageError(f"{target}: cannot write: {_os_reason(exc)}") from None
+        raise UsageError(f"{target}: cannot write: {os_reason(exc)}") from None
     tmp = Path(tmp_name)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -130,7 +132,7 @@ def write_temporary(target: Path, data: bytes) -> Path:
     except BaseException as exc:  # a full disk, or Ctrl-C: never leave the tmp file
         tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
-            raise UsageError(f"{target}: cannot write: {_os_reason(exc)}") from None
+            raise UsageError(f"{target}: cannot write: {os_reason(exc)}") from None
         raise
     return tmp
 
@@ -150,7 +152,7 @@ def atomic_write(path: str | Path, content: str | bytes) -> None:
     except BaseException as exc:
         tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
-            raise UsageError(f"{target}: cannot write: {_os_reason(exc)}") from None
+            raise UsageError(f"{target}: cannot write: {os_reason(exc)}") from None
         raise
     fsync_directory(target.parent if str(target.parent) else Path("."))
 
@@ -164,7 +166,7 @@ def append_durable(path: str | Path, text: str, what: str) -> None:
     try:
         fd = os.open(name, flags, 0o666)
     except OSError as exc:
-        raise UsageError(f"{name}: cannot write the {what}: {_os_reason(exc)}") from None
+        raise UsageError(f"{name}: cannot write the {what}: {os_reason(exc)}") from None
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
             raise UsageError(
@@ -173,7 +175,7 @@ def append_durable(path: str | Path, text: str, what: str) -> None:
         os.write(fd, text.encode("utf-8", errors="replace"))
         os.fsync(fd)
     except OSError as exc:
-        raise UsageError(f"{name}: cannot write the {what}: {_os_reason(exc)}") from None
+        raise UsageError(f"{name}: cannot write the {what}: {os_reason(exc)}") from None
     finally:
         os.close(fd)
 
@@ -246,7 +248,7 @@ def output_target(
     except FileNotFoundError:
         info = None  # a new file (or a dangling symlink: its target is created)
     except OSError as exc:
-        raise UsageError(f"{name}: cannot write the {what} there: {_os_reason(exc)}") from None
+        raise UsageError(f"{name}: cannot write the {what} there: {os_reason(exc)}") from None
     if info is not None:
         if _is_devnull(info):
             return OutputTarget(name, Path(os.devnull), discard=True, format=None)
@@ -293,7 +295,7 @@ def output_target(
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise UsageError(f"{name}: cannot write the {what} in {str(directory)!r}: {_os_reason(exc)}") from None
+        raise UsageError(f"{name}: cannot write the {what} in {str(directory)!r}: {os_reason(exc)}") from None
     return OutputTarget(name, real, format=fmt)
 
 
@@ -328,7 +330,7 @@ def replacing(target: Path, what: str = "file", *, suffix: str = ".tmp") -> Iter
         fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=suffix)
         os.close(fd)
     except OSError as exc:
-        raise UsageError(f"{target}: cannot write the {what}: {_os_reason(exc)}") from None
+        raise UsageError(f"{target}: cannot write the {what}: {os_reason(exc)}") from None
     tmp = Path(tmp_name)
     try:
         yield tmp
@@ -342,6 +344,6 @@ def replacing(target: Path, what: str = "file", *, suffix: str = ".tmp") -> Iter
     except BaseException as exc:  # a full disk, a writer's error, or Ctrl-C: never leave the tmp file
         tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
-            raise UsageError(f"{target}: cannot write the {what}: {_os_reason(exc)}") from None
+            raise UsageError(f"{target}: cannot write the {what}: {os_reason(exc)}") from None
         raise
     fsync_directory(directory)

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 from rrl.errors import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
-from rrl.files import PLOT_FORMATS, OutputTarget, distinct_targets, output_target, replacing
+from rrl.files import PLOT_FORMATS, OutputTarget, distinct_targets, os_reason, output_target, replacing
 
 if TYPE_CHECKING:
     from rrl.sim.run import RunResult
@@ -116,7 +116,7 @@ def write_plot(result: RunResult, target: OutputTarget) -> None:
 def _not_written(target: OutputTarget, what: str, error: RRLError | OSError) -> UsageError:
     """The error of an output that could not be written, under the name the user gave
     (the writers name the file they wrote: a symlink's target)."""
-    reason = (error.strerror or str(error)) if isinstance(error, OSError) else str(error).rsplit(": ", 1)[-1]
+    reason = os_reason(error) if isinstance(error, OSError) else str(error).rsplit(": ", 1)[-1]
     return UsageError(f"{target.name}: cannot write the {what}: {reason}")
 
 
