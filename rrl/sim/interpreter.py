@@ -26,7 +26,7 @@ from rrl.errors import RobotFault
 from rrl.lang import ast, values
 from rrl.robot.pose import MM, move_in_tool, pose_to_matrix
 from rrl.sim import motions
-from rrl.sim.controller import Controller
+from rrl.sim.controller import Controller, StopRequested
 
 # The main CPU's execution time, as rrl models it: statements that take no robot time
 # (assignments, IF, GOTO, POINT, ...) cost none up to this many between two 10 ms
@@ -118,6 +118,21 @@ class ExecutionState:
     returns: list[int] = field(default_factory=list)
 
 
+@dataclass
+class _Budget:
+    """The statements that take no robot time (STATEMENTS_PER_PERIOD): how many ran
+    since the robot time last advanced (at ``tick``), and the lines they came from."""
+
+    tick: int
+    instant: int = 0
+    first_line: int = 0
+    last_line: int = 0
+
+
+def _never(line: ast.Line) -> bool:
+    return False
+
+
 class Interpreter:
     """Executes RRL statements on a Controller. ``on_trace`` receives each trace line."""
 
@@ -137,11 +152,23 @@ class Interpreter:
         # every line of the program has one (VAL's listing numbers; what the teach
         # session's LIST shows and SAVE writes), else the line number (docs/repl.md).
         self._step: Callable[[int], int] = lambda n: n
+        # The program start() began and run_until() goes on with; None when none is
+        # started or it has ended (a resumable run: docs/repl.md, "Debugging").
+        self._program: ast.Program | None = None
+        self._budget = _Budget(tick=controller.tick)
 
     # ------------------------------------------------------------ program
 
     def run_program(self, program: ast.Program) -> None:
         """Run from the first line to END or the end; a fault propagates, located."""
+        self.start(program)
+        self.run_until(_never)
+
+    def start(self, program: ast.Program) -> None:
+        """Make ``program`` the started program, before its first line, with an empty
+        GOSUB return stack and a fresh statement budget; the variables stay (the teach
+        session's are the program's). Nothing runs until :meth:`run_until` or
+        :meth:`step`."""
         self._source_line = program.source.line_text
         if program.lines and all(line.label is not None for line in program.lines):
             steps = {line.statement.span.line: line.label for line in program.lines if line.label is not None}
@@ -152,16 +179,55 @@ class Interpreter:
         state.index = 0
         state.executed = 0
         state.returns.clear()
+        self._program = program
+        self._budget = _Budget(tick=self.c.tick)
+
+    @property
+    def next_line(self) -> ast.Line | None:
+        """The line the started program executes next; None when no program is started
+        or it has ended (END, its last line, a fault)."""
+        program = self._program
+        if program is None or self.state.index >= len(program.lines):
+            return None
+        return program.lines[self.state.index]
+
+    def step(self) -> bool:
+        """Execute the next line of the started program (a motion to its end); True when
+        the program goes on after it (:meth:`run_until`)."""
+        first = [True]
+
+        def after_one(line: ast.Line) -> bool:
+            stop, first[0] = not first[0], False
+            return stop
+
+        return self.run_until(after_one)
+
+    def run_until(self, should_stop: Callable[[ast.Line], bool]) -> bool:
+        """Execute the started program until ``should_stop(line)`` holds for the line it
+        is about to execute (asked before every line, the first too), or to END or its
+        end. True when it stopped before a line: it goes on from there with the same
+        variables, GOSUB returns and statement budget at the next call, as if it had not
+        stopped (no robot time passes in between unless the caller moves the robot).
+        False when the program ended. A fault ends it and propagates, located; a user
+        stop (StopRequested) propagates and leaves the interrupted statement to run
+        again from its beginning. The one loop that runs a program's statements."""
+        program = self._program
+        if program is None:
+            return False
+        state = self.state
         lines = program.lines
-        instant = 0  # statements since the robot time last advanced
-        first_line = last_line = 0  # the lines they came from (for the fault)
-        tick = self.c.tick
+        budget = self._budget  # statements since the robot time last advanced, their lines
+        running = 0
         try:
             while state.index < len(lines):
                 line = lines[state.index]
+                if should_stop(line):
+                    return True
+                running = state.index
                 state.index += 1
                 state.executed += 1
-                if instant >= STATEMENTS_PER_PERIOD:
+                if budget.instant >= STATEMENTS_PER_PERIOD:
+                    first_line, last_line = budget.first_line, budget.last_line
                     where = f"line {first_line}" if first_line == last_line else f"lines {first_line} to {last_line}"
                     raise RobotFault(
                         "E_TIMEOUT",
@@ -176,21 +242,29 @@ class Interpreter:
                     target = self.execute(line.statement)
                 except RobotFault as fault:
                     raise fault.located(program.source, line.statement.span) from None
-                if self.c.tick != tick:
-                    tick, instant = self.c.tick, 0
+                if self.c.tick != budget.tick:
+                    budget.tick, budget.instant = self.c.tick, 0
                 else:
                     # the lines of the second half of the budget: the loop, not its lead-in
                     number = line.statement.span.line
-                    fresh = instant == 0 or instant == STATEMENTS_PER_PERIOD // 2
-                    first_line = number if fresh else min(first_line, number)
-                    last_line = number if fresh else max(last_line, number)
-                    instant += 1
+                    fresh = budget.instant == 0 or budget.instant == STATEMENTS_PER_PERIOD // 2
+                    budget.first_line = number if fresh else min(budget.first_line, number)
+                    budget.last_line = number if fresh else max(budget.last_line, number)
+                    budget.instant += 1
                 if target == "END":
-                    return
+                    break
                 if isinstance(target, int):
                     state.index = program.labels[target]
+        except StopRequested:
+            state.index = running  # stopped inside its statement: it runs again from its beginning
+            raise
+        except BaseException:
+            self._program = None
+            raise
         finally:
             self._trim_trace(TRACE_KEPT)
+        self._program = None
+        return False
 
     # ------------------------------------------------------------ statements
 

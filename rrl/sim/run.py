@@ -68,10 +68,23 @@ def execute(program: ast.Program, source: Source, interpreter: Interpreter) -> R
     located in ``source`` (the controlled stop after it is the caller's: ``rrl run``
     ends, the teach session restarts its controller). The one place a run becomes a
     :class:`RunResult`: ``rrl run`` and the teach session's RUN print its summary."""
+    interpreter.start(program)
+    result = resume(source, interpreter, lambda line: False)
+    assert result is not None  # it never stops before a line
+    return result
+
+
+def resume(source: Source, interpreter: Interpreter, should_stop: Callable[[ast.Line], bool]) -> RunResult | None:
+    """Go on with the program started on ``interpreter`` (:meth:`Interpreter.start`)
+    until ``should_stop(line)`` holds before a line (:meth:`Interpreter.run_until`):
+    then None, and the run can go on with another ``resume``; else, when it ended or a
+    fault ended it, its result as :func:`execute` returns it (robot time, log, trace
+    and FTRACK summaries since the start). A user stop (StopRequested) propagates."""
     controller = interpreter.c
     faults: list[RobotFault] = []
     try:
-        interpreter.run_program(program)
+        if interpreter.run_until(should_stop):
+            return None
     except RobotFault as fault:
         faults.append(fault if fault.source is not None else fault.located(source, None))
     return RunResult(
