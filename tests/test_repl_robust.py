@@ -458,11 +458,12 @@ def test_where_shows_the_tools_weight_on_the_sensor(how: str) -> None:
 @pytest.mark.parametrize(
     "word, hint",
     [
-        ("STEP", "there is no single-stepping"),
         ("EDIT", "type program lines as '<n> statement'"),
         ("TYPE", "LIST lists the program"),
-        ("CONT", "there is no continue: RUN runs the program from its first line"),
-        ("LISTT", "did you mean the monitor commands LIST or LISTL?"),
+        ("CONT", "PROCEED goes on with a stopped program (after a breakpoint, STEP or Ctrl-C); RUN starts it again"),
+        ("RETRY", "PROCEED runs a statement stopped by Ctrl-C again from its beginning, and goes on"),
+        ("SSTEP", "STEP runs the next program line"),
+        ("LISTT", "did you mean the monitor commands LIST or LISTR?"),
         ("MOVEE TO 1", "did you mean the statements MOVE or MOVES?"),
         ("ZORK", "HELP lists the statements and the monitor commands"),
     ],
@@ -476,7 +477,7 @@ def test_unknown_words_get_near_words_and_commands_apart(word: str, hint: str) -
 
 
 def test_assignment_to_a_new_variable_is_still_a_statement() -> None:
-    assert _session().execute("step = 3") == "STEP = 3"
+    assert _session().execute("cont = 3") == "CONT = 3"  # a word of another monitor, not of this one
 
 
 # ------------------------------------------------------------------ fuzz: the piped session never dies

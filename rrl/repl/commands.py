@@ -28,7 +28,8 @@ from rrl.cell import cell_toml, load_cell
 from rrl.control.force import DIRECTIONS, direction_to_twist
 from rrl.errors import RRLError, Source, Span, UsageError, render_diagnostic
 from rrl.files import atomic_write, read_user_file, write_temporary
-from rrl.lang import check_in_cell, parse
+from rrl.lang import ast, check_in_cell, parse
+from rrl.lang.values import number as value_text
 from rrl.repl.journal import (
     cell_path_beside,
     finish_interrupted_save,
@@ -201,6 +202,18 @@ def _new(session: TeachSession, _: None, out: Output) -> None:
 
 
 def _run(session: TeachSession, _: None, out: Output) -> None:
+    checked = _checked_program(session, out)
+    if checked is None:
+        return
+    program, source = checked
+    result = session.run_program(program, source, out)
+    if result is not None:
+        out.add(result.summary())
+
+
+def _checked_program(session: TeachSession, out: Output) -> tuple[ast.Program, Source] | None:
+    """The buffer as a program checked as ``rrl check`` checks it (its warnings and
+    errors into ``out``), the inputs re-armed for a run; None when it has errors."""
     session.refuse_motion_while_faulted()
     if not session.buffer:
         raise CommandError("the program is empty: type numbered lines or LOAD a file")
@@ -212,11 +225,78 @@ def _run(session: TeachSession, _: None, out: Output) -> None:
         out.add(render_diagnostic(diag, source))
     if any(d.severity == "error" for d in diagnostics):
         out.add("not run: the program has errors")
-        return
+        return None
     _rearm_inputs(session)
-    result = session.run_program(program, source, out)
+    return program, source
+
+
+# ------------------------------------------------------------------ debugging (docs/repl.md, "Debugging")
+
+
+def _parse_optional_line(text: str, ws: list[Word]) -> tuple[int, int] | None:
+    """``BREAK [n]`` / ``UNBREAK [n]``: the line number and its column, or None."""
+    if len(ws) > 2:
+        raise CommandError(f"{ws[0].text.upper()} takes one line number", ws[2].column, len(text) - ws[2].column + 1)
+    return (_line_number(ws[1]), ws[1].column) if len(ws) == 2 else None
+
+
+def _break(session: TeachSession, line: tuple[int, int] | None, out: Output) -> None:
+    if line is None:
+        if not session.breakpoints:
+            out.add("no breakpoints: BREAK n sets one before program line n")
+            return
+        out.add("breakpoints (RUN and PROCEED stop before these lines):")
+        width = len(str(max(session.breakpoints)))
+        for n in sorted(session.breakpoints):
+            out.add(f"{n:>{width}} {session.buffer.get(n, '')}")
+        return
+    number, column = line
+    if number in session.breakpoints:
+        out.add(f"breakpoint at {number} is already set")
+        return
+    try:
+        session.set_breakpoint(number)
+    except CommandError as error:
+        raise CommandError(error.message, column, len(str(number))) from None
+    out.add(f"breakpoint at {number}: {session.buffer[number]}")
+
+
+def _unbreak(session: TeachSession, line: tuple[int, int] | None, out: Output) -> None:
+    removed = session.remove_breakpoints(None if line is None else line[0])
+    if line is not None:
+        out.add(f"breakpoint at {line[0]} removed" if removed else f"no breakpoint at {line[0]}")
+    elif removed:
+        out.add(f"breakpoints removed: {' '.join(str(n) for n in removed)}")
+    else:
+        out.add("no breakpoints to remove")
+
+
+def _step(session: TeachSession, _: None, out: Output) -> None:
+    if session.stopped is not None:
+        result = session.step(out)
+    else:
+        checked = _checked_program(session, out)
+        if checked is None:
+            return
+        result = session.step_program(*checked, out)
     if result is not None:
         out.add(result.summary())
+
+
+def _proceed(session: TeachSession, _: None, out: Output) -> None:
+    result = session.proceed(out)
+    if result is not None:
+        out.add(result.summary())
+
+
+def _listr(session: TeachSession, _: None, out: Output) -> None:
+    variables = session.interpreter.state.variables
+    if not variables:
+        out.add("no variable has a value yet")
+        return
+    width = max(len(name) for name in variables)
+    for name in sorted(variables):
+        out.add(f"{name:<{width}} = {value_text(variables[name] + 0.0)}")
 
 
 def _rearm_inputs(session: TeachSession) -> None:
@@ -433,7 +513,7 @@ def _listl(session: TeachSession, _: None, out: Output) -> None:
 
 
 def _reset(session: TeachSession, _: None, out: Output) -> None:
-    fault = session.clear_fault()
+    fault = session.clear_fault(out)
     out.add("no fault to clear" if fault is None else f"fault {fault.code} cleared")
 
 
@@ -542,6 +622,27 @@ COMMANDS: dict[str, MonitorCommand] = {
         ),
         MonitorCommand("WHERE", "WHERE", "joints, TCP pose, sensor channels, contact", _no_arguments, _where),
         MonitorCommand("LISTL", "LISTL", "list the locations and tools", _no_arguments, _listl),
+        MonitorCommand(
+            "BREAK",
+            "BREAK [n]",
+            "RUN and PROCEED stop before program line n; alone: list them",
+            _parse_optional_line,
+            _break,
+        ),
+        MonitorCommand(
+            "UNBREAK", "UNBREAK [n]", "remove the breakpoint at line n; alone: all", _parse_optional_line, _unbreak
+        ),
+        MonitorCommand(
+            "STEP", "STEP", "run the next program line and stop (the first when none is stopped)", _no_arguments, _step
+        ),
+        MonitorCommand(
+            "PROCEED",
+            "PROCEED",
+            "go on after a breakpoint, STEP or Ctrl-C stop, to the next breakpoint or the end",
+            _no_arguments,
+            _proceed,
+        ),
+        MonitorCommand("LISTR", "LISTR", "list the program's variables and their values", _no_arguments, _listr),
         MonitorCommand("RESET", "RESET", "clear a fault after the robot stopped", _no_arguments, _reset),
         MonitorCommand(
             "HELP", "HELP [statement]", "this list, or the reference of one statement or command", _parse_help, _help

@@ -60,7 +60,7 @@ from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim import motions
 from rrl.sim.controller import Controller, StopRequested
 from rrl.sim.interpreter import Interpreter
-from rrl.sim.run import RunResult, execute
+from rrl.sim.run import RunResult, resume
 
 MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
 PROGRESS_EVERY_S = 1.0  # a motion reports its pose every second of robot time
@@ -85,10 +85,11 @@ OTHER_MONITORS = {
     "EDIT": "type program lines as '<n> statement' (and '<n>' deletes line n); LIST shows them",
     "TYPE": "LIST lists the program",
     "LISTP": "LIST lists the program",
-    "STEP": "there is no single-stepping: type a statement without a number to run it at once, or RUN",
-    "CONT": "there is no continue: RUN runs the program from its first line",
-    "PROCEED": "there is no continue: RUN runs the program from its first line",
-    "RETRY": "there is no continue: RUN runs the program from its first line",
+    "CONT": "PROCEED goes on with a stopped program (after a breakpoint, STEP or Ctrl-C); RUN starts it again",
+    "RETRY": "PROCEED runs a statement stopped by Ctrl-C again from its beginning, and goes on",
+    "SSTEP": "STEP runs the next program line",
+    "XSTEP": "STEP runs the next program line",
+    "BPT": "BREAK n sets a breakpoint on line n, UNBREAK n removes it",
     "EXECUTE": "RUN runs the program",
     "EXEC": "RUN runs the program",
     "DO": "type the statement itself: a line without a number runs at once",
@@ -101,6 +102,15 @@ OTHER_MONITORS = {
     "QUIT": "EXIT quits",
     "BYE": "EXIT quits",
 }
+
+
+@dataclasses.dataclass(frozen=True)
+class StoppedRun:
+    """A program RUN or STEP started and that stopped between two lines (a breakpoint,
+    a STEP, Ctrl-C): PROCEED and STEP go on with it (docs/repl.md, "Debugging")."""
+
+    program: ast.Program
+    source: Source
 
 
 class CommandError(RRLError):
@@ -341,6 +351,9 @@ class TeachSession:
         self.unsaved: list[str] = []  # what was taught since the last SAVE ("P1", "tool 1")
         self.origins: dict[str, str] = {name: "cell" for name in self.cell.locations}
         self.fault: RobotFault | None = None  # active fault: motions refused until RESET
+        self.breakpoints: set[int] = set()  # program line numbers RUN and PROCEED stop before
+        self.stopped: StoppedRun | None = None  # the program that stopped between two lines
+        self.run_ended = "no program has been started"  # why nothing is stopped (PROCEED says it)
         self.finished = False
         self._started = False
 
@@ -537,6 +550,8 @@ class TeachSession:
 
     def new_program(self) -> None:
         """NEW: an empty buffer with no file name; taught locations stay."""
+        self.end_stopped_run("NEW cleared the program")
+        self.breakpoints.clear()
         self.buffer = {}
         self.path = None
         self.program_dirty = False
@@ -553,8 +568,10 @@ class TeachSession:
         self.cell = cell
         self.controller.adopt_cell(cell)
 
-    def clear_fault(self) -> RobotFault | None:
-        """RESET: the active fault is cleared (motions are allowed again); it, or None."""
+    def clear_fault(self, out: Output | None = None) -> RobotFault | None:
+        """RESET: the active fault is cleared (motions are allowed again); it, or None.
+        A stopped program ends too (nothing to PROCEED; said in ``out``)."""
+        self.end_stopped_run("RESET ended the stopped program", out)
         fault, self.fault = self.fault, None
         return fault
 
@@ -569,6 +586,8 @@ class TeachSession:
         program = parse(source)  # a file with syntax errors is not loaded
         buffer, renumbered = number_lines(source, program)
         cell = cell_for_program(path, self.cell_option)
+        self.end_stopped_run("LOAD replaced the program", out)
+        self.breakpoints.clear()
         self.buffer = buffer
         self.path = path
         self.program_dirty = False
@@ -648,9 +667,21 @@ class TeachSession:
             else:
                 self.program_dirty = True
                 out.add(f"deleted line {number}")
+                self._program_changed(number, out)
             return
         self.buffer[number] = statement
         self.program_dirty = True
+        self._program_changed(number, out)
+
+    def _program_changed(self, number: int, out: Output) -> None:
+        """Line ``number`` was stored or deleted: a stopped run cannot go on in a changed
+        program, and a breakpoint follows its line (gone with it, or with its statement)."""
+        self.end_stopped_run("the program was changed", out)
+        problem = self.breakpoint_problem(number) if number in self.breakpoints else None
+        if problem is not None:
+            gone = number not in self.buffer
+            out.add(f"breakpoint at {number} removed{' with its line' if gone else ': ' + problem}")
+            self.breakpoints.discard(number)
 
     def buffer_source(self) -> Source:
         """The buffer as a program text in which physical line n is program line n,
@@ -734,8 +765,13 @@ class TeachSession:
 
     def begin_command(self) -> None:
         """Every command starts the robot clock at 0 (as ``rrl run`` does) with an empty
-        log: times printed are times since the command started."""
+        log: times printed are times since the command started. While a program is
+        stopped its clock, log and trace run on through the commands typed meanwhile
+        (PROCEED goes on with them; docs/repl.md, "Debugging")."""
         c = self.controller
+        if self.stopped is not None:
+            c.cancel_stop()
+            return
         c.new_command()
         self.interpreter.trace.clear()
         self.interpreter.ftracks.clear()
@@ -763,25 +799,145 @@ class TeachSession:
 
     def run_program(self, program: ast.Program, source: Source, out: Output) -> RunResult | None:
         """RUN: a checked program on the session's robot, from where it stands, its trace
-        into ``out`` as it happens (rrl.sim.run.execute, as ``rrl run``); the result, or
-        None after a fault (the controlled stop is done) or a user stop."""
+        into ``out`` as it happens (rrl.sim.run, as ``rrl run``), from its first line
+        (a stopped run is ended) until a breakpoint's line or its end; the result at its
+        end, else None (stopped before a breakpoint, by Ctrl-C, or a fault: said)."""
+        self.end_stopped_run("RUN started it again")
+        return self._go_on(StoppedRun(program, source), out, self._at_breakpoint, "break at", start=True)
+
+    def step_program(self, program: ast.Program, source: Source, out: Output) -> RunResult | None:
+        """STEP with nothing stopped: start ``program`` (checked) and run its first line."""
+        self.end_stopped_run("STEP started it again")
+        return self._go_on(StoppedRun(program, source), out, self._after_one(lambda line: True), "next", start=True)
+
+    def step(self, out: Output) -> RunResult | None:
+        """STEP: the stopped program's next line (a motion to its end), then it stops
+        again; the result if the program ended. CommandError when nothing is stopped."""
+        return self._go_on(self._stopped_run(), out, self._after_one(lambda line: True), "next", start=False)
+
+    def proceed(self, out: Output) -> RunResult | None:
+        """PROCEED: the stopped program goes on with its next line (the breakpoint's, or
+        the statement a Ctrl-C stopped, from its beginning) until the next breakpoint or
+        its end; the result if it ended. CommandError when nothing is stopped."""
+        return self._go_on(self._stopped_run(), out, self._after_one(self._at_breakpoint), "break at", start=False)
+
+    def end_stopped_run(self, why: str, out: Output | None = None) -> None:
+        """A stopped program ends (nothing to PROCEED): ``why``, a sentence, is said in
+        ``out`` and to a later PROCEED; nothing happens when none is stopped."""
+        if self.stopped is None:
+            return
+        self.stopped = None
+        self.run_ended = why
+        if out is not None:
+            out.add(f"{why}: RUN starts it again")
+
+    def set_breakpoint(self, number: int) -> None:
+        """BREAK n: RUN and PROCEED stop before program line ``number``; CommandError
+        (at column 1, the command's caller places it) when the line holds no statement."""
+        problem = self.breakpoint_problem(number)
+        if problem is not None:
+            raise CommandError(f"no breakpoint at {number}: {problem}")
+        self.breakpoints.add(number)
+
+    def remove_breakpoints(self, number: int | None) -> list[int]:
+        """UNBREAK n / UNBREAK: the breakpoint at ``number`` or, with None, all; the
+        line numbers removed."""
+        removed = sorted(self.breakpoints) if number is None else sorted(self.breakpoints & {number})
+        self.breakpoints.difference_update(removed)
+        return removed
+
+    def breakpoint_problem(self, number: int) -> str | None:
+        """Why line ``number`` cannot hold a breakpoint (no such line, or a comment); None
+        when it can."""
+        text = self.buffer.get(number)
+        if text is None:
+            return f"there is no line {number} in the program (LIST shows its lines)"
+        try:
+            parsed = parse_line(text, number, BUFFER_NAME)
+        except SourceError:
+            return None  # a statement with an error: RUN reports it
+        if parsed is None:
+            return f"line {number} is a comment: it holds no statement"
+        return None
+
+    def _stopped_run(self) -> StoppedRun:
+        if self.stopped is None:
+            raise CommandError(
+                f"nothing to PROCEED: {self.run_ended}; RUN starts the program, STEP runs its first line"
+            )
+        return self.stopped
+
+    def _at_breakpoint(self, line: ast.Line) -> bool:
+        return line.line in self.breakpoints  # the buffer's physical line n is program line n
+
+    @staticmethod
+    def _after_one(should_stop: Callable[[ast.Line], bool]) -> Callable[[ast.Line], bool]:
+        """``should_stop`` from the second line on: the line a run goes on with runs."""
+        first = [True]
+
+        def stop(line: ast.Line) -> bool:
+            if first[0]:
+                first[0] = False
+                return False
+            return should_stop(line)
+
+        return stop
+
+    def _go_on(
+        self, run: StoppedRun, out: Output, should_stop: Callable[[ast.Line], bool], how: str, *, start: bool
+    ) -> RunResult | None:
+        """Run ``run``'s program (from its first line when ``start``, else from where it
+        stopped) until ``should_stop`` before a line: it is then stopped (said: ``how``
+        and the line it goes on with, the pose the robot holds), else it ended and its
+        result is returned (a fault: said, None)."""
         results: list[RunResult] = []
 
         def action() -> None:
-            result = execute(program, source, self.interpreter)
+            if start:
+                self.interpreter.start(run.program)
+            self.stopped = run  # a Ctrl-C stop leaves it stopped, before the statement it interrupted
+            result = resume(run.source, self.interpreter, should_stop)
+            if result is None:
+                return
+            self.stopped = None
             if result.faults:  # the session's controlled stop: robot_fault
+                self.run_ended = f"fault {result.faults[0].code} ended the program"
                 raise result.faults[0]
+            self.run_ended = "the program ran to its end"
             results.append(result)
 
         self.interpreter.on_trace = out.add
         try:
-            done = self.run_on_robot(action, source, None, out, watch=False)
+            done = self.run_on_robot(action, run.source, None, out, watch=False)
+        except BaseException:  # a second Ctrl-C (KeyboardInterrupt), a defect: it cannot go on
+            self.end_stopped_run("the program was interrupted")
+            raise
         finally:
             self.interpreter.on_trace = None
-        return results[0] if done else None
+        line = self.interpreter.next_line
+        if self.stopped is not None and line is not None:
+            if done:
+                self._say_stopped(out, how)
+            else:  # Ctrl-C: user_stop said where the robot holds
+                out.add(f"PROCEED runs line {line.line} again from its beginning: {self.buffer.get(line.line, '')}")
+        return results[0] if results else None
+
+    def _say_stopped(self, out: Output, how: str) -> None:
+        """Where a stopped program goes on, and where the robot holds."""
+        line = self.interpreter.next_line
+        if line is None:
+            return
+        number = line.line
+        out.add(f"{how} {number}: {self.buffer.get(number, '')}")
+        c = self.controller
+        out.add(
+            f"holding at {pose_numbers(matrix_to_pose(c.T_act))} (mm, deg) after {c.time_s:.3f} s: "
+            "PROCEED goes on, STEP runs one line"
+        )
 
     def _progress_watcher(self, out: Output) -> Callable[[Controller], None]:
-        next_report = [PROGRESS_EVERY_S]
+        # the next whole second of the clock (it runs on while a program is stopped)
+        next_report = [(math.floor(self.controller.time_s / PROGRESS_EVERY_S + 1e-9) + 1) * PROGRESS_EVERY_S]
 
         def watch(c: Controller) -> None:
             if c.time_s >= next_report[0] - 1e-9:
@@ -801,6 +957,7 @@ class TeachSession:
         if fault.code in PROGRAM_ERRORS:
             return
         old = self.controller
+        self.end_stopped_run(f"fault {fault.code} ended the stopped program", out)
         self.restart(self.cell)
         self.fault = fault
         note = "; the force sensor needs CALIBRATE FS again" if old.calibrated else ""
@@ -828,6 +985,7 @@ class TeachSession:
         """A fresh controller in ``cell`` holding the present joint angles: the state of
         the robot after a controlled stop (:meth:`Controller.restarted`); the session's
         variables stay with the interpreter."""
+        self.end_stopped_run("the controller was restarted")
         self.cell = cell
         self.controller = self.controller.restarted(cell)
         self.interpreter.c = self.controller
