@@ -275,3 +275,41 @@ def test_lexer_colours_every_keyword_of_the_parser() -> None:
         for typed in (word, word.lower()):
             styles = dict((text, style) for style, text in RRLLexer(session).fragments(f"10 {typed}"))
             assert styles[typed] == "class:keyword", typed
+
+
+def test_ctrl_c_during_run_then_proceed_on_the_terminal_finishes_the_program() -> None:
+    session = _started()
+    for row in ("10 SPEED = 10", "20 POINT far = 450 200 350 -90 0 0", "30 MOVE TO far", "40 x = 1"):
+        session.execute(row)
+    pressed: list[float] = []
+
+    def press_ctrl_c(c: object) -> None:  # a real SIGINT once the motion has run 0.5 s
+        if not pressed and session.controller.time_s >= 0.5 - 1e-9:
+            pressed.append(session.controller.time_s)
+            signal.raise_signal(signal.SIGINT)
+
+    session.controller.watch(press_ctrl_c)
+    keys = "RUN" + ENTER + "WHERE" + ENTER + "PROCEED" + ENTER + "LISTR" + ENTER + "EXIT" + ENTER + "y" + ENTER
+    session, printed = _drive(keys, session)
+    text = "\n".join(printed)
+    assert pressed == [0.5]
+    assert "stopped (Ctrl-C) after 0.500 s" in text
+    assert "PROCEED runs line 30 again from its beginning: MOVE TO far" in text
+    assert "joints" in text  # WHERE while stopped
+    assert text.count("line   30  MOVE TO far") == 2 and "robot time" in text
+    assert "X = 1" in text  # the program ran to its end
+    assert np.allclose(session.controller.T_act[:3, 3] * 1000, [450, 200, 350], atol=0.1)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_completion_and_colouring_know_the_debugging_commands() -> None:
+    session = _started()
+    session.execute("10 HOME")
+    session.execute("20 x = 1")
+    assert {"BREAK", "PROCEED"} <= set(_complete(session, "")) and _complete(session, "UNBR") == ["UNBREAK"]
+    assert _complete(session, "BREAK ") == ["10", "20"]  # the program's line numbers
+    assert _complete(session, "UNBREAK ") == ["10", "20"]
+    assert _complete(session, "STEP ") == []
+    for word in ("BREAK", "UNBREAK", "STEP", "PROCEED", "LISTR"):
+        fragments = RRLLexer(session).lex_document(Document(f"{word}"))(0)
+        assert fragments[0] == ("class:command", word)

@@ -171,6 +171,8 @@ def following(words: list[str], numbered: bool) -> tuple[str, ...]:
         return ()
     if first == "JOG":
         return JOG_AXES if n == 0 else ()
+    if first in ("BREAK", "UNBREAK"):
+        return (LABEL,) if n == 0 else ()
     if first == "HELP":
         return tuple(STATEMENTS) + tuple(COMMANDS) if n == 0 else ()
     return ()
