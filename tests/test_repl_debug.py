@@ -252,3 +252,11 @@ def test_listr_lists_the_variables_sorted_in_the_number_format_of_print() -> Non
     session.execute("a = -0")
     session.execute("big = 123456789")
     assert session.execute("LISTR") == "A           = 0\nBIG         = 1.23457e+08\nSPEED_COUNT = 0.333333"
+
+
+def test_every_ftrack_typed_at_the_prompt_prints_its_summary() -> None:
+    # The second one used to print none: its count was taken before the command emptied the list.
+    session = _session("")
+    session.execute("FSEL 0 1 0 0 0 0")
+    for _ in range(2):
+        assert session.execute("FTRACK 0 5 0 0 0 0 UNTIL TIME 0.1").startswith("FTRACK line 1: 0.000 s to 0.110 s")

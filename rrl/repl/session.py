@@ -722,11 +722,15 @@ class TeachSession:
         source = Source(INPUT_NAME, text)
         c = self.controller
         moving = isinstance(statement, (*MOTIONS, ast.Delay, ast.WaitSignal))
-        ftracks_before = len(self.interpreter.ftracks)
+        ftracks_before = [0]
         before = self._teach_state(statement)
-        done = self.run_on_robot(
-            lambda: self.interpreter.execute(statement), source, span, out, watch=isinstance(statement, MOTIONS)
-        )
+
+        def action() -> None:
+            # counted once the command has begun (it empties the list, unless a program is stopped)
+            ftracks_before[0] = len(self.interpreter.ftracks)
+            self.interpreter.execute(statement)
+
+        done = self.run_on_robot(action, source, span, out, watch=isinstance(statement, MOTIONS))
         if not done:
             return
         c = self.controller
@@ -744,7 +748,7 @@ class TeachSession:
                 out.add("force sensor calibrated")
             case ast.Print() if self.interpreter.printed is not None:
                 out.add(self.interpreter.printed)
-        for summary in self.interpreter.ftracks[ftracks_before:]:
+        for summary in self.interpreter.ftracks[ftracks_before[0] :]:
             out.add(summary.text())
         if moving:
             out.add(self.reached_text())
