@@ -260,3 +260,19 @@ def test_every_ftrack_typed_at_the_prompt_prints_its_summary() -> None:
     session.execute("FSEL 0 1 0 0 0 0")
     for _ in range(2):
         assert session.execute("FTRACK 0 5 0 0 0 0 UNTIL TIME 0.1").startswith("FTRACK line 1: 0.000 s to 0.110 s")
+
+
+def test_the_worked_example_of_docs_repl_md_is_the_golden_transcript() -> None:
+    """docs/repl.md, "Debugging": its example is tests/repl/debug.out with trace lines
+    left out ("..."): every other line, in order."""
+    root = Path(__file__).resolve().parents[1]
+    docs = (root / "docs" / "repl.md").read_text(encoding="utf-8")
+    section = docs[docs.index("## Debugging") :]
+    example = section[section.index("```\n") + 4 : section.index("\n```", section.index("```\n"))]
+    golden = (root / "tests" / "repl" / "debug.out").read_text(encoding="utf-8").splitlines()
+    at = 0
+    for row in example.splitlines():
+        if row.strip() == "...":
+            continue
+        assert row in golden[at:], row
+        at = golden.index(row, at) + 1

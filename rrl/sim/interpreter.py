@@ -11,6 +11,10 @@ between two 10 ms periods of the main CPU; a loop that never lets the robot time
 advance exhausts it and faults (E_TIMEOUT), so it stops within a fraction of a second
 of wall time. The trace keeps its last TRACE_KEPT lines (docs/language.md, "Run-time
 bounds").
+
+A run can stop between two lines and go on later (the teach session's BREAK, STEP and
+PROCEED): ``start`` begins a program, ``run_until`` and ``step`` run it, ``run_program``
+is the two without a stop; the interpreter keeps everything the run needs to go on.
 """
 
 from __future__ import annotations
