@@ -59,7 +59,7 @@ from rrl.repl.journal import (
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim import motions
 from rrl.sim.controller import Controller, StopRequested
-from rrl.sim.interpreter import Interpreter
+from rrl.sim.interpreter import Interpreter, after_first
 from rrl.sim.run import RunResult, resume
 
 MAX_LINE = 99999  # program line numbers are 1 .. MAX_LINE
@@ -811,19 +811,18 @@ class TeachSession:
 
     def step_program(self, program: ast.Program, source: Source, out: Output) -> RunResult | None:
         """STEP with nothing stopped: start ``program`` (checked) and run its first line."""
-        self.end_stopped_run("STEP started it again")
-        return self._go_on(StoppedRun(program, source), out, self._after_one(lambda line: True), "next", start=True)
+        return self._go_on(StoppedRun(program, source), out, after_first(lambda line: True), "next", start=True)
 
     def step(self, out: Output) -> RunResult | None:
         """STEP: the stopped program's next line (a motion to its end), then it stops
         again; the result if the program ended. CommandError when nothing is stopped."""
-        return self._go_on(self._stopped_run(), out, self._after_one(lambda line: True), "next", start=False)
+        return self._go_on(self._stopped_run(), out, after_first(lambda line: True), "next", start=False)
 
     def proceed(self, out: Output) -> RunResult | None:
         """PROCEED: the stopped program goes on with its next line (the breakpoint's, or
         the statement a Ctrl-C stopped, from its beginning) until the next breakpoint or
         its end; the result if it ended. CommandError when nothing is stopped."""
-        return self._go_on(self._stopped_run(), out, self._after_one(self._at_breakpoint), "break at", start=False)
+        return self._go_on(self._stopped_run(), out, after_first(self._at_breakpoint), "break at", start=False)
 
     def end_stopped_run(self, why: str, out: Output | None = None) -> None:
         """A stopped program ends (nothing to PROCEED): ``why``, a sentence, is said in
@@ -874,19 +873,6 @@ class TeachSession:
     def _at_breakpoint(self, line: ast.Line) -> bool:
         return line.line in self.breakpoints  # the buffer's physical line n is program line n
 
-    @staticmethod
-    def _after_one(should_stop: Callable[[ast.Line], bool]) -> Callable[[ast.Line], bool]:
-        """``should_stop`` from the second line on: the line a run goes on with runs."""
-        first = [True]
-
-        def stop(line: ast.Line) -> bool:
-            if first[0]:
-                first[0] = False
-                return False
-            return should_stop(line)
-
-        return stop
-
     def _go_on(
         self, run: StoppedRun, out: Output, should_stop: Callable[[ast.Line], bool], how: str, *, start: bool
     ) -> RunResult | None:
@@ -921,16 +907,13 @@ class TeachSession:
         line = self.interpreter.next_line
         if self.stopped is not None and line is not None:
             if done:
-                self._say_stopped(out, how)
+                self._say_stopped(out, how, line)
             else:  # Ctrl-C: user_stop said where the robot holds
                 out.add(f"PROCEED runs line {line.line} again from its beginning: {self.buffer.get(line.line, '')}")
         return results[0] if results else None
 
-    def _say_stopped(self, out: Output, how: str) -> None:
-        """Where a stopped program goes on, and where the robot holds."""
-        line = self.interpreter.next_line
-        if line is None:
-            return
+    def _say_stopped(self, out: Output, how: str, line: ast.Line) -> None:
+        """Where a stopped program goes on (``line``), and where the robot holds."""
         number = line.line
         out.add(f"{how} {number}: {self.buffer.get(number, '')}")
         c = self.controller

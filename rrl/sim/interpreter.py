@@ -137,6 +137,24 @@ def _never(line: ast.Line) -> bool:
     return False
 
 
+def _always(line: ast.Line) -> bool:
+    return True
+
+
+def after_first(should_stop: Callable[[ast.Line], bool]) -> Callable[[ast.Line], bool]:
+    """``should_stop`` asked from the second line on: a run that goes on from a stop
+    executes the line it stopped before (a breakpoint's line) whatever it says."""
+    asked = [False]
+
+    def stop(line: ast.Line) -> bool:
+        if not asked[0]:
+            asked[0] = True
+            return False
+        return should_stop(line)
+
+    return stop
+
+
 class Interpreter:
     """Executes RRL statements on a Controller. ``on_trace`` receives each trace line."""
 
@@ -198,13 +216,7 @@ class Interpreter:
     def step(self) -> bool:
         """Execute the next line of the started program (a motion to its end); True when
         the program goes on after it (:meth:`run_until`)."""
-        first = [True]
-
-        def after_one(line: ast.Line) -> bool:
-            stop, first[0] = not first[0], False
-            return stop
-
-        return self.run_until(after_one)
+        return self.run_until(after_first(_always))
 
     def run_until(self, should_stop: Callable[[ast.Line], bool]) -> bool:
         """Execute the started program until ``should_stop(line)`` holds for the line it
@@ -494,4 +506,4 @@ def _compare(a: float, op: str, b: float) -> bool:
     return {"=": a == b, "<>": a != b, "<": a < b, ">": a > b, "<=": a <= b, ">=": a >= b}[op]
 
 
-__all__ = ["STATEMENTS_PER_PERIOD", "TRACE_KEPT", "FtrackSummary", "Interpreter", "summarise_ftrack"]
+__all__ = ["STATEMENTS_PER_PERIOD", "TRACE_KEPT", "FtrackSummary", "Interpreter", "after_first", "summarise_ftrack"]
