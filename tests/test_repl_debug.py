@@ -276,3 +276,19 @@ def test_the_worked_example_of_docs_repl_md_is_the_golden_transcript() -> None:
             continue
         assert row in golden[at:], row
         at = golden.index(row, at) + 1
+
+
+def test_a_second_ctrl_c_ends_the_program_and_leaves_nothing_to_proceed() -> None:
+    session = _session(MOVE_FAR)
+    presses: list[float] = []
+
+    def press_twice(c: Controller) -> None:  # the second press comes before the stop is done
+        if len(presses) < 2 and c.time_s >= 0.5 - 1e-9:
+            presses.append(c.time_s)
+            signal.raise_signal(signal.SIGINT)
+
+    session.controller.watch(press_twice)
+    assert session.execute("RUN").endswith("interrupted")
+    assert len(presses) == 2 and session.stopped is None
+    assert "nothing to PROCEED: the program was interrupted; " in session.execute("PROCEED")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
