@@ -85,11 +85,31 @@ def execute(
     the robot holds STOP_HOLD_S and the result says when it was stopped
     (``stopped_s``). The one place a run becomes a :class:`RunResult`: ``rrl run`` and
     the teach session's RUN print its summary."""
+    interpreter.start(program)
+    result = resume(source, interpreter, lambda line: False, stop_ends_run=stop_ends_run)
+    assert result is not None  # it never stops before a line
+    return result
+
+
+def resume(
+    source: Source,
+    interpreter: Interpreter,
+    should_stop: Callable[[ast.Line], bool],
+    *,
+    stop_ends_run: bool = False,
+) -> RunResult | None:
+    """Go on with the program started on ``interpreter`` (:meth:`Interpreter.start`)
+    until ``should_stop(line)`` holds before a line (:meth:`Interpreter.run_until`):
+    then None, and the run can go on with another ``resume``; else, when it ended or a
+    fault ended it, its result as :func:`execute` returns it (robot time, log, trace
+    and FTRACK summaries since the start). A user stop (StopRequested) propagates,
+    unless ``stop_ends_run`` (see :func:`execute`)."""
     controller = interpreter.c
     faults: list[RobotFault] = []
     stopped_s: float | None = None
     try:
-        interpreter.run_program(program)
+        if interpreter.run_until(should_stop):
+            return None
     except RobotFault as fault:
         faults.append(fault if fault.source is not None else fault.located(source, None))
     except StopRequested:
@@ -116,10 +136,11 @@ def execute(
 
 
 @contextmanager
-def ctrl_c_requests_stop(controller: Controller) -> Iterator[None]:
-    """While the block runs (in the main thread), Ctrl-C asks ``controller`` for a user
-    stop, which it makes before its next 10 ms period; a second Ctrl-C interrupts
-    (KeyboardInterrupt), for a program that is stuck elsewhere."""
+def ctrl_c_requests_stop(controller: Callable[[], Controller]) -> Iterator[None]:
+    """While the block runs (in the main thread), Ctrl-C asks the controller that
+    ``controller()`` gives at that moment (the teach session replaces its controller
+    after a fault) for a user stop, which it makes before its next 10 ms period; a second
+    Ctrl-C interrupts (KeyboardInterrupt), for a program that is stuck elsewhere."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -130,14 +151,14 @@ def ctrl_c_requests_stop(controller: Controller) -> Iterator[None]:
         presses += 1
         if presses > 1:
             raise KeyboardInterrupt
-        controller.request_stop()
+        controller().request_stop()
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
-        controller.cancel_stop()
+        controller().cancel_stop()
 
 
 Overrides = Mapping[str, Any] | Iterable[Override] | None
@@ -165,7 +186,7 @@ def _run(
     interpreter = Interpreter(Controller(the_cell), on_trace=on_trace)
     if not ctrl_c_stops:
         return execute(program, source, interpreter)
-    with ctrl_c_requests_stop(interpreter.c):
+    with ctrl_c_requests_stop(lambda: interpreter.c):
         return execute(program, source, interpreter, stop_ends_run=True)
 
 
