@@ -4,9 +4,10 @@
 - :func:`parse_line`: one line for the teach session.
 - :func:`check` (``rrl.lang.checker.check``): semantic errors and warnings.
 - :func:`read_source`: a program file as a :class:`~rrl.errors.Source`.
-- :func:`check_in_cell`: :func:`check` against a cell: its locations, A/D channels and
-  sensor range. The one call ``rrl check``, ``rrl run`` (``rrl.run_file``) and the teach
-  session's RUN make, so the three give one answer for one program in one cell.
+- :func:`check_in_cell`: :func:`check` against a cell: its locations, A/D channels (how
+  many, and what each measures) and sensor range. The one call ``rrl check``,
+  ``rrl run`` (``rrl.run_file``) and the teach session's RUN make, so the three give
+  one answer for one program in one cell.
 - :func:`check_file`: read, parse and check a file in one call.
 """
 
@@ -38,6 +39,7 @@ def check_in_cell(program: Program, cell: Cell, *, locations: Collection[str] | 
         locations=tuple(cell.locations) if locations is None else tuple(locations),
         channels=len(sensor.channels),
         sensor_range=(sensor.range_n, sensor.range_nm),
+        sensor_channels=tuple(sensor.channels),
     )
 
 

@@ -48,7 +48,17 @@ class Binary:
     span: Span
 
 
-Expr = Number | Variable | Negate | Binary
+@dataclass(frozen=True, slots=True)
+class ForceReading:
+    """FORCE(d): the calibrated force sensor's reading in direction d now (N or Nm);
+    ``direction`` 0..5 for x y z roll pitch yaw (rrl.control.force.DIRECTIONS)."""
+
+    direction: int
+    direction_span: Span
+    span: Span
+
+
+Expr = Number | Variable | Negate | Binary | ForceReading
 
 Comparison = Literal["=", "<>", "<", ">", "<=", ">="]
 
@@ -115,6 +125,7 @@ class Move:
     target: LocationRef
     straight: bool
     span: Span
+    until: UntilForce | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,6 +135,7 @@ class Appro:
     target: LocationRef
     offset: tuple[Expr, ...]  # 3 or 6
     span: Span
+    until: UntilForce | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +144,7 @@ class Depart:
 
     offset: tuple[Expr, ...]  # 3 or 6
     span: Span
+    until: UntilForce | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,7 +180,19 @@ class UntilTime:
     span: Span
 
 
-Until = UntilSignal | UntilTime
+@dataclass(frozen=True, slots=True)
+class UntilForce:
+    """UNTIL FORCE d op v: the motion stops when FORCE(d) op v holds (a guarded motion);
+    ``direction`` 0..5 for x y z roll pitch yaw, ``op`` one of > < >= <=."""
+
+    direction: int
+    direction_span: Span
+    op: Comparison
+    threshold: Expr
+    span: Span
+
+
+Until = UntilSignal | UntilTime | UntilForce
 
 
 @dataclass(frozen=True, slots=True)

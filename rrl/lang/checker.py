@@ -97,7 +97,7 @@ def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) ->
     operation's span go to ``problems``."""
     if isinstance(expr, ast.Number):
         return expr.value if math.isfinite(expr.value) else None
-    if isinstance(expr, ast.Variable):
+    if isinstance(expr, (ast.Variable, ast.ForceReading)):
         return None
     if isinstance(expr, ast.Negate):
         v = _constant(expr.operand, problems)
@@ -310,14 +310,39 @@ class _Configs:
         return None if found is _UNTRACKED else found
 
 
+# The sensor components FORCE(d) and UNTIL FORCE read, by direction (x y z roll pitch
+# yaw; rrl.control.force.DIRECTION_COMPONENT names them as wrench components).
+_DIRECTION_COMPONENTS = ("fx", "fy", "fz", "my", "mx", "mz")
+
+
+def _force_readings(stmt: ast.Statement, exprs: tuple[ast.Expr, ...]) -> Iterator[tuple[str, int, Span, Span]]:
+    """What a statement reads from the force sensor: (how it is written, direction,
+    the direction word's span, the whole span) of its UNTIL FORCE and each FORCE(d)."""
+    until = getattr(stmt, "until", None)
+    if isinstance(until, ast.UntilForce):
+        yield "UNTIL FORCE", until.direction, until.direction_span, until.span
+    for expr in exprs:
+        for e in _walk(expr):
+            if isinstance(e, ast.ForceReading):
+                yield "FORCE(d)", e.direction, e.direction_span, e.span
+
+
 class _Checker:
     def __init__(
-        self, program: ast.Program, locations: Collection[str], channels: int, sensor_range: tuple[float, float] | None
+        self,
+        program: ast.Program,
+        locations: Collection[str],
+        channels: int,
+        sensor_range: tuple[float, float] | None,
+        sensor_channels: tuple[str, ...] | None = None,
     ) -> None:
         self.program = program
         self.cell_locations = frozenset(locations)
         self.channels = channels
         self.sensor_range = sensor_range
+        self.sensor_channels = sensor_channels
+        # the rules of one statement's values on their own (no FSEL, no MAXSP known)
+        self.context = values.Context(None, None, sensor_range)
         self._ftrack_rules: dict[_Config, list[values.Rule | None]] = {}
         self.out: list[Diagnostic] = []
 
@@ -350,7 +375,7 @@ class _Checker:
             configs = _Configs(program, facts.successors)
         for i, line in enumerate(program.lines):
             stmt = line.statement
-            rules = values.argument_rules(stmt)
+            rules = values.argument_rules(stmt, self.context)
             exprs = _expressions(stmt, rules)
             self.local(stmt, exprs, rules)
             if facts.reachable(i):
@@ -376,6 +401,7 @@ class _Checker:
                 self.expression(expr)
         # FTRACK's values depend on the FSEL and MAXSP in force: ftrack_values checks them
         self.in_range(rules)
+        self.force_channels(stmt, exprs)
         if isinstance(stmt, ast.Tcp):
             if stmt.tool < 1:
                 self.error(f"tool {stmt.tool} does not exist: tools are numbered from 1", stmt.tool_span)
@@ -458,6 +484,21 @@ class _Checker:
             context = values.Context(config[0], config[1], self.sensor_range)
             rules = self._ftrack_rules[config] = [values.ftrack_rule(k, context) for k in range(6)]
         return rules
+
+    def force_channels(self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...]) -> None:
+        """A direction FORCE reads must be measured by a channel of the cell's sensor."""
+        measured = self.sensor_channels
+        if measured is None:
+            return
+        for _, direction, word, _ in _force_readings(stmt, exprs):
+            component = _DIRECTION_COMPONENTS[direction]
+            if component not in measured:
+                self.error(
+                    f"FORCE {self.spelling(word)}: no channel of the sensor measures {component}; "
+                    f"the cell's sensor measures {' '.join(measured)}",
+                    word,
+                    hint="FORCE reads the channel that measures the direction's component (cell key sensor.channels)",
+                )
 
     def tool_approach(self, stmt: ast.Tcp) -> None:
         """A tool whose +y axis does not point away from the flange along the tool."""
@@ -561,6 +602,13 @@ class _Checker:
                     stmt.span,
                     hint="CALIBRATE FS zeroes the sensor and activates the adaptation",
                 )
+        if not holds(_CALIBRATED):
+            for what, _, _, span in _force_readings(stmt, exprs):
+                self.warning(
+                    f"{what} before CALIBRATE FS on some path to this line",
+                    span,
+                    hint="until CALIBRATE FS the reading holds the sensor's offset and the tool's weight",
+                )
 
 
 def check(
@@ -569,12 +617,15 @@ def check(
     locations: Collection[str] = (),
     channels: int = 3,
     sensor_range: tuple[float, float] | None = None,
+    sensor_channels: tuple[str, ...] | None = None,
 ) -> list[Diagnostic]:
     """Semantic errors and warnings of a program, sorted by position.
 
     ``locations``: the location names the cell defines (upper-case names or digit
     strings); ``channels``: the number of A/D channels of the cell's force sensor;
     ``sensor_range``: its range (N, Nm), against which constant FTRACK forces are
-    checked (None: not checked here; the run checks them).
+    checked (None: not checked here; the run checks them); ``sensor_channels``: the
+    component each channel measures (``fy``, ``mx`` ...), against which the directions
+    FORCE reads are checked (None: not checked here; the run checks them).
     """
-    return _Checker(program, locations, channels, sensor_range).run()
+    return _Checker(program, locations, channels, sensor_range, sensor_channels).run()

@@ -122,6 +122,35 @@ class _TooDeep(Exception):
     nodes never grow deeper)."""
 
 
+class _BadAtom(Exception):
+    """An expression atom that parsed but means nothing (an unknown function, a
+    direction FORCE does not know): raised, because an expression cannot carry a _Bad;
+    the line reports it."""
+
+    def __init__(self, bad: _Bad) -> None:
+        super().__init__(bad.message)
+        self.bad = bad
+
+
+#: The directions of FORCE(d) and UNTIL FORCE, as FSEL names them (the tool frame's x y z
+#: roll pitch yaw: rrl.control.force.DIRECTIONS, upper-case).
+FORCE_DIRECTIONS = ("X", "Y", "Z", "ROLL", "PITCH", "YAW")
+
+
+def _direction(tok: Token) -> int | _Bad:
+    """The index (0..5) of a force direction's name, or what is wrong with it."""
+    if tok in FORCE_DIRECTIONS:
+        return FORCE_DIRECTIONS.index(str(tok))
+    span = _span(tok)
+    return _Bad(
+        "'{0}' is not a force direction: write X, Y, Z, ROLL, PITCH or YAW",
+        span,
+        hint="the directions of the active tool frame as FSEL names them: ROLL turns about the approach "
+        "axis y, PITCH about x, YAW about z",
+        quotes=(span,),
+    )
+
+
 class _Expr(NamedTuple):
     """An expression while it is built: the node, the span it covers with the
     parentheses around it (the node's own span leaves them out), its nesting depth, and
@@ -336,6 +365,22 @@ class _Build(Transformer[Token, Any]):
             return _nested(ast.Negate(inner.node, span), span, inner.depth + 2)
         return _nested(dataclasses.replace(inner.node, span=span), span, inner.depth + 1)
 
+    def force_reading(self, name: Token, lpar: Token, direction: Token, rpar: Token) -> Any:
+        """FORCE(d): a name before "(" is a function; FORCE is the only one here."""
+        if name != "FORCE":
+            span = _span(name)
+            raise _BadAtom(
+                _Bad("unknown function '{0}'", span, hint="the function of RRL expressions is FORCE(d)", quotes=(span,))
+            )
+        d = _direction(direction)
+        if isinstance(d, _Bad):
+            raise _BadAtom(d)
+        span = _span(name).to(_span(rpar))
+        return _Expr(ast.ForceReading(d, _span(direction), span), span, 0, "")
+
+    def force_op(self, op: Token) -> Token:
+        return op
+
     def args(self, *items: Any) -> list[Any]:
         return list(items)
 
@@ -397,28 +442,46 @@ class _Build(Transformer[Token, Any]):
         return ast.Here(loc, _span(kw).to(loc.span))
 
     @_statement("MOVE TO p", "MOVES TO p")
-    def move(self, kw: Token, to: Token, items: list[Any]) -> Any:
+    def move(self, kw: Token, to: Token, items: list[Any], until_kw: Token | None = None, until: Any = None) -> Any:
         loc = _location(f"{kw} TO", items, to)
         if isinstance(loc, _Bad):
             return loc
-        return ast.Move(loc, kw == "MOVES", _span(kw).to(loc.span))
+        if isinstance(until, _Bad):
+            return until
+        span = _span(kw).to(loc.span if until is None else until.span)
+        return ast.Move(loc, kw == "MOVES", span, until)
 
     @_statement("APPRO TO p FOR dx dy dz [droll dpitch dyaw]")
-    def appro(self, kw: Token, to: Token, loc_items: list[Any], for_: Token, items: list[Any]) -> Any:
+    def appro(
+        self,
+        kw: Token,
+        to: Token,
+        loc_items: list[Any],
+        for_: Token,
+        items: list[Any],
+        until_kw: Token | None = None,
+        until: Any = None,
+    ) -> Any:
         loc = _location("APPRO TO", loc_items, to)
         if isinstance(loc, _Bad):
             return loc
         values = _values("APPRO ... FOR", items, _OFFSET_COUNTS, for_)
         if isinstance(values, _Bad):
             return values
-        return ast.Appro(loc, values, _end_span(kw, items, for_))
+        if isinstance(until, _Bad):
+            return until
+        span = _end_span(kw, items, for_) if until is None else _span(kw).to(until.span)
+        return ast.Appro(loc, values, span, until)
 
     @_statement("DEPART FOR dx dy dz [droll dpitch dyaw]")
-    def depart(self, kw: Token, for_: Token, items: list[Any]) -> Any:
+    def depart(self, kw: Token, for_: Token, items: list[Any], until_kw: Token | None = None, until: Any = None) -> Any:
         values = _values("DEPART FOR", items, _OFFSET_COUNTS, for_)
         if isinstance(values, _Bad):
             return values
-        return ast.Depart(values, _end_span(kw, items, for_))
+        if isinstance(until, _Bad):
+            return until
+        span = _end_span(kw, items, for_) if until is None else _span(kw).to(until.span)
+        return ast.Depart(values, span, until)
 
     @_statement("HOME")
     def home(self, kw: Token) -> ast.Home:
@@ -479,6 +542,30 @@ class _Build(Transformer[Token, Any]):
         if isinstance(values, _Bad):
             return values
         return ast.UntilTime(values[0], _end_span(kw, items, kw))
+
+    def until_force(self, force: Token, direction: Token, op: Token, value: _Expr) -> Any:
+        """UNTIL FORCE d op v: FORCE and d are names (never reserved), checked here."""
+        if force != "FORCE":
+            span = _span(force)
+            return _Bad(
+                "unknown condition '{0}'",
+                span,
+                hint="a motion stops with UNTIL FORCE d op v; FTRACK also ends with UNTIL SIG n or UNTIL TIME t",
+                quotes=(span,),
+            )
+        d = _direction(direction)
+        if isinstance(d, _Bad):
+            return d
+        if op in ("=", "<>"):
+            span = _span(op)
+            return _Bad(
+                f"UNTIL FORCE cannot wait for '{op}': a measured force is noisy and quantised, "
+                "it may pass any one value without ever equalling it",
+                span,
+                hint="write > or >= (< or <= for a force that falls) with the threshold, e.g. UNTIL FORCE Y > 10",
+            )
+        comparison = _COMPARISONS[str(op)]
+        return ast.UntilForce(d, _span(direction), comparison, value.node, _span(force).to(value.outer))
 
     @_statement("DELAY t")
     def delay(self, kw: Token, items: list[Any]) -> Any:
@@ -775,14 +862,51 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
             return Diagnostic(
                 "error", f"'{tok}' between values: write arithmetic in parentheses: {example}", span, hint=note
             )
-        if expected and expected <= {"SIG", "TIME"}:
-            return Diagnostic("error", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t", span)
+        if expected and expected <= {"SIG", "TIME", "NAME"} and upper[: span.column - 1].rstrip().endswith("UNTIL"):
+            if "SIG" in expected:  # FTRACK's (its message as before UNTIL FORCE; docs/language.md shows all three)
+                return Diagnostic("error", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t", span)
+            if tok.type in ("SIG", "TIME"):
+                return Diagnostic(
+                    "error",
+                    f"a motion stops with UNTIL FORCE d op v; UNTIL {tok.type} ends an FTRACK only",
+                    span,
+                    hint="e.g. UNTIL FORCE Y > 10",
+                )
+            return Diagnostic(
+                "error", "UNTIL needs a condition: UNTIL FORCE d op v", span, hint="e.g. UNTIL FORCE Y > 10"
+            )
+        guard = _guard_error(upper[: span.column - 1], tok.type, span)
+        if guard is not None:
+            return guard
         names = _shown(expected)
         message = f"unexpected {got}"
         if 0 < len(names) <= 4:
             message += ", expected " + " or ".join(names)
         return Diagnostic("error", message, span, hint=hint)
     return Diagnostic("error", "syntax error", Span.point(lineno, max(col, 1)), hint=hint)
+
+
+_GUARD_HINT = "a guard is written UNTIL FORCE d op v: d one of X Y Z ROLL PITCH YAW, op one of > < >= <="
+
+
+def _guard_error(before: str, token: str, span: Span) -> Diagnostic | None:
+    """A syntax error inside UNTIL FORCE or FORCE( ), said in their words (None: not
+    inside one). ``before``: the upper-cased line before the unexpected token."""
+    if re.search(r"\bFORCE[ \t]*\([ \t]*\Z", before):
+        return Diagnostic(
+            "error", "FORCE( ) takes a direction: X, Y, Z, ROLL, PITCH or YAW", span, hint="e.g. FORCE(Y)"
+        )
+    if re.search(r"\bUNTIL[ \t]+FORCE[ \t]*\Z", before) and token == "LPAR":
+        return Diagnostic(
+            "error", "UNTIL FORCE takes its direction without parentheses", span, hint="e.g. UNTIL FORCE Y > 10"
+        )
+    if re.search(r"\bUNTIL[ \t]+FORCE[ \t]*\Z", before):
+        return Diagnostic("error", "UNTIL FORCE needs a direction: X, Y, Z, ROLL, PITCH or YAW", span, hint=_GUARD_HINT)
+    if token == "UNTIL" and re.search(r"\bUNTIL\b", before):
+        return Diagnostic("error", "one UNTIL condition per statement", span)
+    if re.search(r"\bUNTIL[ \t]+FORCE[ \t]+[A-Z_][A-Z0-9_]*[ \t]*\Z", before):
+        return Diagnostic("error", "UNTIL FORCE d needs a comparison: > < >= <=", span, hint=_GUARD_HINT)
+    return None
 
 
 # ---------------------------------------------------------------- lines and programs
@@ -817,6 +941,8 @@ def _parse_line(original: str, lineno: int) -> tuple[_Label | None, Any] | Diagn
             Span(lineno, start, lineno, len(upper) + 1),
             hint="assign parts of it to variables first",
         )
+    except _BadAtom as exc:
+        return exc.bad.diagnostic(original, lineno)
     label = None if tok is None else (str(tok), tok.column, tok.end_column)
     if isinstance(stmt, ast.Print):
         stmt = _with_user_text(stmt, original)

@@ -36,6 +36,7 @@ __all__ = [
     "number",
     "out_of_range",
     "printed",
+    "until_force_rule",
 ]  # fmt: skip
 
 # Absurd magnitudes. The arm's wrist centre reaches 0.90 m (rrl.robot.kinematics
@@ -215,6 +216,29 @@ def ftrack_rule(direction: int, ctx: Context) -> Rule | None:
     )
 
 
+def until_force_rule(until: ast.UntilForce, ctx: Context | None) -> Rule | None:
+    """The rule of UNTIL FORCE's threshold: a force (N) or torque (Nm) within the
+    sensor's range, which no reading leaves (beyond it a > never holds, a < always
+    does). None: the range is not known."""
+    if ctx is None or ctx.sensor_range is None:
+        return None
+    rotation = until.direction >= 3
+    key = "sensor.range_torque" if rotation else "sensor.range"
+    return Rule(
+        f"UNTIL FORCE {_DIRECTIONS[until.direction].upper()} threshold",
+        "Nm" if rotation else "N",
+        high=ctx.sensor_range[1 if rotation else 0],
+        symmetric=True,
+        limit=f"the force sensor's range, cell key {key}: no reading goes beyond it",
+    )
+
+
+def _until_force(s: Any, ctx: Context | None) -> list[tuple[ast.Expr, Rule | None]]:
+    """The threshold of a statement's UNTIL FORCE, if it has one (always its last value)."""
+    until = s.until
+    return [(until.threshold, until_force_rule(until, ctx))] if isinstance(until, ast.UntilForce) else []
+
+
 _NO_RULES: list[tuple[ast.Expr, Rule | None]] = []
 # Per statement type (exact type: the checker calls this for every statement). An
 # argument with no range of its own (IF's operands, an assigned value) has None: it only
@@ -225,14 +249,16 @@ _RULES: dict[type, Callable[[Any, Context | None], list[tuple[ast.Expr, Rule | N
     ast.Tcp: lambda s, ctx: list(zip(s.pose, _TCP, strict=True)),
     ast.Point: lambda s, ctx: list(zip(s.pose, _POINT, strict=True)) if s.pose is not None else _NO_RULES,
     # An offset of 3 values (x y z) takes the first 3 of the 6 rules: zip stops at the shorter on purpose.
-    ast.Appro: lambda s, ctx: list(zip(s.offset, _APPRO, strict=False)),
-    ast.Depart: lambda s, ctx: list(zip(s.offset, _DEPART, strict=False)),
+    ast.Appro: lambda s, ctx: list(zip(s.offset, _APPRO, strict=False)) + _until_force(s, ctx),
+    ast.Depart: lambda s, ctx: list(zip(s.offset, _DEPART, strict=False)) + _until_force(s, ctx),
     ast.Ftrack: lambda s, ctx: (
         [(e, None if ctx is None else ftrack_rule(k, ctx)) for k, e in enumerate(s.values)]
         + ([(s.until.seconds, _UNTIL_TIME)] if isinstance(s.until, ast.UntilTime) else [])
+        + _until_force(s, ctx)
     ),
     ast.Delay: lambda s, ctx: [(s.seconds, _DELAY)],
     ast.IfGoto: lambda s, ctx: [(s.left, None), (s.right, None)],
+    ast.Move: _until_force,
     ast.Assign: lambda s, ctx: [(s.value, None)],
 }
 

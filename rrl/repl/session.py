@@ -713,6 +713,8 @@ class TeachSession:
                 out.add("force sensor calibrated")
             case ast.Print() if self.interpreter.printed is not None:
                 out.add(self.interpreter.printed)
+        if isinstance(getattr(statement, "until", None), ast.UntilForce) and self.interpreter.until_text is not None:
+            out.add(self.interpreter.until_text)  # how the guard ended, as the trace says it
         for summary in self.interpreter.ftracks[ftracks_before:]:
             out.add(summary.text())
         if moving:

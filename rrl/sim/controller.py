@@ -35,7 +35,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from rrl.cell import Cell
-from rrl.control.force import Selection
+from rrl.control.force import DIRECTION_COMPONENT, DIRECTIONS, Selection
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
@@ -45,6 +45,7 @@ from rrl.sim.frame import FrameStepper
 from rrl.sim.log import LOG_COLUMNS, LogStore, log_arrays
 from rrl.sim.loop import build_force_loop
 from rrl.sim.world import build_sensor, build_workpiece
+from rrl.world.sensor import COMPONENTS
 from rrl.world.workpiece import Contact
 
 __all__ = [
@@ -560,6 +561,32 @@ class Controller:
         self.T_cmd = self.arm.tcp(self.q_cmd, pose)
         self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, pose)
         self.T_act = self._T_ref
+
+    def force_channel(self, direction: int) -> int | None:
+        """The A/D channel (0-based) that measures ``direction`` (0..5: x y z roll pitch
+        yaw of the tool frame, rrl.control.force.DIRECTIONS), or None when no channel of
+        the cell's sensor measures it (SensorParams.channels)."""
+        component = DIRECTION_COMPONENT[direction]
+        if component not in self.sensor.channel_component:
+            return None
+        return self.sensor.channel_component.index(component)
+
+    def force_reading(self, direction: int) -> float:
+        """What FORCE(d) and UNTIL FORCE read: this 10 ms period's sample of the channel
+        that measures ``direction`` (:meth:`force_channel`), in N or Nm, as the force
+        loop sees it: after CALIBRATE FS with the zero removed and the tool's weight
+        compensated (``channels``), before it the raw sample with its offset. The wrench
+        the tool exerts on the work at the TCP in the tool frame, FSEL's sign not
+        applied. Raises E_PROGRAM when no channel measures the direction."""
+        channel = self.force_channel(direction)
+        if channel is None:
+            measured = " ".join(self.cell.sensor.channels)
+            raise self.fault(
+                "E_PROGRAM",
+                f"FORCE {DIRECTIONS[direction].upper()}: no channel of the sensor measures "
+                f"{COMPONENTS[DIRECTION_COMPONENT[direction]]}; the cell's sensor measures {measured}",
+            )
+        return float(self.channels[channel])
 
     def calibrate_sensor(self, zero: np.ndarray) -> None:
         """CALIBRATE FS's end: ``zero`` (the mean raw reading at rest, out of contact) is

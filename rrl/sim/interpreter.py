@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
-from rrl.errors import RobotFault
+from rrl.errors import RobotFault, Span
 from rrl.lang import ast, values
 from rrl.robot.pose import MM, move_in_tool, pose_to_matrix
 from rrl.sim import motions
@@ -132,6 +132,9 @@ class Interpreter:
         self.state = ExecutionState()
         #: What the last PRINT wrote (the teach session shows it), None before any.
         self.printed: str | None = None
+        #: How the last statement with UNTIL FORCE ended (its trace note, the teach
+        #: session shows it), None before any.
+        self.until_text: str | None = None
         self._source_line: Callable[[int], str] = lambda n: ""
         # The number a trace line shows for a source line: its step number (label) when
         # every line of the program has one (VAL's listing numbers; what the teach
@@ -200,9 +203,17 @@ class Interpreter:
         text = self._source_line(statement.span.line)[statement.span.column - 1 : statement.span.end_column - 1]
         if statement.span.end_line != statement.span.line:
             text = self._source_line(statement.span.line)[statement.span.column - 1 :]
-        row = f"{self.c.time_s:9.3f} s  line {self._step(statement.span.line):>4}  {text.strip()}"
+        row = f"{_trace_head(self.c.time_s, self._step(statement.span.line))}{text.strip()}"
         if printed is not None:
             row = (row + PRINT_ARROW + printed).rstrip()  # no trailing blanks in a trace
+        self._emit(row)
+
+    def _trace_note(self, statement: ast.Statement, note: str) -> None:
+        """A line after a statement's trace line: what happened as it ended, at the time
+        it ended (the guarded motions' UNTIL FORCE)."""
+        self._emit(f"{_trace_head(self.c.time_s, self._step(statement.span.line))}{note}")
+
+    def _emit(self, row: str) -> None:
         self.trace.append(row)
         if len(self.trace) > 2 * TRACE_KEPT:  # trimmed in halves: amortised O(1) per line
             self._trim_trace(TRACE_KEPT)
@@ -249,13 +260,14 @@ class Interpreter:
                 program.locations[s.location.name] = c.T_act.copy()
             case ast.Move(straight=False):
                 q = c.solve(self.location(s.target))
-                c.run(motions.JointMove(q, c.speed_percent / 100.0))
+                self._guarded(s, motions.JointMove(q, c.speed_percent / 100.0), args)
             case ast.Move(straight=True):
-                self._straight(self.location(s.target))
+                self._straight(self.location(s.target), s, args)
             case ast.Appro():
-                self._straight(move_in_tool(self.location(s.target), self._offset(args)))
+                target = move_in_tool(self.location(s.target), self._offset(args[: len(s.offset)]))
+                self._straight(target, s, args)
             case ast.Depart():
-                self._straight(move_in_tool(c.T_cmd, self._offset(args)))
+                self._straight(move_in_tool(c.T_cmd, self._offset(args[: len(s.offset)])), s, args)
             case ast.Home():
                 c.run(motions.JointMove(c.home_q.copy(), c.speed_percent / 100.0))
             case ast.Calibrate():
@@ -315,20 +327,68 @@ class Interpreter:
         self.printed = values.printed(parts)
         self._trace(s, self.printed)
 
-    def _straight(self, target: np.ndarray) -> None:
+    def _straight(
+        self, target: np.ndarray, s: ast.Move | ast.Appro | ast.Depart | None = None, args: list[float] | None = None
+    ) -> None:
         c = self.c
         # The end must be reachable before the robot sets off (as VAL refuses a motion to
         # a location out of reach); limits and singularities on the way are checked every
         # 10 ms by the motion itself.
         c.solve(target)
         fraction = c.speed_percent / 100.0
-        c.run(motions.LinearMove(target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction)))
+        motion = motions.LinearMove(
+            target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction)
+        )
+        if s is None or args is None:
+            c.run(motion)
+        else:
+            self._guarded(s, motion, args)
+
+    def _force_condition(self, s: ast.Statement, args: list[float]) -> motions.ForceCondition | None:
+        """A statement's UNTIL FORCE with its threshold (its last value), None without
+        one; a direction no channel of the sensor measures is E_PROGRAM at the word."""
+        until = getattr(s, "until", None)
+        if not isinstance(until, ast.UntilForce):
+            return None
+        self.force_reading(until.direction, until.direction_span)  # a channel measures it
+        return motions.ForceCondition(until.direction, until.op, args[-1])
+
+    def _guarded(self, s: ast.Move | ast.Appro | ast.Depart, motion: motions.JointMove | motions.LinearMove,
+                 args: list[float]) -> None:  # fmt: skip
+        """Run a motion, guarded by the statement's UNTIL FORCE if it has one, and note
+        how the guard ended in the trace."""
+        condition = self._force_condition(s, args)
+        if condition is None:
+            self.c.run(motion)
+            return
+        guarded = motions.GuardedMove(motion, condition)
+        self.until_text = None
+        self.c.run(guarded)
+        self._note_until(s, condition, guarded.held_s, guarded.reading)
+
+    def _note_until(
+        self, s: ast.Statement, condition: motions.ForceCondition, held_s: float | None, reading: float | None
+    ) -> None:
+        """The trace note of a statement's UNTIL FORCE: ``-> stopped: FORCE Y 10.50 N > 10
+        at 1.230 s`` (the reading when the condition held, N to 0.01, Nm to 0.001), or
+        ``-> ended before FORCE Y > 10``."""
+        name = DIRECTIONS[condition.direction].upper()
+        threshold = values.number(condition.threshold + 0.0)
+        if held_s is None or reading is None:
+            text = f"-> ended before FORCE {name} {condition.op} {threshold}"
+        else:
+            unit = FORCE_UNITS[condition.direction]
+            shown = f"{round(reading, 2 if unit == 'N' else 3) + 0.0:.{2 if unit == 'N' else 3}f}"
+            text = f"-> stopped: FORCE {name} {shown} {unit} {condition.op} {threshold} at {held_s:.3f} s"
+        self.until_text = text
+        self._trace_note(s, text)
 
     def _ftrack(self, s: ast.Ftrack, args: list[float]) -> None:
         c = self.c
         assert c.selection is not None  # checked before the arguments (E_NO_FSEL)
         until_signal = s.until.signal if isinstance(s.until, ast.UntilSignal) else None
         until_s = args[6] if isinstance(s.until, ast.UntilTime) else None
+        until_force = self._force_condition(s, args)
         limits = c.cell.limits
         motion = motions.ForceTrack(
             c.selection,
@@ -337,10 +397,15 @@ class Interpreter:
             until_s,
             limits.ftrack_timeout_s,
             limits.contact_lost_time_s,
+            until_force=until_force,
         )
         start = c.time_s
+        if until_force is not None:
+            self.until_text = None
         try:
             c.run(motion)
+            if until_force is not None:
+                self._note_until(s, until_force, motion.force_held_s, motion.force_reading)
         finally:
             summary = summarise_ftrack(self._step(s.span.line), motion, start, c.time_s)
             if summary is not None:
@@ -396,12 +461,22 @@ class Interpreter:
                 return self.state.variables[e.name]
             case ast.Negate():
                 return -self.value(e.operand)
+            case ast.ForceReading():
+                return self.force_reading(e.direction, e.direction_span)
             case ast.Binary():
                 result = values.arithmetic(e.op, self.value(e.left), self.value(e.right))
                 if isinstance(result, str):
                     raise RobotFault("E_PROGRAM", result, span=e.span, time_s=self.c.time_s)
                 return result
         raise TypeError(f"not an expression: {e!r}")
+
+    def force_reading(self, direction: int, span: Span) -> float:
+        """FORCE(d) now (Controller.force_reading); a direction no channel of the sensor
+        measures is E_PROGRAM at its word (``span``)."""
+        try:
+            return self.c.force_reading(direction)
+        except RobotFault as fault:
+            raise RobotFault(fault.code, fault.message, span=span, time_s=self.c.time_s) from None
 
     def location(self, ref: ast.LocationRef) -> np.ndarray:
         try:
@@ -410,6 +485,11 @@ class Interpreter:
             raise RobotFault(
                 "E_PROGRAM", f"location {ref.name} is not defined", span=ref.span, time_s=self.c.time_s
             ) from None
+
+
+def _trace_head(time_s: float, step: int) -> str:
+    """The start of every trace line: the robot time and the line (or step) number."""
+    return f"{time_s:9.3f} s  line {step:>4}  "
 
 
 def _compare(a: float, op: str, b: float) -> bool:

@@ -8,11 +8,13 @@ returns True when it is finished. Faults are raised as RobotFault by the control
 from __future__ import annotations
 
 import math
+import operator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rrl.control.force import DIRECTION_COMPONENT, Selection
+from rrl.control.force import DIRECTION_COMPONENT, DIRECTIONS, Selection
 from rrl.control.settling import SettlingStatistics
 from rrl.robot.pose import MM, PoseInterpolation, move_in_tool, tool_frame_motion
 from rrl.sim.clock import MAIN_PERIOD_S
@@ -48,11 +50,15 @@ class JointMove:
             travel = np.abs(self.target_q - self.start_q) / (c.arm.limits.velocity_rad_s * self.speed_fraction)
             self.profile = Profile.for_move(float(travel.max(initial=0.0)), 1.0)
         self.t += MAIN_PERIOD_S
-        assert self.start_q is not None
         s = self.profile.s(self.t)
+        self.place(c, s)
+        return s >= 1.0
+
+    def place(self, c: Controller, s: float) -> None:
+        """The set point at path parameter ``s`` (0 = start, 1 = target)."""
+        assert self.start_q is not None
         c.q_cmd = self.start_q + s * (self.target_q - self.start_q)
         c.T_cmd = c.arm.tcp(c.q_cmd, c.tool)
-        return s >= 1.0
 
 
 @dataclass
@@ -78,11 +84,86 @@ class LinearMove:
             duration = max(distance / self.speed_m_s, angle / self.speed_rad_s)
             self.profile = Profile.for_move(duration, 1.0)
         self.t += MAIN_PERIOD_S
-        assert self._path is not None
         s = self.profile.s(self.t)
+        self.place(c, s)
+        return s >= 1.0
+
+    def place(self, c: Controller, s: float) -> None:
+        """The set point at path parameter ``s`` (0 = start, 1 = target)."""
+        assert self._path is not None
         c.T_cmd = self._path(s)
         c.q_cmd = c.solve(c.T_cmd, fast=True)
-        return s >= 1.0
+
+
+_FORCE_TESTS: dict[str, Callable[[float, float], bool]] = {
+    ">": operator.gt,
+    "<": operator.lt,
+    ">=": operator.ge,
+    "<=": operator.le,
+}
+
+
+@dataclass(frozen=True)
+class ForceCondition:
+    """UNTIL FORCE d op v: ``direction`` 0..5 (x y z roll pitch yaw of the tool frame),
+    ``op`` one of > < >= <=, ``threshold`` in N or Nm; it holds when
+    ``Controller.force_reading(direction) op threshold``."""
+
+    direction: int
+    op: str
+    threshold: float
+
+    def holds(self, reading: float) -> bool:
+        return _FORCE_TESTS[self.op](reading, self.threshold)
+
+
+def _stop_travel(t_s: float) -> float:
+    """Path travel, per unit of path rate, after ``t_s`` of a stop: the speed falls from
+    its value at the stop to rest as the trajectory's sin^2 ramp does (cos^2 over
+    RAMP_S): integral of cos^2(pi t / (2 RAMP_S)); RAMP_S / 2 at rest."""
+    t = min(max(t_s, 0.0), RAMP_S)
+    return t / 2.0 + RAMP_S / (2.0 * math.pi) * math.sin(math.pi * t / RAMP_S)
+
+
+@dataclass
+class GuardedMove:
+    """MOVE, MOVES, APPRO or DEPART with UNTIL FORCE: the motion, its condition tested
+    every 10 ms on the period's sensor sample before the set point is computed.
+
+    When it holds, the motion stops: the path's speed falls from that of the last set
+    point to rest along the trajectory generator's own end ramp (sin^2 over RAMP_S,
+    0.25 s): the travel is v RAMP_S / 2 and the deceleration at most pi v / (2 RAMP_S),
+    the deceleration a move that cruises at v has at its end, so no joint exceeds what
+    the move itself asked of it. A condition that holds in the motion's own end ramp
+    lets the motion finish: it comes to rest sooner so. The robot then holds the last
+    set point. ``held_s`` and ``reading``: when the condition held and the reading then
+    (None: the motion ended first).
+    """
+
+    motion: JointMove | LinearMove
+    condition: ForceCondition
+    held_s: float | None = None
+    reading: float | None = None
+    _stop: tuple[float, float] | None = None  # path parameter and its rate when stopping began
+    _stop_s: float = 0.0  # time since then
+
+    def tick(self, c: Controller) -> bool:
+        m = self.motion
+        if self.held_s is None:
+            reading = c.force_reading(self.condition.direction)
+            if self.condition.holds(reading):
+                self.held_s, self.reading = c.time_s, reading
+                p = m.profile
+                if p is None:
+                    return True  # it holds before the motion sets off: the robot stays
+                if m.t < p.duration_s - p.ramp_s:
+                    self._stop = (p.s(m.t), p.sdot(m.t))
+        if self._stop is None:
+            return m.tick(c)
+        s0, rate = self._stop
+        self._stop_s += MAIN_PERIOD_S
+        m.place(c, min(1.0, s0 + rate * _stop_travel(self._stop_s)))
+        return self._stop_s >= RAMP_S - 1e-9
 
 
 @dataclass
@@ -120,9 +201,12 @@ def _ramp_travel(t_s: float) -> float:
 class ForceTrack:
     """FTRACK: programmed velocities in position directions, the PI force law in force ones.
 
-    ``until_signal``: input number that ends it (when on); ``until_s``: duration. An
-    FTRACK without a condition, or waiting for a signal, gives up after ``timeout_s``
-    (E_TIMEOUT); one with a duration is bounded by the program's run time only.
+    ``until_signal``: input number that ends it (when on); ``until_s``: duration;
+    ``until_force``: a force condition (UNTIL FORCE, tested on each period's sample;
+    ``force_held_s`` and ``force_reading`` say when it held and the reading then). An
+    FTRACK without a condition, or waiting for a signal or a force, gives up after
+    ``timeout_s`` (E_TIMEOUT); one with a duration is bounded by the program's run time
+    only.
 
     The position directions' speeds ramp up over the trajectory generator's sin^2 ramp
     (RAMP_S, as a MOVES starts) and, once the end condition holds, down again the same
@@ -161,6 +245,9 @@ class ForceTrack:
     _translational: list[int] = field(default_factory=list)
     _velocity: list[float] = field(default_factory=lambda: [0.0] * 6)  # programmed, m/s / rad/s
     _moves: bool = False
+    until_force: ForceCondition | None = None
+    force_held_s: float | None = None
+    force_reading: float | None = None
 
     def tick(self, c: Controller) -> bool:
         if not self.started:
@@ -192,6 +279,9 @@ class ForceTrack:
             self._stopping = True
         if self.until_s is None and self.elapsed_s >= self.timeout_s:
             what = f"input {self.until_signal} never came on" if self.until_signal is not None else "no end condition"
+            if self.until_force is not None:
+                f = self.until_force
+                what = f"FORCE {DIRECTIONS[f.direction].upper()} {f.op} {f.threshold:g} never held"
             raise c.fault(
                 "E_TIMEOUT", f"FTRACK ran {self.timeout_s:g} s ({what}); the cell's limit is limits.ftrack_timeout"
             )
@@ -211,6 +301,11 @@ class ForceTrack:
     def _end_condition(self, c: Controller) -> bool:
         if self.until_signal is not None and c.inputs.get(self.until_signal, False):
             return True
+        if self.until_force is not None:
+            reading = c.force_reading(self.until_force.direction)
+            if self.until_force.holds(reading):
+                self.force_held_s, self.force_reading = c.time_s, reading
+                return True
         return self.until_s is not None and self.elapsed_s >= self.until_s - 1e-9
 
     def _advance_ramp(self) -> float:
