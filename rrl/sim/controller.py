@@ -168,6 +168,7 @@ class Controller:
         self.sensor = build_sensor(cell, cell.tools[1], self.rng)
         self.workpiece = build_workpiece(cell, cell.tools[1])
         self.calibrated = False
+        self._calibrated_tick = -1  # the tick CALIBRATE FS ended at (force_reading)
         self.force_law, self.adaptation = build_force_loop(cell)
         self.adaptive = cell.force.adaptive
 
@@ -575,9 +576,10 @@ class Controller:
         """What FORCE(d) and UNTIL FORCE read: this 10 ms period's sample of the channel
         that measures ``direction`` (:meth:`force_channel`), in N or Nm, as the force
         loop sees it: after CALIBRATE FS with the zero removed and the tool's weight
-        compensated (``channels``), before it the raw sample with its offset. The wrench
-        the tool exerts on the work at the TCP in the tool frame, FSEL's sign not
-        applied. Raises E_PROGRAM when no channel measures the direction."""
+        compensated (``channels``; in the period CALIBRATE FS ends, the sample with the
+        new zero removed), before it the raw sample with its offset. The wrench the tool
+        exerts on the work at the TCP in the tool frame, FSEL's sign not applied. Raises
+        E_PROGRAM when no channel measures the direction."""
         channel = self.force_channel(direction)
         if channel is None:
             measured = " ".join(self.cell.sensor.channels)
@@ -586,6 +588,10 @@ class Controller:
                 f"FORCE {DIRECTIONS[direction].upper()}: no channel of the sensor measures "
                 f"{COMPONENTS[DIRECTION_COMPONENT[direction]]}; the cell's sensor measures {measured}",
             )
+        if not self.calibrated:
+            return float(self.raw[channel])
+        if self._calibrated_tick == self.tick:  # this period's channels were read before the zero
+            return float(self.sensor.calibrated(self.raw, self.T_act[:3, :3])[channel])
         return float(self.channels[channel])
 
     def calibrate_sensor(self, zero: np.ndarray) -> None:
@@ -595,6 +601,7 @@ class Controller:
         the cell's force.adaptive is on."""
         self.sensor.calibrate(zero, self.T_act[:3, :3])
         self.calibrated = True
+        self._calibrated_tick = self.tick
         self.adaptation.active = self.adaptive
 
     def log_arrays(self) -> dict[str, np.ndarray]:
