@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -348,3 +349,31 @@ def test_force_reading_is_the_calibrated_channel_without_fsel_sign() -> None:
     assert fsel is not None
     interpreter.execute(fsel.statement)
     assert force_y() == calibrated
+
+
+def test_the_trace_of_docs_language_md_is_the_golden_trace() -> None:
+    """The example of docs/language.md's UNTIL FORCE section is programs/guarded_press's trace."""
+    root = Path(__file__).resolve().parents[1]
+    section = (root / "docs/language.md").read_text(encoding="utf-8").split("### UNTIL FORCE", 1)[1]
+    example = section.split("\n### ", 1)[0].split("run as", 1)[1]
+    shown = [row[4:] for row in example.splitlines() if row.startswith("    ")]
+    golden = (root / "programs/guarded_press.run.out").read_text(encoding="utf-8").splitlines()
+    rows = [row for row in shown if row.strip() != "..."]
+    assert len(rows) == 4 and all(row in golden for row in rows)
+
+
+def test_the_teach_session_shows_how_the_guard_ended() -> None:
+    from rrl.repl.session import TeachSession
+
+    session = TeachSession()
+    session.start()
+    for line in ("MAXSP = 100 30", "POINT above = 450 0 320 -90 0 0", "POINT deep = 450 0 240 -90 0 0"):
+        session.execute(line)
+    session.execute("MOVE TO above")
+    session.execute("CALIBRATE FS")
+    session.execute("SPEED = 10")
+    out = session.execute("MOVES TO deep UNTIL FORCE Y > 10").splitlines()
+    assert re.fullmatch(r"-> stopped: FORCE Y 1\d\.\d\d N > 10 at \d+\.\d{3} s", out[-2]), out
+    assert out[-1].startswith("at ")
+    assert session.execute("MOVES TO above UNTIL FORCE Y > 100").splitlines()[-2] == "-> ended before FORCE Y > 100"
+    assert re.fullmatch(r"-?\d+(\.\d+)?", session.execute("PRINT FORCE(Y)").strip())

@@ -454,7 +454,8 @@ def language_text() -> str | None:
 
 def language_sections(text: str) -> dict[str, str]:
     """The ``### KEYWORD`` sections under ``## Statements`` of docs/language.md's ``text``,
-    keyed by the upper-case heading, as plain text (backticks removed)."""
+    keyed by the heading's first word upper-case (``UNTIL`` for "UNTIL FORCE (guarded
+    motions)"), as plain text (backticks removed)."""
     sections: dict[str, list[str]] = {}
     current: list[str] | None = None
     in_statements = False
@@ -463,7 +464,7 @@ def language_sections(text: str) -> dict[str, str]:
             in_statements = line[3:].strip() == "Statements"
             current = None
         elif line.startswith("### ") and in_statements:
-            current = sections.setdefault(line[4:].strip().upper(), [line[4:].strip()])
+            current = sections.setdefault(line[4:].split()[0].upper(), [line[4:].strip()])
         elif current is not None:
             current.append(line.replace("`", ""))
     return {key: "\n".join(rows).strip() for key, rows in sections.items()}
