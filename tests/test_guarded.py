@@ -90,6 +90,8 @@ def test_force_and_directions_stay_names() -> None:
     """FORCE is not reserved: programs name variables force, x, yaw (programs/faults/program.rrl)."""
     for text in ("force = 70", "x = 1", "yaw = force * 2", "IF force > 3 THEN GOTO 10", "PRINT force, y"):
         assert parse_line(text) is not None
+    negated = parse_line("x = -FORCE(Y)")
+    assert negated is not None and "Negate(operand=ForceReading(direction=1" in repr(negated)
     both = parse_line("force = FORCE(Y) + FORCE (pitch)")
     assert both is not None and "ForceReading(direction=1" in repr(both) and "ForceReading(direction=4" in repr(both)
 

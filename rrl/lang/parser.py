@@ -378,6 +378,15 @@ class _Build(Transformer[Token, Any]):
         span = _span(name).to(_span(rpar))
         return _Expr(ast.ForceReading(d, _span(direction), span), span, 0, "")
 
+    def signed_force_reading(self, name: Token, lpar: Token, direction: Token, rpar: Token) -> Any:
+        """-FORCE(d) (the lexer takes "-FORCE" as one signed name, as it does "-x")."""
+        unsigned = Token("NAME", str(name)[1:], column=name.column + 1, end_column=name.end_column)  # type: ignore[operator]  # a lexed token has its columns
+        reading: _Expr = self.force_reading(unsigned, lpar, direction, rpar)
+        span = _span(name).to(reading.outer)
+        if name[0] == "-":
+            return _nested(ast.Negate(reading.node, span), span, 1)
+        return _Expr(reading.node, span, 0, "")
+
     def force_op(self, op: Token) -> Token:
         return op
 
