@@ -24,6 +24,7 @@ import pytest
 
 import rrl
 from rrl.cell import load_cell
+from rrl.cli import main
 from rrl.control.force import DIRECTIONS
 from rrl.errors import RobotFault, Source, SourceError
 from rrl.lang import check_in_cell, parse
@@ -182,17 +183,28 @@ def test_moves_into_a_surface_stops_within_the_bound_and_holds(k: float, speed: 
     assert held_s < result.robot_time_s - 0.5
 
 
-def test_the_search_finds_the_surface_wherever_it_is() -> None:
-    readings, depths = [], []
-    for height in (300.0, 285.0):
-        program = SEARCH.format(above=330, speed=10, motion="MOVES TO deep", threshold=10)
-        result = rrl.run_text(program, overrides={"workpiece.pose": [450.0, 0.0, height, 0.0, 0.0, 0.0]})
-        assert result.ok, result.faults
-        readings.append(_stopped(result.trace)[0])
-        depths.append(height - float(result.log["z"][-1]))  # penetration at rest, mm
+def test_the_search_finds_the_surface_wherever_it_is(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """programs/guarded_press.rrl with the workpiece 15 mm lower (--set): the search
+    stops on it with about the threshold, the same press depth, and the press follows."""
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)
+    readings, found = [], []
+    for height in (300, 285):
+        pose = f"workpiece.pose=[450, 0, {height}, 0, 0, 0]"
+        assert main(["run", "programs/guarded_press.rrl", "--set", pose]) == 0
+        trace = capsys.readouterr().out.splitlines()
+        readings.append(_stopped(trace))
+        found.append(float(next(r for r in trace if "->  surface found:" in r).split()[-2]))
+        assert any("->  pressed: 5" in r or "->  pressed: 6" in r for r in trace)  # 60 N pressed
     low, high = _bound(10.0, 1.0, 10.0, load_cell())
-    assert all(low <= r <= high for r in readings)
-    assert abs(depths[0] - depths[1]) < 1.0  # the same press depth: about the threshold's k x depth
+    assert all(low <= r <= high for r, _ in readings) and all(low <= f <= high for f in found)
+    # 15 mm further down at 10 mm/s: the condition held 1.5 s later, within the time the
+    # force (rising at k v = 10 N/s) takes to cross the noise band, and one sample
+    sensor = load_cell().sensor
+    jitter_s = (4 * sensor.noise_n + sensor.resolution_n) / (1.0 * 10.0) + 0.01
+    assert readings[1][1] - readings[0][1] == pytest.approx(1.5, abs=jitter_s)
 
 
 def test_joint_move_stops_too() -> None:
