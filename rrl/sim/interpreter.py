@@ -353,8 +353,9 @@ class Interpreter:
         self.force_reading(until.direction, until.direction_span)  # a channel measures it
         return motions.ForceCondition(until.direction, until.op, args[-1])
 
-    def _guarded(self, s: ast.Move | ast.Appro | ast.Depart, motion: motions.JointMove | motions.LinearMove,
-                 args: list[float]) -> None:  # fmt: skip
+    def _guarded(
+        self, s: ast.Move | ast.Appro | ast.Depart, motion: motions.JointMove | motions.LinearMove, args: list[float]
+    ) -> None:
         """Run a motion, guarded by the statement's UNTIL FORCE if it has one, and note
         how the guard ended in the trace."""
         condition = self._force_condition(s, args)
