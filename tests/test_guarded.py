@@ -150,7 +150,7 @@ def test_check_warns_before_calibrate_on_some_path() -> None:
     found = _check(text + "CALIBRATE FS\nPRINT FORCE(Y)\n")
     assert [f.split(" @")[0] for f in found] == [
         "warning: UNTIL FORCE before CALIBRATE FS on some path to this line",
-        "warning: FORCE(d) before CALIBRATE FS on some path to this line",
+        "warning: FORCE(Y) before CALIBRATE FS on some path to this line",
     ]
 
 

@@ -604,6 +604,8 @@ class _Checker:
                 )
         if not holds(_CALIBRATED):
             for what, _, _, span in _force_readings(stmt, exprs):
+                if what == "FORCE(d)":
+                    what = self.spelling(span) or what  # as written: FORCE(Y)
                 self.warning(
                     f"{what} before CALIBRATE FS on some path to this line",
                     span,
