@@ -391,3 +391,21 @@ def test_the_teach_session_shows_how_the_guard_ended() -> None:
     assert out[-1].startswith("at ")
     assert session.execute("MOVES TO above UNTIL FORCE Y > 100").splitlines()[-2] == "-> ended before FORCE Y > 100"
     assert re.fullmatch(r"-?\d+(\.\d+)?", session.execute("PRINT FORCE(Y)").strip())
+
+
+def test_appro_and_depart_take_their_offset_and_the_threshold_apart() -> None:
+    """APPRO's target is its offset only (the threshold is the statement's last value):
+    an APPRO 20 mm into the surface stops on it; one 20 mm short ends 20 mm short."""
+    program = """MAXSP = 100 30
+SPEED = 20
+TCP 1 = 0 350 0 0 0 0
+APPRO TO 1 FOR 0 -20 0
+CALIBRATE FS
+APPRO TO 1 FOR 0 -20 0 UNTIL FORCE Y > 5
+APPRO TO 1 FOR 0 20 0 0 0 0 UNTIL FORCE Y > 5
+"""
+    result = rrl.run_text(program)
+    assert result.ok, result.faults
+    notes = [row for row in result.trace if "->" in row]
+    assert notes[0].endswith("-> ended before FORCE Y > 5") and "-> stopped: FORCE Y" in notes[1]
+    assert 300.0 - 10.0 < result.log["z"][-1] < 300.0  # on the surface, not 20 mm into it
