@@ -426,7 +426,10 @@ def test_expected_lists_are_what_the_parser_accepts() -> None:
 
 
 def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None:
-    assert set(parser.STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"} == parser.KEYWORDS
+    assert (
+        set(parser.STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN", "SHIFT", "BY", "INVERSE"}
+        == parser.KEYWORDS
+    )
     assert parser.STATEMENT_KEYWORDS == (
         "MAXSP",
         "SPEED",

@@ -48,7 +48,28 @@ class Binary:
     span: Span
 
 
-Expr = Number | Variable | Negate | Binary
+#: The component functions, in the order of a pose's six numbers (x y z mm, roll pitch
+#: yaw deg: what ``POINT p = x y z roll pitch yaw`` writes and WHERE shows).
+COMPONENTS = ("DX", "DY", "DZ", "ROLL", "PITCH", "YAW")
+ComponentName = Literal["DX", "DY", "DZ", "ROLL", "PITCH", "YAW"]
+
+
+@dataclass(frozen=True, slots=True)
+class Component:
+    """DX(loc) DY(loc) DZ(loc) (mm), ROLL(loc) PITCH(loc) YAW(loc) (deg): one number of
+    a location's pose, base frame, fixed-axis roll pitch yaw (docs/language.md)."""
+
+    name: ComponentName
+    location: Location
+    span: Span
+
+    @property
+    def index(self) -> int:
+        """Its place among the pose's six numbers (0 = x ... 5 = yaw)."""
+        return COMPONENTS.index(self.name)
+
+
+Expr = Number | Variable | Negate | Binary | Component
 
 Comparison = Literal["=", "<>", "<", ">", "<=", ">="]
 
@@ -61,6 +82,48 @@ class LocationRef:
 
     name: str
     span: Span
+
+
+# ---------------------------------------------------------------- location expressions
+# Wherever a statement reads a location (MOVE TO, MOVES TO, APPRO TO, POINT p = ..., the
+# component functions) it takes a location expression: a name or number (LocationRef),
+# HERE, SHIFT, a compound a:b or INVERSE (docs/language.md, "Locations").
+
+
+@dataclass(frozen=True, slots=True)
+class CurrentPose:
+    """HERE as a value: the current pose of the active tool."""
+
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Shift:
+    """SHIFT(loc BY dx, dy, dz): loc translated in the base frame by dx dy dz mm (VAL II)."""
+
+    location: Location
+    offset: tuple[Expr, ...]  # 3
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Compound:
+    """frame:relative: ``relative`` expressed in the frame of ``frame``, T = T_frame @ T_relative (V+)."""
+
+    frame: Location
+    relative: Location
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Inverse:
+    """INVERSE(loc): the inverse transformation of loc (V+)."""
+
+    location: Location
+    span: Span
+
+
+Location = LocationRef | CurrentPose | Shift | Compound | Inverse
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,11 +155,12 @@ class Tcp:
 
 @dataclass(frozen=True, slots=True)
 class Point:
-    """POINT p = x y z roll pitch yaw (base frame, mm, deg), or POINT p = q (copy)."""
+    """POINT p = x y z roll pitch yaw (base frame, mm, deg), or POINT p = loc (a copy of
+    a location expression's pose: q, SHIFT(q BY ...), a:b, ...)."""
 
     location: LocationRef
     pose: tuple[Expr, ...] | None  # 6 values, or None for a copy
-    copy_of: LocationRef | None
+    copy_of: Location | None
     span: Span
 
 
@@ -112,7 +176,7 @@ class Here:
 class Move:
     """MOVE TO p (joint-interpolated) or MOVES TO p (straight line, straight=True)."""
 
-    target: LocationRef
+    target: Location
     straight: bool
     span: Span
 
@@ -121,7 +185,7 @@ class Move:
 class Appro:
     """APPRO TO p FOR dx dy dz [droll dpitch dyaw]: p shifted in tool coordinates."""
 
-    target: LocationRef
+    target: Location
     offset: tuple[Expr, ...]  # 3 or 6
     span: Span
 

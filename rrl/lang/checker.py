@@ -97,7 +97,7 @@ def _constant(expr: ast.Expr, problems: list[tuple[str, Span]] | None = None) ->
     operation's span go to ``problems``."""
     if isinstance(expr, ast.Number):
         return expr.value if math.isfinite(expr.value) else None
-    if isinstance(expr, ast.Variable):
+    if isinstance(expr, (ast.Variable, ast.Component)):
         return None
     if isinstance(expr, ast.Negate):
         v = _constant(expr.operand, problems)
@@ -121,12 +121,44 @@ def _expressions(stmt: ast.Statement, rules: list[tuple[ast.Expr, values.Rule | 
     return tuple(expr for expr, _ in rules)
 
 
-def _used_location(stmt: ast.Statement) -> ast.LocationRef | None:
+def _used_location(stmt: ast.Statement) -> ast.Location | None:
+    """The location expression a statement reads (MOVE, MOVES, APPRO, POINT p = loc)."""
     if isinstance(stmt, (ast.Move, ast.Appro)):
         return stmt.target
     if isinstance(stmt, ast.Point):
         return stmt.copy_of
     return None
+
+
+def _location_uses(
+    stmt: ast.Statement, exprs: tuple[ast.Expr, ...]
+) -> tuple[list[ast.LocationRef], list[tuple[ast.Expr, values.Rule]]]:
+    """What the location expressions of a statement use: the locations named in them
+    (in its target and in the component functions of its expressions), and the SHIFT
+    offsets with their rule (rrl.lang.values.SHIFT_OFFSET), nested ones too. Iterative:
+    locations and expressions nest in each other."""
+    refs: list[ast.LocationRef] = []
+    offsets: list[tuple[ast.Expr, values.Rule]] = []
+    used = _used_location(stmt)
+    locations: list[ast.Location] = [] if used is None else [used]
+    pending = list(exprs)
+    while locations or pending:
+        if pending:
+            locations.extend(e.location for e in _walk(pending.pop()) if isinstance(e, ast.Component))
+            continue
+        loc = locations.pop()
+        if isinstance(loc, ast.LocationRef):
+            refs.append(loc)
+        elif isinstance(loc, ast.Shift):
+            locations.append(loc.location)
+            for expr, rule in zip(loc.offset, values.SHIFT_OFFSET, strict=True):
+                offsets.append((expr, rule))
+                pending.append(expr)
+        elif isinstance(loc, ast.Compound):
+            locations.extend((loc.frame, loc.relative))
+        elif isinstance(loc, ast.Inverse):
+            locations.append(loc.location)
+    return refs, offsets
 
 
 def _defined(stmt: ast.Statement) -> str | None:
@@ -352,9 +384,13 @@ class _Checker:
             stmt = line.statement
             rules = values.argument_rules(stmt)
             exprs = _expressions(stmt, rules)
+            refs, offsets = _location_uses(stmt, exprs)
+            if offsets:  # SHIFT offsets are values of the statement too
+                rules = rules + [(expr, rule) for expr, rule in offsets]
+                exprs = exprs + tuple(expr for expr, _ in offsets)
             self.local(stmt, exprs, rules)
             if facts.reachable(i):
-                self.flow(stmt, exprs, functools.partial(facts.holds, i), defined_anywhere)
+                self.flow(stmt, exprs, functools.partial(facts.holds, i), defined_anywhere, refs)
                 if isinstance(stmt, ast.Ftrack) and configs is not None:
                     in_force = configs.at(i)
                     if in_force is not None:
@@ -509,7 +545,12 @@ class _Checker:
     # ------------------------------------------------------------ control flow
 
     def flow(
-        self, stmt: ast.Statement, exprs: tuple[ast.Expr, ...], holds: Callable[[str], bool], anywhere: dict[str, Span]
+        self,
+        stmt: ast.Statement,
+        exprs: tuple[ast.Expr, ...],
+        holds: Callable[[str], bool],
+        anywhere: dict[str, Span],
+        locations: list[ast.LocationRef],
     ) -> None:
         reported: set[str] = set()
         for expr in exprs:
@@ -531,8 +572,11 @@ class _Checker:
                             e.span,
                             hint=f"give it one first: {name} = ...",
                         )
-        loc = _used_location(stmt)
-        if loc is not None and not holds("L" + loc.name) and loc.name not in self.cell_locations:
+        reported_locations: set[str] = set()
+        for loc in locations:
+            if holds("L" + loc.name) or loc.name in self.cell_locations or loc.name in reported_locations:
+                continue
+            reported_locations.add(loc.name)
             name = self.spelling(loc.span) or loc.name
             if "L" + loc.name in anywhere:
                 self.error(

@@ -134,6 +134,24 @@ class _Expr(NamedTuple):
     chain: str
 
 
+class _Loc(NamedTuple):
+    """A location expression while it is built: the node, the span it covers and the
+    deepest nesting of the expressions in it (its SHIFT offsets, its components)."""
+
+    node: ast.Location
+    outer: Span
+    depth: int
+
+
+class _Refused(Exception):
+    """A location form or component function of the wrong shape, inside an expression
+    or another location (where no _Bad can be returned): the line's error."""
+
+    def __init__(self, bad: _Bad) -> None:
+        super().__init__(bad.message)
+        self.bad = bad
+
+
 def _plural(n: int, word: str = "value") -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
@@ -268,6 +286,41 @@ def _location_item(what: str, item: Any) -> ast.LocationRef | _Bad:
     return _Bad(f"{what}: a location is named by a number or a name, got '{{0}}'", span, quotes=(span,))
 
 
+def _location_expression(what: str, items: Sequence[Any], after: Token) -> ast.Location | _Bad:
+    """The one location a statement reads: a location form (HERE, SHIFT, a:b, INVERSE)
+    or a location named by a number or a name (the messages of :func:`_location`)."""
+    if len(items) == 1 and isinstance(items[0], _Loc):
+        return items[0].node
+    return _location(what, items, after)
+
+
+def _operand(what: str | None, item: Any) -> _Loc:
+    """One location inside a location form or a component function, or _Refused.
+    ``what`` prefixes the message (None: a:b, where the item says enough)."""
+    if isinstance(item, _Loc):
+        return item
+    loc = _location_item(what or "", item)
+    if isinstance(loc, _Bad):
+        if what is None:
+            loc = _Bad(
+                "a location is named by a number or a name, got '{0}'",
+                loc.span,
+                hint="a:b is location b in the frame of location a; each side is a name, a number, HERE, "
+                "SHIFT(...) or INVERSE(...)",
+                quotes=loc.quotes,
+            )
+        raise _Refused(loc)
+    return _Loc(loc, loc.span, 0)
+
+
+def _one_location(what: str, usage: str, opening: Token, items: Sequence[Any], closing: Token) -> _Loc:
+    """The single location between the parentheses of ``what(...)``, or _Refused."""
+    if len(items) != 1:
+        span = _list_span(items, opening) if items else _span(opening).to(_span(closing))
+        raise _Refused(_Bad(f"{what} takes one location, got {_plural(len(items))}", span, hint=f"write {usage}"))
+    return _operand(what, items[0])
+
+
 def _is_location(item: Any) -> bool:
     return isinstance(item, Token) and (item.type == "NAME" or (item.type == "NUMBER" and item.isdigit()))
 
@@ -277,6 +330,8 @@ _OFFSET_COUNTS = (3, 6)
 # the grammar's operator tokens as the AST's literal types (a lookup, so the types follow)
 _OPERATOR_OF: dict[str, ast.BinaryOperator] = {"+": "+", "-": "-", "*": "*", "/": "/"}
 _COMPARISONS: dict[str, ast.Comparison] = {c: c for c in ("=", "<>", "<", ">", "<=", ">=")}
+_COMPONENT_OF: dict[str, ast.ComponentName] = {"DX": "DX", "DY": "DY", "DZ": "DZ", "ROLL": "ROLL", "PITCH": "PITCH",
+                                               "YAW": "YAW"}  # fmt: skip
 
 
 @v_args(inline=True)
@@ -339,6 +394,66 @@ class _Build(Transformer[Token, Any]):
     def args(self, *items: Any) -> list[Any]:
         return list(items)
 
+    # ------------------------------------------------------------ locations
+
+    def loc_args(self, *items: Any) -> list[Any]:
+        return list(items)
+
+    def here_value(self, kw: Token) -> _Loc:
+        span = _span(kw)
+        return _Loc(ast.CurrentPose(span), span, 0)
+
+    def shift(self, kw: Token, lpar: Token, *rest: Any) -> _Loc:
+        rpar = rest[-1]
+        by = next((i for i, r in enumerate(rest) if isinstance(r, Token) and r.type == "BY"), None)
+        span = _span(kw).to(_span(rpar))
+        usage = "SHIFT(p BY dx, dy, dz)"
+        if by is None:
+            raise _Refused(
+                _Bad(
+                    "SHIFT needs BY between the location and its offsets",
+                    span,
+                    hint=f"write {usage}: dx dy dz in mm along the base axes, separated by commas",
+                )
+            )
+        base = _one_location("SHIFT", usage, lpar, rest[:by], rest[by])
+        offsets: list[_Expr] = rest[by + 1]
+        if len(offsets) != 3:
+            where = offsets[0].outer.to(offsets[-1].outer)
+            raise _Refused(_Bad(f"SHIFT takes 3 offsets (dx, dy, dz in mm), got {len(offsets)}", where,
+                                hint=f"write {usage}"))  # fmt: skip
+        node = ast.Shift(base.node, tuple(o.node for o in offsets), span)
+        return _Loc(node, span, max(base.depth, *(o.depth for o in offsets)) + 1)
+
+    def shift_offsets(self, *offsets: _Expr) -> list[_Expr]:
+        return list(offsets)
+
+    def inverse(self, kw: Token, lpar: Token, *rest: Any) -> _Loc:
+        inner = _one_location("INVERSE", "INVERSE(p)", lpar, rest[:-1], rest[-1])
+        span = _span(kw).to(_span(rest[-1]))
+        return _Loc(ast.Inverse(inner.node, span), span, inner.depth + 1)
+
+    def compound(self, *parts: Any) -> _Loc:
+        """a:b:c, left to right: (a:b):c."""
+        left = _operand(None, parts[0])
+        for item in parts[2::2]:  # the operands, between the COLON tokens
+            right = _operand(None, item)
+            span = left.outer.to(right.outer)
+            left = _Loc(ast.Compound(left.node, right.node, span), span, max(left.depth, right.depth) + 1)
+        return left
+
+    def location_paren(self, lpar: Token, inner: _Loc, rpar: Token) -> _Loc:
+        return _Loc(inner.node, _span(lpar).to(_span(rpar)), inner.depth + 1)
+
+    def component(self, kw: Token, lpar: Token, *rest: Any) -> _Expr:
+        name = str(kw).lstrip("+-")
+        inner = _one_location(name, f"{name}(p)", lpar, rest[:-1], rest[-1])
+        span = _span(kw).to(_span(rest[-1]))
+        node = ast.Component(_COMPONENT_OF[name], inner.node, span)
+        if kw[0] == "-":  # "-DX(" is a sign and the function
+            return _nested(ast.Negate(node, span), span, inner.depth + 2)
+        return _nested(node, span, inner.depth + 1)
+
     def comparison(self, *tok: Token) -> ast.Comparison:
         return _COMPARISONS[str(tok[0])] if tok else "="
 
@@ -373,14 +488,22 @@ class _Build(Transformer[Token, Any]):
         loc = _location("POINT", loc_items, kw)
         if isinstance(loc, _Bad):
             return loc
-        if len(items) == 1 and _is_location(items[0]):
-            copy = _location_item("POINT", items[0])
+        if len(items) == 1 and (_is_location(items[0]) or isinstance(items[0], _Loc)):
+            copy = _location_expression("POINT", items, kw)
             if isinstance(copy, _Bad):
                 return copy
             return ast.Point(loc, None, copy, _span(kw).to(copy.span))
         bad = _separation(items)
         if bad is not None:
             return bad
+        for item in items:
+            if isinstance(item, _Loc):
+                return _Bad(
+                    "POINT: '{0}' is a location, not a value",
+                    item.outer,
+                    hint="write POINT p = x y z roll pitch yaw (six values) or POINT p = q (one location)",
+                    quotes=(item.outer,),
+                )
         if len(items) != 6:
             return _Bad(
                 f"POINT takes 6 values or a location to copy, got {len(items)}",
@@ -398,14 +521,14 @@ class _Build(Transformer[Token, Any]):
 
     @_statement("MOVE TO p", "MOVES TO p")
     def move(self, kw: Token, to: Token, items: list[Any]) -> Any:
-        loc = _location(f"{kw} TO", items, to)
+        loc = _location_expression(f"{kw} TO", items, to)
         if isinstance(loc, _Bad):
             return loc
         return ast.Move(loc, kw == "MOVES", _span(kw).to(loc.span))
 
     @_statement("APPRO TO p FOR dx dy dz [droll dpitch dyaw]")
     def appro(self, kw: Token, to: Token, loc_items: list[Any], for_: Token, items: list[Any]) -> Any:
-        loc = _location("APPRO TO", loc_items, to)
+        loc = _location_expression("APPRO TO", loc_items, to)
         if isinstance(loc, _Bad):
             return loc
         values = _values("APPRO ... FOR", items, _OFFSET_COUNTS, for_)
@@ -680,7 +803,7 @@ _SHOWN = {
     "STAR": "an operator",
     "SLASH": "an operator",
 }
-_NOT_SHOWN = {"NUMBER", "SNAME", "SLPAR", "LABEL", "_COMMENT"}
+_NOT_SHOWN = {"NUMBER", "SNAME", "SLPAR", "LABEL", "_COMMENT", "COMPONENT", "SCOMPONENT"}
 _OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH"}
 
 
@@ -697,6 +820,34 @@ def _shown(expected: set[str]) -> list[str]:
         if text not in out:
             out.append(text)
     return out
+
+
+#: What may follow ":" of a:b (the parser accepts exactly these there).
+_LOCATION_START = frozenset({"NAME", "NUMBER", "HERE", "SHIFT", "INVERSE"})
+_LOCATION_FORMS = "a name, a number, HERE, SHIFT(p BY dx, dy, dz), a:b or INVERSE(p)"
+_FUNCTIONS = frozenset({"COMPONENT", "SCOMPONENT", "SHIFT", "INVERSE"})
+_COMPONENT_NAME = re.compile(r"(DX|DY|DZ|ROLL|PITCH|YAW)[ \t]+\Z")
+
+
+def _open_function(exc: UnexpectedToken) -> tuple[str, bool] | None:
+    """The function whose parentheses the error is directly inside (its name, and
+    whether a SHIFT's BY has been read), from the parser's stack; None when the
+    innermost open parenthesis is a plain one (arithmetic is allowed there)."""
+    parser = getattr(exc, "interactive_parser", None)
+    stack = getattr(getattr(parser, "parser_state", None), "value_stack", None) or []
+    seen_by = False
+    for k in range(len(stack) - 1, -1, -1):
+        item = stack[k]
+        if not isinstance(item, Token):
+            continue
+        if item.type == "BY":
+            seen_by = True
+        elif item.type in ("LPAR", "SLPAR"):
+            before = stack[k - 1] if k else None
+            if isinstance(before, Token) and before.type in _FUNCTIONS:
+                return str(before).lstrip("+-"), seen_by
+            return None
+    return None
 
 
 def _usage_hint(upper: str) -> str | None:
@@ -765,6 +916,42 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
         else:
             span = Span(lineno, tok.column, lineno, tok.end_column)
             got = f"'{original[span.column - 1 : span.end_column - 1]}'"
+        function = _open_function(exc)
+        if function is not None and tok.type in _OPERATORS and not function[1]:
+            name = function[0]
+            usage = "SHIFT(p BY dx, dy, dz)" if name == "SHIFT" else f"{name}(p)"
+            return Diagnostic(
+                "error",
+                f"{name}(...) takes a location, not arithmetic: {_LOCATION_FORMS}",
+                span,
+                hint=f"write {usage}"
+                + ("" if name in ("SHIFT", "INVERSE") else f"; arithmetic goes outside: {name}(p) + 5"),
+            )
+        if function is not None and function == ("SHIFT", True) and "_COMMA" in expected and tok.type != "$END":
+            return Diagnostic(
+                "error", "SHIFT's offsets are separated by commas", span, hint="write SHIFT(p BY dx, dy, dz)"
+            )
+        if expected and expected <= _LOCATION_START:
+            return Diagnostic(
+                "error",
+                f"unexpected {got}, expected a location after ':'",
+                span,
+                hint=f"a:b is location b in the frame of location a; each side is {_LOCATION_FORMS}",
+            )
+        if tok.type in ("HERE", "SHIFT", "INVERSE") and "NUMBER" in expected:
+            return Diagnostic(
+                "error",
+                f"{tok} is a location, not a value",
+                span,
+                hint="read one of its numbers with DX(...) DY(...) DZ(...) ROLL(...) PITCH(...) YAW(...)",
+            )
+        if tok.type == "LPAR" and _COMPONENT_NAME.search(upper[: span.column - 1]):
+            return Diagnostic(
+                "error",
+                f"unexpected {got}: a function is written without a blank before '('",
+                span,
+                hint="write DX(p), not DX (p)",
+            )
         if tok.type in _OPERATORS and "NUMBER" in expected and "MINUS" not in expected:
             before = re.search(r"(\S+)[ \t]*\Z", original[: span.column - 1])
             after = re.match(r"[ \t]*([^\s()]+)", original[span.end_column - 1 :])
@@ -809,6 +996,8 @@ def _parse_line(original: str, lineno: int) -> tuple[_Label | None, Any] | Diagn
         tok, stmt = parsed
     except UnexpectedInput as exc:
         return _syntax_error(original, upper, lineno, exc)
+    except _Refused as refused:
+        return refused.bad.diagnostic(original, lineno)
     except _TooDeep:
         start = _STATEMENT_START.match(upper).end() + 1  # type: ignore[union-attr]  # the pattern matches any text (all its parts are optional)
         return Diagnostic(

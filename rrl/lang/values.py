@@ -28,6 +28,8 @@ __all__ = [
     "LENGTH_LIMIT_MM",
     "MAXSP_LIMIT_DEG_S",
     "MAXSP_LIMIT_MM_S",
+    "POINT_RESULT",
+    "SHIFT_OFFSET",
     "TIME_LIMIT_S",
     "Context",
     "Rule",
@@ -172,6 +174,11 @@ def _pose_rules(keyword: str, prefix: str = "") -> tuple[Rule, ...]:
 
 _POINT, _TCP = _pose_rules("POINT"), _pose_rules("TCP")
 _APPRO, _DEPART = _pose_rules("APPRO offset", "d"), _pose_rules("DEPART offset", "d")
+#: SHIFT(loc BY dx, dy, dz): the offsets (mm) have APPRO's rules for dx dy dz.
+SHIFT_OFFSET = _pose_rules("SHIFT offset", "d")[:3]
+#: POINT p = <location expression>: the position it computes has POINT's rules for x y z
+#: (its angles come from a rotation matrix: always within +-180 deg).
+POINT_RESULT = _POINT[:3]
 _MAXSP = (
     Rule("MAXSP translational speed", "mm/s", low=0.0, high=MAXSP_LIMIT_MM_S, low_open=True, symbol="v_lin",
          limit=_ABSURD_SPEED),

@@ -105,6 +105,24 @@ def matrix_to_pose(T: np.ndarray) -> np.ndarray:
     return out
 
 
+def inverse(T: np.ndarray) -> np.ndarray:
+    """The inverse of a homogeneous transformation, ``[[R^T, -R^T p], [0, 1]]``: exact for
+    a rotation matrix R, where a general matrix inverse would leave rounding in R^T."""
+    T = np.asarray(T, dtype=float)
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
+def shifted(T: np.ndarray, offset_mm: Sequence[float]) -> np.ndarray:
+    """T translated by ``offset_mm`` (dx dy dz, mm) along the base axes, its orientation
+    kept (VAL II's SHIFT)."""
+    out = np.array(T, dtype=float)
+    out[:3, 3] += np.asarray(offset_mm, dtype=float) * MM
+    return out
+
+
 def offset_in_tool(T: np.ndarray, offset: Sequence[float]) -> np.ndarray:
     """``T @ pose_to_matrix(offset)``: the pose moved by an offset given in the frame of T.
 

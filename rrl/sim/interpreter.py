@@ -24,7 +24,7 @@ import numpy as np
 from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
 from rrl.errors import RobotFault
 from rrl.lang import ast, values
-from rrl.robot.pose import MM, move_in_tool, pose_to_matrix
+from rrl.robot.pose import MM, inverse, matrix_to_pose, move_in_tool, pose_to_matrix, shifted
 from rrl.sim import motions
 from rrl.sim.controller import Controller
 
@@ -43,6 +43,8 @@ MAX_GOSUB_DEPTH = 32
 PRINT_ARROW = "   ->  "
 # FTRACK summaries kept (the last ones); ``ftracks_dropped`` counts the others.
 FTRACKS_KEPT = 1_000
+# Decimals a component function (DX(p) ... YAW(p)) keeps, mm or deg (docs/language.md).
+COMPONENT_DECIMALS = 9
 _ANY_VALUE = values.Rule("the value")  # a value with no range of its own: finite
 
 
@@ -242,18 +244,18 @@ class Interpreter:
                 c.set_tool(s.tool, pose_to_matrix(args))
             case ast.Point():
                 if s.copy_of is not None:
-                    program.locations[s.location.name] = self.location(s.copy_of).copy()
+                    program.locations[s.location.name] = self.point_pose(s.copy_of)
                 else:
                     program.locations[s.location.name] = pose_to_matrix(args)
             case ast.Here():
                 program.locations[s.location.name] = c.T_act.copy()
             case ast.Move(straight=False):
-                q = c.solve(self.location(s.target))
+                q = c.solve(self.pose(s.target))
                 c.run(motions.JointMove(q, c.speed_percent / 100.0))
             case ast.Move(straight=True):
-                self._straight(self.location(s.target))
+                self._straight(self.pose(s.target))
             case ast.Appro():
-                self._straight(move_in_tool(self.location(s.target), self._offset(args)))
+                self._straight(move_in_tool(self.pose(s.target), self._offset(args)))
             case ast.Depart():
                 self._straight(move_in_tool(c.T_cmd, self._offset(args)))
             case ast.Home():
@@ -401,7 +403,46 @@ class Interpreter:
                 if isinstance(result, str):
                     raise RobotFault("E_PROGRAM", result, span=e.span, time_s=self.c.time_s)
                 return result
+            case ast.Component():
+                # rounded to 1e-9 mm or deg: below that a component is the rounding of the
+                # matrix products (f:INVERSE(f) has DZ 3e-15), and PRINT would show it
+                return round(float(matrix_to_pose(self.pose(e.location))[e.index]), COMPONENT_DECIMALS) + 0.0
         raise TypeError(f"not an expression: {e!r}")
+
+    def pose(self, loc: ast.Location) -> np.ndarray:
+        """The pose (4x4, m) of a location expression, a new array: a location by name,
+        HERE (the active tool's pose now), SHIFT (translated along the base axes),
+        a:b (T_a @ T_b) or INVERSE. A SHIFT offset has APPRO's rule (E_PROGRAM at it)."""
+        match loc:
+            case ast.LocationRef():
+                return self.location(loc).copy()
+            case ast.CurrentPose():
+                return self.c.T_act.copy()
+            case ast.Shift():
+                offset = []
+                for expr, rule in zip(loc.offset, values.SHIFT_OFFSET, strict=True):
+                    v = self.value(expr)
+                    problem = values.out_of_range(v, rule)
+                    if problem is not None:
+                        raise RobotFault("E_PROGRAM", problem, span=expr.span, time_s=self.c.time_s)
+                    offset.append(v)
+                return shifted(self.pose(loc.location), offset)
+            case ast.Compound():
+                return self.pose(loc.frame) @ self.pose(loc.relative)
+            case ast.Inverse():
+                return inverse(self.pose(loc.location))
+        raise TypeError(f"not a location: {loc!r}")
+
+    def point_pose(self, loc: ast.Location) -> np.ndarray:
+        """What POINT p = loc stores: the pose of the expression, whose position has
+        POINT's rules (a computed location absurdly far away is E_PROGRAM at it; one
+        within them but out of reach is E_UNREACHABLE when a motion goes there)."""
+        T = self.pose(loc)
+        for v, rule in zip(T[:3, 3] / MM, values.POINT_RESULT, strict=True):
+            problem = values.out_of_range(float(v), rule)
+            if problem is not None:
+                raise RobotFault("E_PROGRAM", problem, span=loc.span, time_s=self.c.time_s)
+        return T
 
     def location(self, ref: ast.LocationRef) -> np.ndarray:
         try:
