@@ -305,8 +305,7 @@ def _operand(what: str | None, item: Any) -> _Loc:
             loc = _Bad(
                 "a location is named by a number or a name, got '{0}'",
                 loc.span,
-                hint="a:b is location b in the frame of location a; each side is a name, a number, HERE, "
-                "SHIFT(...) or INVERSE(...)",
+                hint=f"a:b is location b in the frame of location a; each side is {_LOCATION_FORMS}",
                 quotes=loc.quotes,
             )
         raise _Refused(loc)
@@ -823,7 +822,7 @@ def _shown(expected: set[str]) -> list[str]:
 
 
 #: What may follow ":" of a:b (the parser accepts exactly these there).
-_LOCATION_START = frozenset({"NAME", "NUMBER", "HERE", "SHIFT", "INVERSE"})
+_LOCATION_START = frozenset({"NAME", "NUMBER", "HERE", "SHIFT", "INVERSE", "LPAR"})
 _LOCATION_FORMS = "a name, a number, HERE, SHIFT(p BY dx, dy, dz), a:b or INVERSE(p)"
 _FUNCTIONS = frozenset({"COMPONENT", "SCOMPONENT", "SHIFT", "INVERSE"})
 _COMPONENT_NAME = re.compile(r"(DX|DY|DZ|ROLL|PITCH|YAW)[ \t]+\Z")
