@@ -4,6 +4,7 @@ INVERSE and DX DY DZ ROLL PITCH YAW -- parsing, checking, and running against ge
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -316,3 +317,10 @@ def test_reading_a_missing_location_in_a_component_is_fault_e_program_without_th
         interpreter.run_program(parse(Source("t.rrl", "x = DX(nowhere)")))
     assert info.value.code == "E_PROGRAM" and "location NOWHERE is not defined" in str(info.value)
     assert math.isfinite(interpreter.c.time_s)
+
+
+def test_the_example_of_docs_language_md_locations_prints_what_the_docs_say() -> None:
+    section = (ROOT / "docs/language.md").read_text(encoding="utf-8").split("## Locations\n", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"((?:\n    [^\n]+)+)", section)
+    program, trace = ("\n".join(row[4:] for row in b.strip("\n").split("\n")) for b in blocks[:2])
+    assert run_text(program).trace == trace.split("\n")
