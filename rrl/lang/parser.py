@@ -167,6 +167,14 @@ def _nested(node: ast.Expr, outer: Span, depth: int, chain: str = "") -> _Expr:
     return _Expr(node, outer, depth, chain)
 
 
+def _nested_location(node: ast.Location, outer: Span, depth: int) -> _Loc:
+    """A location form one level deeper than its parts: SHIFT, INVERSE, each ':' of a
+    chain and each pair of parentheses count one level, as operators do (MAX_DEPTH)."""
+    if depth > MAX_DEPTH:
+        raise _TooDeep
+    return _Loc(node, outer, depth)
+
+
 def _item_span(item: Any) -> Span:
     return _span(item) if isinstance(item, Token) else item.outer
 
@@ -422,7 +430,7 @@ class _Build(Transformer[Token, Any]):
             raise _Refused(_Bad(f"SHIFT takes 3 offsets (dx, dy, dz in mm), got {len(offsets)}", where,
                                 hint=f"write {usage}"))  # fmt: skip
         node = ast.Shift(base.node, tuple(o.node for o in offsets), span)
-        return _Loc(node, span, max(base.depth, *(o.depth for o in offsets)) + 1)
+        return _nested_location(node, span, max(base.depth, *(o.depth for o in offsets)) + 1)
 
     def shift_offsets(self, *offsets: _Expr) -> list[_Expr]:
         return list(offsets)
@@ -430,7 +438,7 @@ class _Build(Transformer[Token, Any]):
     def inverse(self, kw: Token, lpar: Token, *rest: Any) -> _Loc:
         inner = _one_location("INVERSE", "INVERSE(p)", lpar, rest[:-1], rest[-1])
         span = _span(kw).to(_span(rest[-1]))
-        return _Loc(ast.Inverse(inner.node, span), span, inner.depth + 1)
+        return _nested_location(ast.Inverse(inner.node, span), span, inner.depth + 1)
 
     def compound(self, *parts: Any) -> _Loc:
         """a:b:c, left to right: (a:b):c."""
@@ -438,11 +446,11 @@ class _Build(Transformer[Token, Any]):
         for item in parts[2::2]:  # the operands, between the COLON tokens
             right = _operand(None, item)
             span = left.outer.to(right.outer)
-            left = _Loc(ast.Compound(left.node, right.node, span), span, max(left.depth, right.depth) + 1)
+            left = _nested_location(ast.Compound(left.node, right.node, span), span, max(left.depth, right.depth) + 1)
         return left
 
     def location_paren(self, lpar: Token, inner: _Loc, rpar: Token) -> _Loc:
-        return _Loc(inner.node, _span(lpar).to(_span(rpar)), inner.depth + 1)
+        return _nested_location(inner.node, _span(lpar).to(_span(rpar)), inner.depth + 1)
 
     def component(self, kw: Token, lpar: Token, *rest: Any) -> _Expr:
         name = str(kw).lstrip("+-")
