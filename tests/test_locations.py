@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from rrl.cell import default_cell
 from rrl.errors import RobotFault, Source, SourceError, Span
 from rrl.lang import ast, check, parse
-from rrl.lang.parser import parse_line
+from rrl.lang.parser import MAX_DEPTH, parse_line
 from rrl.repl.session import TeachSession
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim.controller import Controller
@@ -324,3 +324,16 @@ def test_the_example_of_docs_language_md_locations_prints_what_the_docs_say() ->
     blocks = re.findall(r"((?:\n    [^\n]+)+)", section)
     program, trace = ("\n".join(row[4:] for row in b.strip("\n").split("\n")) for b in blocks[:2])
     assert run_text(program).trace == trace.split("\n")
+
+
+def test_location_forms_count_toward_the_nesting_limit_and_a_chain_within_it_runs() -> None:
+    assert syntax_errors("MOVE TO " + ":".join(["a"] * (MAX_DEPTH + 2)))[0][0] == (
+        f"expression nested too deeply (more than {MAX_DEPTH} levels)"
+    )
+    deep = "x = DX(" + "INVERSE(" * (MAX_DEPTH - 1) + "a" + ")" * MAX_DEPTH
+    chain = ":".join(["a"] * (MAX_DEPTH + 1))
+    # a: 10 mm along x, turned 90 deg about z. INVERSE taken 99 times is INVERSE(a), whose
+    # x is -R^T p = (0, 10, 0): DX 0. A chain of 101 a's is a^101 = a, since a^4 is the
+    # identity (four quarter turns about one fixed axis).
+    result = printed(f"POINT a = 10 0 0 0 0 90\n{deep}\nPOINT b = {chain}\nPRINT x, DX(b), DY(b), YAW(b)")
+    assert result == ["0 10 0 90"]

@@ -117,8 +117,15 @@ def _value(draw: st.DrawFn) -> str:
     if kind == 0:
         return draw(_SIGN) + draw(_NUMBERS)
     if kind == 1:
-        return draw(_SIGN) + draw(_NAMES)
+        return draw(_SIGN) + draw(_NAMES) if draw(st.integers(0, 3)) else draw(_component())
     return draw(_SIGN) + "(" + draw(_BLANK) + draw(_expr()) + draw(_BLANK) + ")"
+
+
+@st.composite
+def _component(draw: st.DrawFn) -> str:
+    """A component function, DX(p) ... YAW(p), of any location (some of the wrong shape)."""
+    name = draw(st.sampled_from(["DX", "dy", "Dz", "ROLL", "pitch", "YAW"]))
+    return draw(_SIGN) + name + draw(st.sampled_from(["(", "(", " ("])) + draw(_LOCATION) + ")"
 
 
 def _values(n: int) -> st.SearchStrategy[list[str]]:
@@ -129,6 +136,12 @@ def _values(n: int) -> st.SearchStrategy[list[str]]:
 
 _INTS = st.builds(lambda s, n: s + n, _SIGN, st.sampled_from(["0", "1", "3", "20", "007", "1.5", "a", "1234567890"]))
 _LOCATION = st.one_of(_NAMES, st.sampled_from(["1", "01", "20", "p", "P12", "1.5", "-1", "1234567890", "(1)"]))
+# location expressions (docs/language.md, "Locations"), some of the wrong shape
+_LOCATION_FORMS = st.sampled_from(
+    ["HERE", "a:b", "a : b:1", "(a:b):c", "a:", ":b", "SHIFT(p BY 1, -2, n * 3)", "SHIFT(p BY 1, 2)", "SHIFT(p 1 2 3)",
+     "shift(a:b by DZ(q), 0, 0)", "INVERSE(f):p", "INVERSE()", "DX(p)", "SHIFT(HERE BY (1), 2, 3", "a:(b)"]
+)  # fmt: skip
+_LOCATION = st.one_of(_LOCATION, _LOCATION_FORMS)
 
 _STATEMENT = st.one_of(
     st.builds(lambda v: ["MAXSP", "=", *v], _values(2)),
