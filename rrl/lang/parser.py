@@ -833,7 +833,7 @@ def _shown(expected: set[str]) -> list[str]:
 _LOCATION_START = frozenset({"NAME", "NUMBER", "HERE", "SHIFT", "INVERSE", "LPAR"})
 _LOCATION_FORMS = "a name, a number, HERE, SHIFT(p BY dx, dy, dz), a:b or INVERSE(p)"
 _FUNCTIONS = frozenset({"COMPONENT", "SCOMPONENT", "SHIFT", "INVERSE"})
-_COMPONENT_NAME = re.compile(r"(DX|DY|DZ|ROLL|PITCH|YAW)[ \t]+\Z")
+_COMPONENT_NAME = re.compile(r"(?<![A-Z0-9_])(DX|DY|DZ|ROLL|PITCH|YAW)[ \t]+\Z")
 
 
 def _open_function(exc: UnexpectedToken) -> tuple[str, bool] | None:
@@ -952,12 +952,14 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
                 span,
                 hint="read one of its numbers with DX(...) DY(...) DZ(...) ROLL(...) PITCH(...) YAW(...)",
             )
-        if tok.type == "LPAR" and _COMPONENT_NAME.search(upper[: span.column - 1]):
+        written = _COMPONENT_NAME.search(upper[: span.column - 1]) if tok.type == "LPAR" else None
+        if written is not None:
+            name = original[written.start(1) : written.end(1)]
             return Diagnostic(
                 "error",
                 f"unexpected {got}: a function is written without a blank before '('",
                 span,
-                hint="write DX(p), not DX (p)",
+                hint=f"write {name}(p), not {name} (p)",
             )
         if tok.type in _OPERATORS and "NUMBER" in expected and "MINUS" not in expected:
             before = re.search(r"(\S+)[ \t]*\Z", original[: span.column - 1])
