@@ -236,12 +236,16 @@ _NUMBERS = st.one_of(
     st.sampled_from(["0", "0.5", "-0.5", "1e308", "-1e308", "1e300", "1e-300", "100000", "1e9", "359", "-720"]),
 )
 _VARIABLES = st.sampled_from(["a", "b", "c"])
+# the component functions of locations, computed ones too (docs/language.md, "Functions")
+_COMPONENTS = st.sampled_from(
+    ["DX(1)", "DZ(HERE)", "YAW(1:1)", "DY(SHIFT(1 BY a, b * 1e300, c))", "PITCH(INVERSE(1):HERE)"]
+)
 
 
 @st.composite
 def _expression(draw: st.DrawFn, depth: int = 0) -> str:
     if depth >= 2 or draw(st.booleans()):
-        return draw(st.one_of(_NUMBERS, _VARIABLES))
+        return draw(st.one_of(_NUMBERS, _VARIABLES, _COMPONENTS))
     op = draw(st.sampled_from(["+", "-", "*", "/"]))
     return f"({draw(_expression(depth + 1))} {op} {draw(_expression(depth + 1))})"
 
@@ -268,7 +272,11 @@ def _statement(draw: st.DrawFn) -> str:
     if kind == "point":
         return "POINT 2 = " + " ".join(v() for _ in range(6))
     if kind == "move":
-        return draw(st.sampled_from(["MOVE TO 1", "MOVES TO 1", "MOVE TO 2", "MOVES TO 2"]))
+        moves = ["MOVE TO 1", "MOVES TO 1", "MOVE TO 2", "MOVES TO 2", "MOVE TO INVERSE(1):HERE:1", "MOVES TO HERE"]
+        shift = f"SHIFT(1 BY {v()}, {v()}, {v()})"
+        return draw(
+            st.sampled_from([*moves, f"MOVES TO {shift}", f"POINT 2 = {shift}", f"APPRO TO {shift}:2 FOR 0 0 0"])
+        )
     if kind == "appro":
         return "APPRO TO 1 FOR " + " ".join(v() for _ in range(draw(st.sampled_from([3, 6]))))
     if kind == "depart":
