@@ -337,3 +337,11 @@ def test_location_forms_count_toward_the_nesting_limit_and_a_chain_within_it_run
     # identity (four quarter turns about one fixed axis).
     result = printed(f"POINT a = 10 0 0 0 0 90\n{deep}\nPOINT b = {chain}\nPRINT x, DX(b), DY(b), YAW(b)")
     assert result == ["0 10 0 90"]
+
+
+def test_components_are_values_of_an_argument_list_when_the_statement_runs() -> None:
+    # location 1 has the tool's y (approach) axis pointing down: -10 along tool y is 10 mm up
+    shown = printed(
+        "POINT top = SHIFT(1 BY 0, 0, 10)\nAPPRO TO 1 FOR 0 (DZ(1) - DZ(top)) 0\nDELAY 1\nPRINT DZ(HERE) - DZ(top)"
+    )
+    assert abs(float(shown[0])) < 1e-3  # mm, the servo settled

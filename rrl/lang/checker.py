@@ -16,6 +16,11 @@ in force: the set of those that can reach an FTRACK is computed (a forward
 may-analysis); a constant FTRACK value that breaks its rule under every one of them is
 an error, under some of them a warning, and none is reported where a MAXSP cannot be
 evaluated (the run checks it).
+
+Locations: every location a statement reads -- its target, and those inside its
+location expressions and component functions (a:b, SHIFT, INVERSE, DX(...)) -- must be
+defined on every path, as MOVE TO's; HERE always is. SHIFT offsets are values of the
+statement with APPRO's rules (rrl.lang.values.SHIFT_OFFSET).
 """
 
 from __future__ import annotations
