@@ -301,14 +301,23 @@ def test_the_teach_session_computes_a_point_and_prints_its_components(
     assert session.execute("PRINT DX(b), DZ(b)").strip() == "460 295"
 
 
-def test_the_pattern_press_program_presses_at_its_four_points_along_the_part() -> None:
-    result = run_text((ROOT / "programs/pattern_press.rrl").read_text(encoding="utf-8"))
+def test_the_pattern_press_program_carries_its_pattern_onto_a_part_moved_and_turned() -> None:
+    # the part moved and turned 90 deg about z in the cell, and the program's part frame
+    # taught there: the same pattern presses the part at the same four points along it
+    text = (ROOT / "programs/pattern_press.rrl").read_text(encoding="utf-8")
+    taught = text.replace("POINT part = 450 0 300 0 0 0", "POINT part = 400 -60 300 0 0 90")
+    assert taught != text
+    result = run_text(taught, overrides={"workpiece.pose": [400.0, -60.0, 300.0, 0.0, 0.0, 90.0]})
     assert result.ok and len(result.ftracks) == 4
-    along = [float(row.split("x = ")[1].split()[0]) for row in result.trace if "pressed at x =" in row]
+    rows = [row for row in result.trace if "pressed at x =" in row]
+    along = [float(row.split("x = ")[1].split()[0]) for row in rows]
     assert np.allclose(along, [0.0, 40.0, 80.0, 120.0], rtol=0, atol=0.01)
-    depths = [float(row.split("z = ")[1].split()[0]) for row in result.trace if "pressed at x =" in row]
-    # 30 N on the default part (1 N/mm) presses it about 30 mm below its top face
+    # 30 N on the default part (1 N/mm) presses it about 30 mm below its top face, and
+    # every press found the part (a pattern that did not turn would press beside it)
+    depths = [float(row.split("z = ")[1].split()[0]) for row in rows]
     assert all(-31.0 < z < -27.0 for z in depths)
+    for summary in result.ftracks:
+        assert summary.settled_s is not None and abs(summary.directions[0].mean - 30.0) < 0.05 * 30.0
 
 
 def test_reading_a_missing_location_in_a_component_is_fault_e_program_without_the_check() -> None:
