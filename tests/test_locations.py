@@ -354,3 +354,18 @@ def test_components_are_values_of_an_argument_list_when_the_statement_runs() -> 
         "POINT top = SHIFT(1 BY 0, 0, 10)\nAPPRO TO 1 FOR 0 (DZ(1) - DZ(top)) 0\nDELAY 1\nPRINT DZ(HERE) - DZ(top)"
     )
     assert abs(float(shown[0])) < 1e-3  # mm, the servo settled
+
+
+def test_help_answers_the_location_forms_and_functions_with_their_chapters(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    session = TeachSession()
+    session.start()
+    locations = session.execute("HELP shift")
+    assert locations.startswith("Locations\n") and "SHIFT(p BY dx, dy, dz)" in locations
+    assert session.execute("HELP INVERSE") == locations
+    functions = session.execute("HELP yaw")
+    assert functions.startswith("Functions\n") and "DX(p), DY(p), DZ(p) (mm)" in functions
+    assert "Conventions chosen" not in functions  # one chapter, not the rest of the text
+    assert "no help for 'dxx'" in session.execute("HELP dxx")

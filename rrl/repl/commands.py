@@ -469,6 +469,30 @@ def language_sections(text: str) -> dict[str, str]:
     return {key: "\n".join(rows).strip() for key, rows in sections.items()}
 
 
+#: HELP words that are no statements, answered by a chapter of docs/language.md: the
+#: location forms and the functions (the list HELP prints stays the statements').
+HELP_CHAPTERS: dict[str, str] = {
+    "LOCATIONS": "Locations", "SHIFT": "Locations", "BY": "Locations", "INVERSE": "Locations", ":": "Locations",
+    "FUNCTIONS": "Functions", "DX": "Functions", "DY": "Functions", "DZ": "Functions", "ROLL": "Functions",
+    "PITCH": "Functions", "YAW": "Functions",
+}  # fmt: skip
+
+
+def language_chapter(text: str, title: str) -> str | None:
+    """The ``## title`` chapter of docs/language.md's ``text`` as plain text (backticks
+    removed), or None when it has none."""
+    rows: list[str] | None = None
+    for line in text.splitlines():
+        if line.startswith("## "):
+            if rows is not None:
+                break
+            if line[3:].strip() == title:
+                rows = [title]
+        elif rows is not None:
+            rows.append(line.replace("`", ""))
+    return None if rows is None else "\n".join(rows).strip()
+
+
 def _help_sections() -> dict[str, str] | None:
     """The statement sections HELP prints; None when the text is missing or holds none
     (a checkout without symbolic links has the link's target name in its place)."""
@@ -510,6 +534,12 @@ def _help(session: TeachSession, topic: tuple[str, int] | None, out: Output) -> 
         raise CommandError(f"no help text: {no_help_text()}", column)
     if key in sections:
         out.add(sections[key])
+        return
+    chapter = HELP_CHAPTERS.get(key.split("(")[0])
+    whole = language_text() if chapter is not None else None
+    found = None if whole is None or chapter is None else language_chapter(whole, chapter)
+    if found is not None:
+        out.add(found)
         return
     raise CommandError(f"no help for '{text}': HELP lists the statements and commands", column, len(text))
 
