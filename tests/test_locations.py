@@ -75,6 +75,8 @@ def test_a_compound_chain_groups_left_to_right_and_parentheses_group_a_compound(
     grouped = one("MOVE TO a:(b:c)")
     assert isinstance(grouped, ast.Move) and isinstance(grouped.target, ast.Compound)
     assert isinstance(grouped.target.relative, ast.Compound)
+    for grouped_form in ("MOVE TO (HERE)", "MOVE TO ((a:b))", "MOVE TO (SHIFT(a BY 1, 2, 3)):(INVERSE(b))"):
+        assert isinstance(one(grouped_form), ast.Move)
     spaced = one("MOVE TO a : b")
     assert isinstance(spaced, ast.Move) and isinstance(spaced.target, ast.Compound)
 
@@ -131,6 +133,9 @@ def test_shift_by_and_inverse_are_keywords() -> None:
         ("MOVE TO DX(p)", "MOVE TO: a location is named by a number or a name, got 'DX(p)'", 9),
         ("POINT q = 1 2 3 a:b 5 6", "POINT: 'a:b' is a location, not a value", 17),
         ("MOVE TO a b:c", "MOVE TO takes one location, got 2 values", 9),
+        ("x = DX(p", "unexpected end of line: DX(...) is not closed", 9),
+        ("x = DX(p, q)", "unexpected ',': DX(...) takes one location", 9),
+        ("MOVE TO SHIFT 1", "unexpected '1', expected '('", 15),
     ],
 )  # fmt: skip
 def test_a_location_form_of_the_wrong_shape_is_an_error_at_it(text: str, message: str, column: int) -> None:

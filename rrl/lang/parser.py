@@ -803,6 +803,7 @@ _SHOWN = {
     "_NL": "end of line",
     "_EQ": "'='",
     "_COMMA": "','",
+    "COLON": "':'",
     "STRING": '"text"',
     "CMP": "a comparison (= <> < > <= >=)",
     "PLUS": "an operator",
@@ -938,7 +939,12 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
             return Diagnostic(
                 "error", "SHIFT's offsets are separated by commas", span, hint="write SHIFT(p BY dx, dy, dz)"
             )
-        if expected and expected <= _LOCATION_START:
+        if function is not None and tok.type in ("$END", "_COMMA") and not function[1]:
+            name = function[0]
+            usage = "SHIFT(p BY dx, dy, dz)" if name == "SHIFT" else f"{name}(p)"
+            problem = "is not closed" if tok.type == "$END" else "takes one location"
+            return Diagnostic("error", f"unexpected {got}: {name}(...) {problem}", span, hint=f"write {usage}")
+        if "NAME" in expected and expected <= _LOCATION_START:
             return Diagnostic(
                 "error",
                 f"unexpected {got}, expected a location after ':'",
