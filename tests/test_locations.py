@@ -3,6 +3,7 @@ INVERSE and DX DY DZ ROLL PITCH YAW -- parsing, checking, and running against ge
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path
@@ -180,8 +181,16 @@ poses = st.tuples(
 )  # fmt: skip
 
 
+@functools.cache
+def _robot() -> Interpreter:
+    """One interpreter for the geometry tests: POINT takes no robot time, and every test
+    defines the locations it reads (building a controller per example would cost more
+    than the examples)."""
+    return Interpreter(Controller(default_cell()))
+
+
 def _interpreter(**locations: tuple[float, ...]) -> Interpreter:
-    interpreter = Interpreter(Controller(default_cell()))
+    interpreter = _robot()
     for name, pose in locations.items():
         interpreter.execute(one(f"POINT {name} = " + " ".join(repr(v) for v in pose)))
     return interpreter
