@@ -93,8 +93,18 @@ def test_force_and_directions_stay_names() -> None:
         assert parse_line(text) is not None
     negated = parse_line("x = -FORCE(Y)")
     assert negated is not None and "Negate(operand=ForceReading(direction=1" in repr(negated)
-    both = parse_line("force = FORCE(Y) + FORCE (pitch)")
+    both = parse_line("force = FORCE(Y) + FORCE(pitch)")
     assert both is not None and "ForceReading(direction=1" in repr(both) and "ForceReading(direction=4" in repr(both)
+
+
+def test_a_function_is_written_without_a_blank_before_its_parenthesis() -> None:
+    """One rule for FORCE(d) and DX(p)...: the name directly before '(' (``FOR dx (dy) 0`` is three values)."""
+    for text, hint in (("x = FORCE (Y)", "write FORCE(Y), not FORCE (Y)"), ("x = DZ (p)", "write DZ(p), not DZ (p)")):
+        with pytest.raises(SourceError) as caught:
+            parse_line(text)
+        (d,) = [d for d in caught.value.diagnostics() if d.severity == "error"]
+        assert d.message == "unexpected '(': a function is written without a blank before '('"
+        assert d.hint == hint and d.span.column == text.index("(") + 1
 
 
 @pytest.mark.parametrize(
