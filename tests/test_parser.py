@@ -242,7 +242,8 @@ def test_every_line_error_reported_in_order() -> None:
         ("FTRACK 1 2 3 4 5 6 UNTIL", "UNTIL needs a condition: UNTIL SIG n or UNTIL TIME t"),
         ("ftrak 1 2 3 4 5 6", "unknown statement 'ftrak' (did you mean FTRACK?)"),
         ("10 HOME\n10 END", "label 10 is used twice (first on line 1)"),
-        ("FOR = 1", "'FOR' cannot start a statement"),
+        ("FOR = 1", "unexpected '=', expected a name"),
+        ("TO = 1", "'TO' cannot start a statement"),
         ("SIGNAL -0", "SIGNAL -0 cannot switch an output off: outputs are numbered from 1"),
         ("MOVE TO 1.5", "MOVE TO: a location is named by a number or a name, got '1.5'"),
         ("GOTO 99999999999", "GOTO: integer too large, got '99999999999'"),
@@ -426,7 +427,8 @@ def test_expected_lists_are_what_the_parser_accepts() -> None:
 
 
 def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None:
-    assert set(parser.STATEMENT_KEYWORDS) | {"TO", "FOR", "FS", "UNTIL", "SIG", "TIME", "THEN"} == parser.KEYWORDS
+    others = {"TO", "FS", "UNTIL", "SIG", "TIME", "THEN", "STEP", "DO"}
+    assert set(parser.STATEMENT_KEYWORDS) | others == parser.KEYWORDS
     assert parser.STATEMENT_KEYWORDS == (
         "MAXSP",
         "SPEED",
@@ -450,6 +452,8 @@ def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None
         "GOSUB",
         "RETURN",
         "END",
+        "FOR",
+        "WHILE",
     )
     assert parser.USAGE["APPRO"] == "APPRO TO p FOR dx dy dz [droll dpitch dyaw]"
 

@@ -11,7 +11,7 @@ is case-insensitive. Locations named by a number are stored as the decimal digit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from rrl.errors import Source, Span
@@ -268,6 +268,45 @@ class End:
     span: Span
 
 
+@dataclass(frozen=True, slots=True)
+class For:
+    """FOR var = start TO stop [STEP step]: the head of a counted loop closed by END FOR
+    (V+). start, stop and step are evaluated once, here; step None is 1."""
+
+    variable: str  # upper-case
+    variable_span: Span
+    start: Expr
+    stop: Expr
+    step: Expr | None
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class EndFor:
+    """END FOR: adds the step to the loop variable and goes back into the body while
+    the variable has not passed the limit."""
+
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class While:
+    """WHILE left op right DO: the head of a loop closed by END WHILE, tested before
+    each pass."""
+
+    left: Expr
+    op: Comparison
+    right: Expr
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class EndWhile:
+    """END WHILE: back to the WHILE, which tests again."""
+
+    span: Span
+
+
 Statement = (
     Maxsp
     | Speed
@@ -291,7 +330,15 @@ Statement = (
     | Gosub
     | Return
     | End
+    | For
+    | EndFor
+    | While
+    | EndWhile
 )
+
+#: The statements that open and close a loop.
+LOOP_HEADS = (For, While)
+LOOP_ENDS = (EndFor, EndWhile)
 
 
 @dataclass(frozen=True, slots=True)
@@ -313,11 +360,16 @@ class Program:
 
     ``labels`` maps each listing label to the index in ``lines`` where execution goes on
     (a label on a comment or blank line points at the next statement).
+
+    ``loops`` maps the index of each loop head (FOR, WHILE) to the index of the END FOR
+    or END WHILE that closes it, and each end to its head (the parser matches them: a
+    program whose loops do not nest is refused).
     """
 
     source: Source
     lines: tuple[Line, ...]
     labels: dict[int, int]
+    loops: dict[int, int] = field(default_factory=dict)
 
 
 # Which statement keyword names each node, for messages and the trace.
@@ -343,6 +395,10 @@ KEYWORD: dict[type, str] = {
     Gosub: "GOSUB",
     Return: "RETURN",
     End: "END",
+    For: "FOR",
+    EndFor: "END FOR",
+    While: "WHILE",
+    EndWhile: "END WHILE",
 }
 
 

@@ -139,7 +139,52 @@ def _defined(stmt: ast.Statement) -> str | None:
         return _FSEL
     if isinstance(stmt, ast.Calibrate):
         return _CALIBRATED
+    if isinstance(stmt, ast.For):
+        return "V" + stmt.variable
     return None
+
+
+def _loop_bodies(program: ast.Program) -> list[int | None]:
+    """For each statement (and the end of the program), the head of the innermost loop
+    whose body holds it, its END included (None: in no loop)."""
+    inside: list[int | None] = [None] * (len(program.lines) + 1)
+    open_heads: list[int] = []
+    for i in range(len(program.lines)):
+        end = program.loops.get(i)
+        if end is not None and end < i:  # an END: in its own loop, which closes
+            inside[i] = open_heads.pop()
+            continue
+        inside[i] = open_heads[-1] if open_heads else None
+        if end is not None:
+            open_heads.append(i)
+    return inside
+
+
+def _for_runs(stmt: ast.For) -> bool | None:
+    """Whether a FOR runs its body at least once, when its start, limit and step are
+    constants (None: they are not, or the step is 0)."""
+    start, stop = _constant(stmt.start), _constant(stmt.stop)
+    step = 1.0 if stmt.step is None else _constant(stmt.step)
+    if start is None or stop is None or step is None or step == 0:
+        return None
+    return values.for_continues(start, stop, step)
+
+
+def _loop_successors(program: ast.Program, i: int) -> tuple[int, ...]:
+    """The successors of a loop statement (V+ semantics, as the interpreter runs it): a
+    FOR goes into its body or past its END FOR (only one of them when its values are
+    constants), an END FOR back into the body or on; a WHILE into its body or past its
+    END WHILE, an END WHILE back to its WHILE."""
+    stmt = program.lines[i].statement
+    partner = program.loops[i]
+    if isinstance(stmt, ast.For):
+        runs = _for_runs(stmt)
+        return (i + 1, partner + 1) if runs is None else ((i + 1,) if runs else (partner + 1,))
+    if isinstance(stmt, ast.EndFor):
+        return (partner + 1, i + 1)
+    if isinstance(stmt, ast.While):
+        return (i + 1, partner + 1)
+    return (partner,)
 
 
 def _successors(program: ast.Program, i: int, return_points: tuple[int, ...] = ()) -> tuple[int, ...]:
@@ -157,6 +202,8 @@ def _successors(program: ast.Program, i: int, return_points: tuple[int, ...] = (
         return (i + 1,) if target is None else (i + 1, target)
     if isinstance(stmt, ast.Return):
         return return_points
+    if i in program.loops:
+        return _loop_successors(program, i)
     return (i + 1,)
 
 
@@ -345,6 +392,11 @@ class _Checker:
                 program.lines[i].statement.span,
                 hint="end the main program with END before its subroutines",
             )
+        inside = _loop_bodies(program)
+        for i, line in enumerate(program.lines):
+            stmt = line.statement
+            if isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub)) and stmt.label in program.labels:
+                self.jump_into_loop(i, stmt, inside)
         configs = None
         if any(isinstance(line.statement, ast.Ftrack) for line in program.lines):
             configs = _Configs(program, facts.successors)
@@ -395,6 +447,37 @@ class _Checker:
                 stmt.label_span,
                 hint="a label is the number at the start of a line",
             )
+        elif isinstance(stmt, ast.For) and stmt.step is not None:
+            step = _constant(stmt.step)
+            problem = None if step is None else values.for_step_problem(step)
+            if problem is not None:
+                self.error(problem, stmt.step.span)
+
+    def jump_into_loop(self, source: int, stmt: ast.Goto | ast.IfGoto | ast.Gosub, inside: list[int | None]) -> None:
+        """A jump (statement ``source``) from outside a loop to a line of its body (its
+        END included): a loop is entered at its head, which sets it up. Jumping out of a
+        loop, or within its body, is allowed. ``inside``: the innermost loop head whose
+        body holds each line (_loop_bodies). The outermost loop entered so is named."""
+        program = self.program
+        head = inside[program.labels[stmt.label]]
+        entered: int | None = None
+        while head is not None:
+            end = program.loops[head]
+            if not head < source < end:
+                entered = head
+            head = inside[head]
+        if entered is None:
+            return
+        end = program.loops[entered]
+        loop = program.lines[entered].statement
+        word = ast.keyword(loop)
+        jump = "GOSUB" if isinstance(stmt, ast.Gosub) else "GOTO"
+        self.error(
+            f"{jump} {stmt.label} jumps into the {word} loop of lines "
+            f"{loop.span.line} to {program.lines[end].statement.span.line} from outside it",
+            stmt.label_span,
+            hint=f"a loop is entered at its {word} line: label that line, or move the label out of the loop",
+        )
 
     def expression(self, expr: ast.Expr) -> None:
         for e in _walk(expr):

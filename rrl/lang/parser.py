@@ -49,7 +49,7 @@ from rrl import cache as user_cache
 from rrl.errors import Diagnostic, Source, SourceError, Span, split_lines
 from rrl.lang import ast
 
-__all__ = ["MAX_DEPTH", "MAX_LINE_LENGTH", "STATEMENT_KEYWORDS", "USAGE", "parse", "parse_line"]
+__all__ = ["MAX_DEPTH", "MAX_LINE_LENGTH", "MAX_LOOP_DEPTH", "STATEMENT_KEYWORDS", "USAGE", "parse", "parse_line"]
 
 #: Deepest expression accepted: each pair of parentheses, each unary sign and each
 #: operator level (a chain of + and -, or of * and /, is one level) counts one.
@@ -59,6 +59,9 @@ MAX_DEPTH = 100
 #: the length of an operator chain (500 terms), so nothing downstream that walks an
 #: expression recursively (checker, interpreter) can reach Python's recursion limit.
 MAX_LINE_LENGTH = 1000
+#: Deepest nesting of loops (FOR and WHILE together), as V+ limits its control
+#: structures; one more is an error at its head.
+MAX_LOOP_DEPTH = 32
 #: Longest integer literal (labels, channels, signals, tools, numbered locations), in
 #: significant digits.
 _MAX_INT_DIGITS = 9
@@ -540,6 +543,23 @@ class _Build(Transformer[Token, Any]):
     def end(self, kw: Token) -> ast.End:
         return ast.End(_span(kw))
 
+    @_statement("FOR var = start TO stop [STEP step]  ...  END FOR")
+    def for_(self, kw: Token, name: Token, start: _Expr, _to: Token, stop: _Expr, *step: Any) -> ast.For:
+        last = step[-1] if step else stop
+        return ast.For(
+            str(name), _span(name), start.node, stop.node, step[-1].node if step else None, _span(kw).to(last.outer)
+        )
+
+    def end_for(self, kw: Token, for_: Token) -> ast.EndFor:
+        return ast.EndFor(_span(kw).to(_span(for_)))
+
+    @_statement("WHILE expr op expr DO  ...  END WHILE")
+    def while_(self, kw: Token, left: _Expr, op: ast.Comparison, right: _Expr, do: Token) -> ast.While:
+        return ast.While(left.node, op, right.node, _span(kw).to(_span(do)))
+
+    def end_while(self, kw: Token, while_: Token) -> ast.EndWhile:
+        return ast.EndWhile(_span(kw).to(_span(while_)))
+
 
 STATEMENT_KEYWORDS: tuple[str, ...] = tuple(USAGE)
 
@@ -834,9 +854,90 @@ def _with_user_text(stmt: ast.Print, original: str) -> ast.Print:
     return ast.Print(items, stmt.span)
 
 
-def _assemble(source: Source, lines: Sequence[str], first: int) -> ast.Program:
+_LOOP_WORDS = {ast.For: ("FOR", "END FOR"), ast.While: ("WHILE", "END WHILE")}
+
+
+def _match_loops(lines: Sequence[ast.Line]) -> tuple[dict[int, int], list[Diagnostic]]:
+    """Which END FOR / END WHILE closes which FOR / WHILE (indexes of ``lines``, both
+    ways), and the errors of loops that do not nest: an end with no loop open, an end of
+    the other kind than the innermost open loop, a loop still open at the end of the
+    program, a loop nested deeper than MAX_LOOP_DEPTH. After a wrong end the matching
+    goes on as the user most likely meant it (one error per mistake): it closes the
+    innermost loop of its kind and the loops inside that one, else the innermost loop."""
+    partners: dict[int, int] = {}
+    errors: list[Diagnostic] = []
+    open_loops: list[int] = []  # indexes of the heads, innermost last
+    for i, line in enumerate(lines):
+        stmt = line.statement
+        if isinstance(stmt, ast.LOOP_HEADS):
+            open_loops.append(i)
+            if len(open_loops) == MAX_LOOP_DEPTH + 1:
+                errors.append(
+                    Diagnostic(
+                        "error",
+                        f"{_LOOP_WORDS[type(stmt)][0]}: loops nested too deeply (more than {MAX_LOOP_DEPTH})",
+                        stmt.span,
+                        hint="move the inner loops into a subroutine (GOSUB)",
+                    )
+                )
+            continue
+        if not isinstance(stmt, ast.LOOP_ENDS):
+            continue
+        kind = ast.For if isinstance(stmt, ast.EndFor) else ast.While
+        head_word, end_word = _LOOP_WORDS[kind]
+        if not open_loops:
+            errors.append(
+                Diagnostic(
+                    "error",
+                    f"{end_word} without {head_word}: no loop is open here",
+                    stmt.span,
+                    hint=f"a loop starts with {USAGE[head_word]}",
+                )
+            )
+            continue
+        innermost = open_loops[-1]
+        inner_stmt = lines[innermost].statement
+        if not isinstance(inner_stmt, kind):
+            inner_head, inner_end = _LOOP_WORDS[type(inner_stmt)]
+            inner_line = inner_stmt.span.line
+            same = [k for k in open_loops if isinstance(lines[k].statement, kind)]
+            if same:
+                hint = (
+                    f"close the {inner_head} of line {inner_line} with {inner_end} before this line; "
+                    f"this {end_word} then closes the {head_word} of line {lines[same[-1]].statement.span.line}"
+                )
+                del open_loops[open_loops.index(same[-1]) + 1 :]
+            else:
+                hint = f"write {inner_end} to close the {inner_head} of line {inner_line}"
+            errors.append(
+                Diagnostic(
+                    "error",
+                    f"{end_word} cannot close the {inner_head} loop of line {inner_line}: "
+                    "loops nest, the last one opened closes first",
+                    stmt.span,
+                    hint=hint,
+                )
+            )
+        head = open_loops.pop()
+        partners[head], partners[i] = i, head
+    for head in open_loops:
+        stmt = lines[head].statement
+        head_word, end_word = _LOOP_WORDS[type(stmt)]
+        errors.append(
+            Diagnostic(
+                "error",
+                f"{head_word} without {end_word}: the program ends inside the loop",
+                stmt.span,
+                hint=f"close the loop with {end_word} after its last statement",
+            )
+        )
+    return partners, errors
+
+
+def _assemble(source: Source, lines: Sequence[str], first: int, *, whole: bool = True) -> ast.Program:
     """Parse ``lines`` (the first is line ``first``) and build the program, or raise
-    SourceError with every error, in line order."""
+    SourceError with every error, in line order. ``whole``: the lines are a whole
+    program, whose loops must nest (not a single line of the teach session)."""
     program: list[ast.Line] = []
     labels: dict[int, int] = {}
     first_seen: dict[int, int] = {}
@@ -870,10 +971,14 @@ def _assemble(source: Source, lines: Sequence[str], first: int) -> ast.Program:
             errors.append(stmt)
         elif stmt is not None:
             program.append(ast.Line(label, stmt))
+    loops: dict[int, int] = {}
+    if whole:
+        loops, loop_errors = _match_loops(program)
+        errors.extend(loop_errors)
     if errors:
         errors.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
         raise SourceError(source, errors)
-    return ast.Program(source, tuple(program), labels)
+    return ast.Program(source, tuple(program), labels, loops)
 
 
 def parse(source: Source) -> ast.Program:
@@ -898,5 +1003,5 @@ def parse_line(text: str, line: int = 1, name: str = "<input>") -> ast.Line | No
         raise SourceError(source, [Diagnostic("error", "one statement per line", Span.point(line, 1))])
     if not physical:
         return None
-    program = _assemble(source, physical, line)
+    program = _assemble(source, physical, line, whole=False)
     return program.lines[0] if program.lines else None

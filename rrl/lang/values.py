@@ -33,6 +33,8 @@ __all__ = [
     "Rule",
     "argument_rules",
     "arithmetic",
+    "for_continues",
+    "for_step_problem",
     "number",
     "out_of_range",
     "printed",
@@ -234,6 +236,8 @@ _RULES: dict[type, Callable[[Any, Context | None], list[tuple[ast.Expr, Rule | N
     ast.Delay: lambda s, ctx: [(s.seconds, _DELAY)],
     ast.IfGoto: lambda s, ctx: [(s.left, None), (s.right, None)],
     ast.Assign: lambda s, ctx: [(s.value, None)],
+    ast.For: lambda s, ctx: [(s.start, None), (s.stop, None)] + ([] if s.step is None else [(s.step, None)]),
+    ast.While: lambda s, ctx: [(s.left, None), (s.right, None)],
 }
 
 
@@ -244,3 +248,25 @@ def argument_rules(stmt: ast.Statement, ctx: Context | None = None) -> list[tupl
     view of one statement alone): FTRACK's six values then have no rule (None)."""
     rules = _RULES.get(type(stmt))
     return _NO_RULES if rules is None else rules(stmt, ctx)
+
+
+# ---------------------------------------------------------------- FOR loops
+
+#: FOR's test allows for the rounding of a fractional step, by this fraction of the step:
+#: FOR x = 0 TO 0.3 STEP 0.1 makes four passes, although in binary floating point
+#: 0.1 + 0.1 + 0.1 is 0.30000000000000004 (docs/language.md, FOR).
+FOR_ROUNDING = 1e-9
+
+
+def for_step_problem(step: float) -> str | None:
+    """The message for a FOR step that cannot be counted with, or None."""
+    if step == 0:
+        return "FOR STEP 0: the loop variable would never reach its limit; count up with a step > 0, down with < 0"
+    return None
+
+
+def for_continues(value: float, stop: float, step: float) -> bool:
+    """Whether a FOR loop runs its body with its variable at ``value`` (V+): while the
+    variable has not passed ``stop`` in the direction of ``step`` (not 0)."""
+    slack = FOR_ROUNDING * abs(step)
+    return value <= stop + slack if step > 0 else value >= stop - slack

@@ -680,7 +680,7 @@ class TeachSession:
             return
         statement = parsed.statement
         span = statement.span
-        if isinstance(statement, (ast.Goto, ast.IfGoto, ast.Gosub, ast.Return)):
+        if isinstance(statement, (ast.Goto, ast.IfGoto, ast.Gosub, ast.Return, *ast.LOOP_HEADS, *ast.LOOP_ENDS)):
             raise CommandError(
                 f"{ast.keyword(statement)} works only in a program: store it with a line number and RUN",
                 span.column,

@@ -116,6 +116,9 @@ class ExecutionState:
     executed: int = 0
     #: Where each RETURN goes on (indexes of program lines), innermost GOSUB last.
     returns: list[int] = field(default_factory=list)
+    #: The limit and step of each FOR loop that has started, by the index of its FOR
+    #: (evaluated once, at the FOR; its END FOR counts with them).
+    counters: dict[int, tuple[float, float]] = field(default_factory=dict)
 
 
 class Interpreter:
@@ -137,12 +140,16 @@ class Interpreter:
         # every line of the program has one (VAL's listing numbers; what the teach
         # session's LIST shows and SAVE writes), else the line number (docs/repl.md).
         self._step: Callable[[int], int] = lambda n: n
+        # The running program's lines and loops (ast.Program.loops: head <-> end).
+        self._lines: tuple[ast.Line, ...] = ()
+        self._loops: dict[int, int] = {}
 
     # ------------------------------------------------------------ program
 
     def run_program(self, program: ast.Program) -> None:
         """Run from the first line to END or the end; a fault propagates, located."""
         self._source_line = program.source.line_text
+        self._lines, self._loops = program.lines, program.loops
         if program.lines and all(line.label is not None for line in program.lines):
             steps = {line.statement.span.line: line.label for line in program.lines if line.label is not None}
             self._step = lambda n: steps.get(n, n)
@@ -152,6 +159,7 @@ class Interpreter:
         state.index = 0
         state.executed = 0
         state.returns.clear()
+        state.counters.clear()
         lines = program.lines
         instant = 0  # statements since the robot time last advanced
         first_line = last_line = 0  # the lines they came from (for the fault)
@@ -228,6 +236,9 @@ class Interpreter:
         if isinstance(s, ast.Print):
             self._print(s)
             return None
+        if isinstance(s, (ast.For, ast.EndFor)):
+            self._counted_loop(s)
+            return None
         self._trace(s)
         if isinstance(s, ast.Ftrack) and c.selection is None:
             raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
@@ -302,7 +313,63 @@ class Interpreter:
                 self.state.variables[s.name] = args[0]
             case ast.End():
                 return "END"
+            case ast.While():
+                if not _compare(args[0], s.op, args[1]):
+                    self.state.index = self._loop_partner(s) + 1  # after its END WHILE
+            case ast.EndWhile():
+                self.state.index = self._loop_partner(s)  # its WHILE tests again
         return None
+
+    def _loop_partner(self, s: ast.Statement) -> int:
+        """The index of the statement that opens or closes the loop of ``s``, the
+        statement of the running program that is executing (state.index is past it)."""
+        here = self.state.index - 1
+        partner = self._loops.get(here)
+        if partner is None or not 0 <= here < len(self._lines) or self._lines[here].statement is not s:
+            raise self.c.fault("E_PROGRAM", f"{ast.keyword(s)} works only in a program (a loop runs with RUN)")
+        return partner
+
+    def _counted_loop(self, s: ast.For | ast.EndFor) -> None:
+        """FOR and END FOR (V+): the FOR sets the variable to the start and evaluates the
+        limit and the step once; the END FOR adds the step. While the variable has not
+        passed the limit (rrl.lang.values.for_continues), the body runs (again); else
+        the program goes on after the END FOR, the variable keeping the value that
+        failed. The trace line shows the variable's value after an arrow (", done" when
+        the loop ends there)."""
+        state = self.state
+        c = self.c
+        try:
+            partner = self._loop_partner(s)
+            if isinstance(s, ast.For):
+                head, start = state.index - 1, s
+                args = self.arguments(s)
+                value, stop = args[0], args[1]
+                step = args[2] if s.step is not None else 1.0
+                problem = values.for_step_problem(step)
+                if problem is not None:
+                    raise RobotFault("E_PROGRAM", problem, span=s.step.span if s.step else s.span, time_s=c.time_s)
+                state.counters[head] = (stop, step)
+            else:
+                head = partner
+                start = self._lines[head].statement  # type: ignore[assignment]  # the parser pairs an END FOR with a FOR
+                if head not in state.counters:
+                    raise c.fault("E_PROGRAM", "END FOR reached without its FOR: a loop is entered at its head")
+                stop, step = state.counters[head]
+                added = values.arithmetic("+", state.variables[start.variable], step)
+                if isinstance(added, str):
+                    raise RobotFault("E_PROGRAM", added, span=s.span, time_s=c.time_s)
+                value = added
+        except RobotFault:
+            self._trace(s)
+            raise
+        state.variables[start.variable] = value
+        runs = values.for_continues(value, stop, step)
+        name = self._source_line(start.span.line)[start.variable_span.column - 1 : start.variable_span.end_column - 1]
+        self._trace(s, f"{name or start.variable} = {values.number(value + 0.0)}" + ("" if runs else ", done"))
+        if runs and isinstance(s, ast.EndFor):
+            state.index = head + 1  # the body again
+        elif not runs and isinstance(s, ast.For):
+            state.index = partner + 1  # after the END FOR
 
     def _print(self, s: ast.Print) -> None:
         """PRINT: its items' values into the statement's trace line. A value that cannot
