@@ -972,7 +972,7 @@ def _assemble(source: Source, lines: Sequence[str], first: int, *, whole: bool =
         elif stmt is not None:
             program.append(ast.Line(label, stmt))
     loops: dict[int, int] = {}
-    if whole:
+    if whole and not errors:  # a line that does not parse may be a loop's head or end
         loops, loop_errors = _match_loops(program)
         errors.extend(loop_errors)
     if errors:
