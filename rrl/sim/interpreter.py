@@ -351,9 +351,10 @@ class Interpreter:
                 state.counters[head] = (stop, step)
             else:
                 head = partner
-                start = self._lines[head].statement  # type: ignore[assignment]  # the parser pairs an END FOR with a FOR
-                if head not in state.counters:
+                opened = self._lines[head].statement  # a FOR: the parser pairs an END FOR with one
+                if not isinstance(opened, ast.For) or head not in state.counters:
                     raise c.fault("E_PROGRAM", "END FOR reached without its FOR: a loop is entered at its head")
+                start = opened
                 stop, step = state.counters[head]
                 added = values.arithmetic("+", state.variables[start.variable], step)
                 if isinstance(added, str):
