@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rrl.cell import default_cell
-from rrl.errors import RobotFault, Source, SourceError, Span
+from rrl.errors import RobotFault, Source, SourceError, Span, render
 from rrl.lang import ast, check, parse
 from rrl.lang.parser import MAX_LOOP_DEPTH, parse_line
 from rrl.repl.session import TeachSession
@@ -409,3 +412,53 @@ def test_the_examples_of_docs_language_md_run_as_the_docs_say() -> None:
         blocks = re.findall(r"((?:\n    [^\n]+)+)", section)
         program, trace = ("\n".join(row[4:] for row in b.strip("\n").split("\n")) for b in blocks[:2])
         assert run_ok(program).trace == trace.split("\n"), heading
+
+
+# ---------------------------------------------------------------- random loops
+
+
+_HALVES = st.integers(-12, 12).map(lambda k: k / 2)  # exact in binary: no rounding in the count
+
+
+@settings(max_examples=40, deadline=None)
+@given(_HALVES, _HALVES, _HALVES.filter(lambda v: v != 0), st.booleans())
+def test_for_runs_the_number_of_passes_of_the_closed_formula(
+    start: float, stop: float, step: float, through_variables: bool
+) -> None:
+    # passes = floor((stop - start) / step) + 1 when that is positive, else none; the
+    # variable ends at start + passes * step
+    passes = max(0, math.floor((stop - start) / step) + 1)
+    head = f"FOR v = {start:g} TO {stop:g} STEP {step:g}"
+    if through_variables:
+        head = f"s0 = {start:g}\ns1 = {stop:g}\ns2 = {step:g}\nFOR v = s0 TO s1 STEP s2"
+    result = run_ok(f"{head}\nPRINT v\nEND FOR\nPRINT v")
+    assert [float(p) for p in printed(result)] == [start + k * step for k in range(passes)] + [start + passes * step]
+
+
+_LOOP_LINES = st.sampled_from(
+    [
+        "FOR i = 1 TO 2",
+        "END FOR",
+        "WHILE n < 2 DO",
+        "END WHILE",
+        "n = n + 1",
+        "END",
+        "IF n > 1 THEN GOTO 99",
+        "99 n = 0",
+    ]
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(_LOOP_LINES, max_size=10))
+def test_random_loop_structures_run_or_give_located_errors(lines: list[str]) -> None:
+    text = "\n".join(["n = 0", *lines]) + "\n"
+    try:
+        result = run_text(text)
+    except SourceError as error:
+        diagnostics = list(error.diagnostics())
+        assert diagnostics and all(d.span is not None for d in diagnostics)
+        assert "<input>:" in render(error)
+        return
+    for fault in result.faults:  # a loop that never advances the robot time
+        assert fault.code == "E_TIMEOUT" and fault.span is not None
