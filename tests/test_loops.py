@@ -68,6 +68,19 @@ def test_for_takes_a_variable_start_stop_and_an_optional_step_as_expressions() -
     assert isinstance(plain, ast.For) and plain.step is None
 
 
+def test_step_and_do_are_no_keywords_a_variable_may_be_called_so() -> None:
+    stmt = one("FOR step = 1 TO step STEP step")
+    assert isinstance(stmt, ast.For) and stmt.variable == "STEP"
+    assert stmt.step == ast.Variable("STEP", Span(1, 27, 1, 31))
+    assert one("do = 2") == ast.Assign("DO", ast.Number(2.0, Span(1, 6, 1, 7)), Span(1, 1, 1, 7))
+    assert printed(run_ok("step = 2\ndo = 0\nWHILE do < 4 DO\ndo = do + step\nEND WHILE\nPRINT do")) == ["4"]
+    assert (
+        syntax_errors("FOR i = 1 TO 3 STP 2\nEND FOR")[0][0]
+        == "unexpected 'STP', expected end of line or an operator or STEP"
+    )
+    assert syntax_errors("WHILE a < b\nEND WHILE")[0][0] == "unexpected end of line, expected DO"
+
+
 def test_while_takes_a_comparison_and_do_and_the_ends_are_two_words() -> None:
     stmt = one("WHILE n <= limit DO")
     assert isinstance(stmt, ast.While) and stmt.op == "<=" and stmt.span == Span(1, 1, 1, 20)

@@ -427,8 +427,7 @@ def test_expected_lists_are_what_the_parser_accepts() -> None:
 
 
 def test_keywords_and_usages_come_from_the_grammar_and_the_transformer() -> None:
-    others = {"TO", "FS", "UNTIL", "SIG", "TIME", "THEN", "STEP", "DO"}
-    assert set(parser.STATEMENT_KEYWORDS) | others == parser.KEYWORDS
+    assert set(parser.STATEMENT_KEYWORDS) | {"TO", "FS", "UNTIL", "SIG", "TIME", "THEN"} == parser.KEYWORDS
     assert parser.STATEMENT_KEYWORDS == (
         "MAXSP",
         "SPEED",

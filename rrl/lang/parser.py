@@ -699,6 +699,8 @@ _SHOWN = {
     "MINUS": "an operator",
     "STAR": "an operator",
     "SLASH": "an operator",
+    "STEP": "STEP",  # words of FOR and WHILE that are not keywords (grammar.lark)
+    "DO": "DO",
 }
 _NOT_SHOWN = {"NUMBER", "SNAME", "SLPAR", "LABEL", "_COMMENT"}
 _OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH"}
