@@ -8,6 +8,8 @@ Control flow: each statement goes on to the next one, except ``GOTO`` (to its la
 "an FSEL has run", "location P is defined" or "variable N has a value" holds at a
 statement when it holds on *every* path from the start of the program to it (a
 forward must-analysis). Statements no path reaches are not checked for these facts.
+Loops (FOR, WHILE) go into their body or past their end, and their ends back
+(_loop_successors); a jump from outside a loop into its body is an error.
 
 Values: every argument the checker can evaluate (no variables in it) is checked by the
 rule of rrl.lang.values that the interpreter applies when it runs; so is constant
