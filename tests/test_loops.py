@@ -154,6 +154,20 @@ def test_a_single_line_of_the_teach_session_is_not_a_whole_program() -> None:
     assert isinstance(one("END FOR"), ast.EndFor)
 
 
+@pytest.mark.parametrize(
+    "word, meant", [("endfor", "END FOR"), ("ENDWHILE", "END WHILE"), ("Next i", "END FOR"), ("wend", "END WHILE")]
+)
+def test_the_ends_of_other_languages_loops_are_named_rrls_way(
+    word: str, meant: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (error,) = syntax_errors(word)
+    assert error[0] == f"unknown statement '{word.split()[0]}' (did you mean {meant}?)"
+    monkeypatch.chdir(tmp_path)
+    session = TeachSession()
+    session.start()
+    assert f"loop ends with {meant}" in session.execute(f"10 {word}")
+
+
 def test_the_parser_pairs_each_head_with_its_end_both_ways() -> None:
     program = parse(Source("t.rrl", "FOR i = 1 TO 2\nWHILE i < 0 DO\nEND WHILE\nEND FOR\nEND"))
     assert program.loops == {0: 3, 3: 0, 1: 2, 2: 1}

@@ -738,6 +738,10 @@ def _character(ch: str) -> str:
     return f"'{ch}' ({code})" if ch.isprintable() and not ch.isspace() else code
 
 
+#: How other robot languages end a loop (RAPID ENDFOR/ENDWHILE, BASIC NEXT/WEND), and RRL's word.
+_OTHER_LOOP_WORDS = {"ENDFOR": "END FOR", "ENDWHILE": "END WHILE", "NEXT": "END FOR", "WEND": "END WHILE"}
+
+
 def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) -> Diagnostic:
     """A friendly diagnostic for a line lark rejected."""
     m = _FIRST_WORD.match(upper)
@@ -753,7 +757,8 @@ def _syntax_error(original: str, upper: str, lineno: int, exc: UnexpectedInput) 
     if m and m.group(1) not in KEYWORDS and not m.group(2):
         word_span = Span(lineno, m.start(1) + 1, lineno, m.end(1) + 1)
         word = original[m.start(1) : m.end(1)]
-        close = difflib.get_close_matches(m.group(1), STATEMENT_KEYWORDS, n=1, cutoff=0.6)
+        close = [_OTHER_LOOP_WORDS[m.group(1)]] if m.group(1) in _OTHER_LOOP_WORDS else []
+        close = close or difflib.get_close_matches(m.group(1), STATEMENT_KEYWORDS, n=1, cutoff=0.6)
         message = f"unknown statement '{word}'" + (f" (did you mean {close[0]}?)" if close else "")
         return Diagnostic(
             "error", message, word_span, hint=None if close else "a variable is given a value with name = expr"

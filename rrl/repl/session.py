@@ -100,6 +100,11 @@ OTHER_MONITORS = {
     "ABORT": "Ctrl-C stops a running motion or program",
     "QUIT": "EXIT quits",
     "BYE": "EXIT quits",
+    # how other robot languages end a loop (RAPID, BASIC)
+    "ENDFOR": "a FOR loop ends with END FOR, two words",
+    "ENDWHILE": "a WHILE loop ends with END WHILE, two words",
+    "NEXT": "a FOR loop ends with END FOR",
+    "WEND": "a WHILE loop ends with END WHILE",
 }
 
 
