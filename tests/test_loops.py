@@ -194,6 +194,22 @@ def test_if_goto_and_gosub_into_a_loop_are_errors_too_and_its_end_is_inside_it()
     ]
 
 
+def test_a_jump_into_a_loop_is_one_error_not_followed_by_those_it_alone_causes() -> None:
+    # followed, the GOTO would reach "x = i" with no i: the flow does not take that jump
+    program = "n = 1\nIF n > 0 THEN GOTO 20\nGOSUB 20\nGOTO 20\nFOR i = 1 TO 3\n20 x = i\nEND FOR\nPRINT z"
+    assert check_messages(program) == [
+        "GOTO 20 jumps into the FOR loop of lines 5 to 7 from outside it",
+        "GOSUB 20 jumps into the FOR loop of lines 5 to 7 from outside it",
+        "GOTO 20 jumps into the FOR loop of lines 5 to 7 from outside it",
+    ]
+    # the rest of the program is still checked: an IF and a GOSUB go on at the next line
+    assert check_messages(program.replace("GOTO 20\nFOR", "FOR")) == [
+        "GOTO 20 jumps into the FOR loop of lines 4 to 6 from outside it",
+        "GOSUB 20 jumps into the FOR loop of lines 4 to 6 from outside it",
+        "variable z is used but never given a value",
+    ]
+
+
 def test_jumps_out_of_a_loop_within_its_body_and_to_its_head_are_allowed() -> None:
     program = (
         "10 FOR i = 1 TO 3\n"

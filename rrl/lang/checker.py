@@ -162,6 +162,27 @@ def _loop_bodies(program: ast.Program) -> list[int | None]:
     return inside
 
 
+def _jumps_into_loops(program: ast.Program) -> dict[int, int]:
+    """The jumps (GOTO, IF ... THEN GOTO, GOSUB) from outside a loop to a line of its
+    body (its END included), by index, each with the head of the outermost loop it
+    enters: a loop is entered at its head, which sets it up. Jumps out of a loop, within
+    its body and to its head are not among them."""
+    if not program.loops:
+        return {}
+    inside = _loop_bodies(program)
+    found: dict[int, int] = {}
+    for source, line in enumerate(program.lines):
+        stmt = line.statement
+        if not isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub)) or stmt.label not in program.labels:
+            continue
+        head = inside[program.labels[stmt.label]]
+        while head is not None:
+            if not head < source < program.loops[head]:
+                found[source] = head  # the outermost such loop wins: the walk goes outwards
+            head = inside[head]
+    return found
+
+
 def _for_runs(stmt: ast.For) -> bool | None:
     """Whether a FOR runs its body at least once, when its start, limit and step are
     constants (None: they are not, or the step is 0)."""
@@ -189,11 +210,19 @@ def _loop_successors(program: ast.Program, i: int) -> tuple[int, ...]:
     return (partner,)
 
 
-def _successors(program: ast.Program, i: int, return_points: tuple[int, ...] = ()) -> tuple[int, ...]:
+def _successors(
+    program: ast.Program, i: int, return_points: tuple[int, ...] = (), into_loops: Collection[int] = ()
+) -> tuple[int, ...]:
     """The statements that can run after statement i. A GOSUB goes on at its label; a
     RETURN at the line after any GOSUB (``return_points``): which one is known only
-    when it runs, so every one is a successor (what _Facts makes of that: _return_edge)."""
+    when it runs, so every one is a successor (what _Facts makes of that: _return_edge).
+    The jumps ``into_loops`` (into a loop body from outside, an error of their own) are
+    not followed, so that their error is not followed by others the jump alone causes: a
+    GOTO there leads nowhere, an IF goes on at the next line, a GOSUB too (as if its
+    subroutine had returned)."""
     stmt = program.lines[i].statement
+    if i in into_loops:
+        return () if isinstance(stmt, ast.Goto) else (i + 1,)
     if isinstance(stmt, ast.End):
         return ()
     if isinstance(stmt, (ast.Goto, ast.Gosub)):
@@ -218,7 +247,7 @@ def _return_points(program: ast.Program) -> tuple[int, ...]:
     )
 
 
-def _returns_without_gosub(program: ast.Program) -> list[int]:
+def _returns_without_gosub(program: ast.Program, into_loops: Collection[int] = ()) -> list[int]:
     """The RETURNs a path from the start reaches with no GOSUB to return to, by index
     in ``program.lines``: the paths of the main program, where each GOSUB is stepped
     over (its subroutine returns to the next line, where the main program goes on)."""
@@ -236,7 +265,7 @@ def _returns_without_gosub(program: ast.Program) -> list[int]:
         elif isinstance(stmt, ast.Gosub):
             todo.append(i + 1)
         else:
-            todo.extend(_successors(program, i))
+            todo.extend(_successors(program, i, into_loops=into_loops))
     return sorted(found)
 
 
@@ -256,7 +285,7 @@ class _Facts:
     known after any call.
     """
 
-    def __init__(self, program: ast.Program) -> None:
+    def __init__(self, program: ast.Program, into_loops: Collection[int] = ()) -> None:
         n = len(program.lines)
         self.bit: dict[str, int] = {}
         gen = [0] * n
@@ -265,7 +294,7 @@ class _Facts:
             if fact is not None:
                 gen[i] = 1 << self.bit.setdefault(fact, len(self.bit))
         return_points = _return_points(program)
-        successors = self.successors = [_successors(program, i, return_points) for i in range(n)]
+        successors = self.successors = [_successors(program, i, return_points, into_loops) for i in range(n)]
         returns = [isinstance(line.statement, ast.Return) for line in program.lines]
         # A RETURN's edges read the facts before their GOSUB, which a later statement of
         # the same pass may still change: with subroutines, a pass that changes anything
@@ -387,18 +416,16 @@ class _Checker:
             fact = _defined(line.statement)
             if fact is not None and fact not in defined_anywhere:
                 defined_anywhere[fact] = line.statement.span
-        facts = _Facts(program)
-        for i in _returns_without_gosub(program):
+        into_loops = _jumps_into_loops(program)
+        for i, head in into_loops.items():
+            self.jump_into_loop(program.lines[i].statement, head)
+        facts = _Facts(program, into_loops)
+        for i in _returns_without_gosub(program, into_loops):
             self.error(
                 "RETURN without GOSUB: a path from the start reaches it with no subroutine to return from",
                 program.lines[i].statement.span,
                 hint="end the main program with END before its subroutines",
             )
-        inside = _loop_bodies(program)
-        for i, line in enumerate(program.lines):
-            stmt = line.statement
-            if isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub)) and stmt.label in program.labels:
-                self.jump_into_loop(i, stmt, inside)
         configs = None
         if any(isinstance(line.statement, ast.Ftrack) for line in program.lines):
             configs = _Configs(program, facts.successors)
@@ -455,28 +482,16 @@ class _Checker:
             if problem is not None:
                 self.error(problem, stmt.step.span)
 
-    def jump_into_loop(self, source: int, stmt: ast.Goto | ast.IfGoto | ast.Gosub, inside: list[int | None]) -> None:
-        """A jump (statement ``source``) from outside a loop to a line of its body (its
-        END included): a loop is entered at its head, which sets it up. Jumping out of a
-        loop, or within its body, is allowed. ``inside``: the innermost loop head whose
-        body holds each line (_loop_bodies). The outermost loop entered so is named."""
+    def jump_into_loop(self, stmt: ast.Statement, head: int) -> None:
+        """The error of a jump from outside the loop at ``head`` into its body."""
         program = self.program
-        head = inside[program.labels[stmt.label]]
-        entered: int | None = None
-        while head is not None:
-            end = program.loops[head]
-            if not head < source < end:
-                entered = head
-            head = inside[head]
-        if entered is None:
-            return
-        end = program.loops[entered]
-        loop = program.lines[entered].statement
+        assert isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub))  # _jumps_into_loops finds only these
+        loop = program.lines[head].statement
         word = ast.keyword(loop)
         jump = "GOSUB" if isinstance(stmt, ast.Gosub) else "GOTO"
         self.error(
             f"{jump} {stmt.label} jumps into the {word} loop of lines "
-            f"{loop.span.line} to {program.lines[end].statement.span.line} from outside it",
+            f"{loop.span.line} to {program.lines[program.loops[head]].statement.span.line} from outside it",
             stmt.label_span,
             hint=f"a loop is entered at its {word} line: label that line, or move the label out of the loop",
         )
