@@ -8,6 +8,8 @@ Control flow: each statement goes on to the next one, except ``GOTO`` (to its la
 "an FSEL has run", "location P is defined" or "variable N has a value" holds at a
 statement when it holds on *every* path from the start of the program to it (a
 forward must-analysis). Statements no path reaches are not checked for these facts.
+Loops (FOR, WHILE) go into their body or past their end, and their ends back
+(_loop_successors); a jump from outside a loop into its body is an error.
 
 Values: every argument the checker can evaluate (no variables in it) is checked by the
 rule of rrl.lang.values that the interpreter applies when it runs; so is constant
@@ -176,14 +178,88 @@ def _defined(stmt: ast.Statement) -> str | None:
         return _FSEL
     if isinstance(stmt, ast.Calibrate):
         return _CALIBRATED
+    if isinstance(stmt, ast.For):
+        return "V" + stmt.variable
     return None
 
 
-def _successors(program: ast.Program, i: int, return_points: tuple[int, ...] = ()) -> tuple[int, ...]:
+def _loop_bodies(program: ast.Program) -> list[int | None]:
+    """For each statement (and the end of the program), the head of the innermost loop
+    whose body holds it, its END included (None: in no loop)."""
+    inside: list[int | None] = [None] * (len(program.lines) + 1)
+    open_heads: list[int] = []
+    for i in range(len(program.lines)):
+        end = program.loops.get(i)
+        if end is not None and end < i:  # an END: in its own loop, which closes
+            inside[i] = open_heads.pop()
+            continue
+        inside[i] = open_heads[-1] if open_heads else None
+        if end is not None:
+            open_heads.append(i)
+    return inside
+
+
+def _jumps_into_loops(program: ast.Program) -> dict[int, int]:
+    """The jumps (GOTO, IF ... THEN GOTO, GOSUB) from outside a loop to a line of its
+    body (its END included), by index, each with the head of the outermost loop it
+    enters: a loop is entered at its head, which sets it up. Jumps out of a loop, within
+    its body and to its head are not among them."""
+    if not program.loops:
+        return {}
+    inside = _loop_bodies(program)
+    found: dict[int, int] = {}
+    for source, line in enumerate(program.lines):
+        stmt = line.statement
+        if not isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub)) or stmt.label not in program.labels:
+            continue
+        head = inside[program.labels[stmt.label]]
+        while head is not None:
+            if not head < source < program.loops[head]:
+                found[source] = head  # the outermost such loop wins: the walk goes outwards
+            head = inside[head]
+    return found
+
+
+def _for_runs(stmt: ast.For) -> bool | None:
+    """Whether a FOR runs its body at least once, when its start, limit and step are
+    constants (None: they are not, or the step is 0)."""
+    start, stop = _constant(stmt.start), _constant(stmt.stop)
+    step = 1.0 if stmt.step is None else _constant(stmt.step)
+    if start is None or stop is None or step is None or step == 0:
+        return None
+    return values.for_continues(start, stop, step)
+
+
+def _loop_successors(program: ast.Program, i: int) -> tuple[int, ...]:
+    """The successors of a loop statement (V+ semantics, as the interpreter runs it): a
+    FOR goes into its body or past its END FOR (only one of them when its values are
+    constants), an END FOR back into the body or on; a WHILE into its body or past its
+    END WHILE, an END WHILE back to its WHILE."""
+    stmt = program.lines[i].statement
+    partner = program.loops[i]
+    if isinstance(stmt, ast.For):
+        runs = _for_runs(stmt)
+        return (i + 1, partner + 1) if runs is None else ((i + 1,) if runs else (partner + 1,))
+    if isinstance(stmt, ast.EndFor):
+        return (partner + 1, i + 1)
+    if isinstance(stmt, ast.While):
+        return (i + 1, partner + 1)
+    return (partner,)
+
+
+def _successors(
+    program: ast.Program, i: int, return_points: tuple[int, ...] = (), into_loops: Collection[int] = ()
+) -> tuple[int, ...]:
     """The statements that can run after statement i. A GOSUB goes on at its label; a
     RETURN at the line after any GOSUB (``return_points``): which one is known only
-    when it runs, so every one is a successor (what _Facts makes of that: _return_edge)."""
+    when it runs, so every one is a successor (what _Facts makes of that: _return_edge).
+    The jumps ``into_loops`` (into a loop body from outside, an error of their own) are
+    not followed, so that their error is not followed by others the jump alone causes: a
+    GOTO there leads nowhere, an IF goes on at the next line, a GOSUB too (as if its
+    subroutine had returned)."""
     stmt = program.lines[i].statement
+    if i in into_loops:
+        return () if isinstance(stmt, ast.Goto) else (i + 1,)
     if isinstance(stmt, ast.End):
         return ()
     if isinstance(stmt, (ast.Goto, ast.Gosub)):
@@ -194,6 +270,8 @@ def _successors(program: ast.Program, i: int, return_points: tuple[int, ...] = (
         return (i + 1,) if target is None else (i + 1, target)
     if isinstance(stmt, ast.Return):
         return return_points
+    if i in program.loops:
+        return _loop_successors(program, i)
     return (i + 1,)
 
 
@@ -206,7 +284,7 @@ def _return_points(program: ast.Program) -> tuple[int, ...]:
     )
 
 
-def _returns_without_gosub(program: ast.Program) -> list[int]:
+def _returns_without_gosub(program: ast.Program, into_loops: Collection[int] = ()) -> list[int]:
     """The RETURNs a path from the start reaches with no GOSUB to return to, by index
     in ``program.lines``: the paths of the main program, where each GOSUB is stepped
     over (its subroutine returns to the next line, where the main program goes on)."""
@@ -224,7 +302,7 @@ def _returns_without_gosub(program: ast.Program) -> list[int]:
         elif isinstance(stmt, ast.Gosub):
             todo.append(i + 1)
         else:
-            todo.extend(_successors(program, i))
+            todo.extend(_successors(program, i, into_loops=into_loops))
     return sorted(found)
 
 
@@ -244,7 +322,7 @@ class _Facts:
     known after any call.
     """
 
-    def __init__(self, program: ast.Program) -> None:
+    def __init__(self, program: ast.Program, into_loops: Collection[int] = ()) -> None:
         n = len(program.lines)
         self.bit: dict[str, int] = {}
         gen = [0] * n
@@ -253,7 +331,7 @@ class _Facts:
             if fact is not None:
                 gen[i] = 1 << self.bit.setdefault(fact, len(self.bit))
         return_points = _return_points(program)
-        successors = self.successors = [_successors(program, i, return_points) for i in range(n)]
+        successors = self.successors = [_successors(program, i, return_points, into_loops) for i in range(n)]
         returns = [isinstance(line.statement, ast.Return) for line in program.lines]
         # A RETURN's edges read the facts before their GOSUB, which a later statement of
         # the same pass may still change: with subroutines, a pass that changes anything
@@ -400,8 +478,11 @@ class _Checker:
             fact = _defined(line.statement)
             if fact is not None and fact not in defined_anywhere:
                 defined_anywhere[fact] = line.statement.span
-        facts = _Facts(program)
-        for i in _returns_without_gosub(program):
+        into_loops = _jumps_into_loops(program)
+        for i, head in into_loops.items():
+            self.jump_into_loop(program.lines[i].statement, head)
+        facts = _Facts(program, into_loops)
+        for i in _returns_without_gosub(program, into_loops):
             self.error(
                 "RETURN without GOSUB: a path from the start reaches it with no subroutine to return from",
                 program.lines[i].statement.span,
@@ -462,6 +543,25 @@ class _Checker:
                 stmt.label_span,
                 hint="a label is the number at the start of a line",
             )
+        elif isinstance(stmt, ast.For) and stmt.step is not None:
+            step = _constant(stmt.step)
+            problem = None if step is None else values.for_step_problem(step)
+            if problem is not None:
+                self.error(problem, stmt.step.span)
+
+    def jump_into_loop(self, stmt: ast.Statement, head: int) -> None:
+        """The error of a jump from outside the loop at ``head`` into its body."""
+        program = self.program
+        assert isinstance(stmt, (ast.Goto, ast.IfGoto, ast.Gosub))  # _jumps_into_loops finds only these
+        loop = program.lines[head].statement
+        word = ast.keyword(loop)
+        jump = "GOSUB" if isinstance(stmt, ast.Gosub) else "GOTO"
+        self.error(
+            f"{jump} {stmt.label} jumps into the {word} loop of lines "
+            f"{loop.span.line} to {program.lines[program.loops[head]].statement.span.line} from outside it",
+            stmt.label_span,
+            hint=f"a loop is entered at its {word} line: label that line, or move the label out of the loop",
+        )
 
     def expression(self, expr: ast.Expr) -> None:
         for e in _walk(expr):

@@ -98,6 +98,11 @@ OTHER_MONITORS = {
     "ABORT": "Ctrl-C stops a running motion or program",
     "QUIT": "EXIT quits",
     "BYE": "EXIT quits",
+    # how other robot languages end a loop (RAPID, BASIC)
+    "ENDFOR": "a FOR loop ends with END FOR, two words",
+    "ENDWHILE": "a WHILE loop ends with END WHILE, two words",
+    "NEXT": "a FOR loop ends with END FOR",
+    "WEND": "a WHILE loop ends with END WHILE",
 }
 
 
@@ -708,7 +713,7 @@ class TeachSession:
             return
         statement = parsed.statement
         span = statement.span
-        if isinstance(statement, (ast.Goto, ast.IfGoto, ast.Gosub, ast.Return)):
+        if isinstance(statement, (ast.Goto, ast.IfGoto, ast.Gosub, ast.Return, *ast.LOOP_HEADS, *ast.LOOP_ENDS)):
             raise CommandError(
                 f"{ast.keyword(statement)} works only in a program: store it with a line number and RUN",
                 span.column,

@@ -122,6 +122,9 @@ class ExecutionState:
     executed: int = 0
     #: Where each RETURN goes on (indexes of program lines), innermost GOSUB last.
     returns: list[int] = field(default_factory=list)
+    #: The limit and step of each FOR loop that has started, by the index of its FOR
+    #: (evaluated once, at the FOR; its END FOR counts with them).
+    counters: dict[int, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -183,6 +186,9 @@ class Interpreter:
         # started or it has ended (a resumable run: docs/repl.md, "Debugging").
         self._program: ast.Program | None = None
         self._budget = _Budget(tick=controller.tick)
+        # The running program's lines and loops (ast.Program.loops: head <-> end).
+        self._lines: tuple[ast.Line, ...] = ()
+        self._loops: dict[int, int] = {}
 
     # ------------------------------------------------------------ program
 
@@ -197,6 +203,7 @@ class Interpreter:
         session's are the program's). Nothing runs until :meth:`run_until` or
         :meth:`step`."""
         self._source_line = program.source.line_text
+        self._lines, self._loops = program.lines, program.loops
         if program.lines and all(line.label is not None for line in program.lines):
             steps = {line.statement.span.line: line.label for line in program.lines if line.label is not None}
             self._step = lambda n: steps.get(n, n)
@@ -206,6 +213,7 @@ class Interpreter:
         state.index = 0
         state.executed = 0
         state.returns.clear()
+        state.counters.clear()
         self._program = program
         self._budget = _Budget(tick=self.c.tick)
 
@@ -331,6 +339,9 @@ class Interpreter:
         if isinstance(s, ast.Print):
             self._print(s)
             return None
+        if isinstance(s, (ast.For, ast.EndFor)):
+            self._counted_loop(s)
+            return None
         self._trace(s)
         if isinstance(s, ast.Ftrack) and c.selection is None:
             raise c.fault("E_NO_FSEL", "FTRACK without an FSEL before it: select the force-controlled directions first")
@@ -406,7 +417,64 @@ class Interpreter:
                 self.state.variables[s.name] = args[0]
             case ast.End():
                 return "END"
+            case ast.While():
+                if not _compare(args[0], s.op, args[1]):
+                    self.state.index = self._loop_partner(s) + 1  # after its END WHILE
+            case ast.EndWhile():
+                self.state.index = self._loop_partner(s)  # its WHILE tests again
         return None
+
+    def _loop_partner(self, s: ast.Statement) -> int:
+        """The index of the statement that opens or closes the loop of ``s``, the
+        statement of the running program that is executing (state.index is past it)."""
+        here = self.state.index - 1
+        partner = self._loops.get(here)
+        if partner is None or not 0 <= here < len(self._lines) or self._lines[here].statement is not s:
+            raise self.c.fault("E_PROGRAM", f"{ast.keyword(s)} works only in a program (a loop runs with RUN)")
+        return partner
+
+    def _counted_loop(self, s: ast.For | ast.EndFor) -> None:
+        """FOR and END FOR (V+): the FOR sets the variable to the start and evaluates the
+        limit and the step once; the END FOR adds the step. While the variable has not
+        passed the limit (rrl.lang.values.for_continues), the body runs (again); else
+        the program goes on after the END FOR, the variable keeping the value that
+        failed. The trace line shows the variable's value after an arrow (", done" when
+        the loop ends there)."""
+        state = self.state
+        c = self.c
+        try:
+            partner = self._loop_partner(s)
+            if isinstance(s, ast.For):
+                head, start = state.index - 1, s
+                args = self.arguments(s)
+                value, stop = args[0], args[1]
+                step = args[2] if s.step is not None else 1.0
+                problem = values.for_step_problem(step)
+                if problem is not None:
+                    raise RobotFault("E_PROGRAM", problem, span=s.step.span if s.step else s.span, time_s=c.time_s)
+                state.counters[head] = (stop, step)
+            else:
+                head = partner
+                opened = self._lines[head].statement  # a FOR: the parser pairs an END FOR with one
+                if not isinstance(opened, ast.For) or head not in state.counters:
+                    raise c.fault("E_PROGRAM", "END FOR reached without its FOR: a loop is entered at its head")
+                start = opened
+                stop, step = state.counters[head]
+                added = values.arithmetic("+", state.variables[start.variable], step)
+                if isinstance(added, str):
+                    raise RobotFault("E_PROGRAM", added, span=s.span, time_s=c.time_s)
+                value = added
+        except RobotFault:
+            self._trace(s)
+            raise
+        state.variables[start.variable] = value
+        runs = values.for_continues(value, stop, step)
+        name = self._source_line(start.span.line)[start.variable_span.column - 1 : start.variable_span.end_column - 1]
+        self._trace(s, f"{name or start.variable} = {values.number(value + 0.0)}" + ("" if runs else ", done"))
+        if runs and isinstance(s, ast.EndFor):
+            state.index = head + 1  # the body again
+        elif not runs and isinstance(s, ast.For):
+            state.index = partner + 1  # after the END FOR
 
     def _print(self, s: ast.Print) -> None:
         """PRINT: its items' values into the statement's trace line. A value that cannot
