@@ -42,6 +42,7 @@ import tomlkit.exceptions
 from rrl.errors import ConfigError, RRLError, UsageError
 from rrl.files import read_user_file
 from rrl.lang.parser import KEYWORDS
+from rrl.world.mesh import MeshFileError, MeshSurface, load_mesh_surface
 from rrl.world.sensor import SensorParams
 from rrl.world.workpiece import SurfaceProfile, WorkpieceParams, paper_profile
 
@@ -245,7 +246,7 @@ SECTIONS: dict[str, tuple[type, tuple[tuple[str, str], ...]]] = {
     "workpiece": (WorkpieceParams, (
         ("pose", "pose"), ("profile", "profile"), ("stiffness", "stiffness_n_per_mm"),
         ("stiffness_gradient", "stiffness_gradient_n_per_mm_per_mm"), ("width", "width_mm"),
-        ("friction", "friction"),
+        ("friction", "friction"), ("mesh", "mesh"),
     )),
     "force": (ForceConfig, (
         ("adaptive", "adaptive"), ("design_stiffness", "design_stiffness_n_per_mm"), ("damping", "damping"),
@@ -430,6 +431,8 @@ def _same_kind(default: Any, value: Any) -> bool:
 def _wanted(key: str, default: Any) -> str:
     if key == "workpiece.profile":
         return 'must be "paper" or a list of [x, h] points in mm'
+    if key == "workpiece.mesh":
+        return 'must be the name of a mesh file (STL or OBJ, mm), or "" for none'
     bound = bound_for(key)
     if isinstance(default, bool):
         return "must be true or false"
@@ -682,6 +685,29 @@ class _Builder:
                                       "describe; spread the step over more x")  # fmt: skip
         return SurfaceProfile.from_points(points)
 
+    def mesh(self, key: str, value: Any) -> MeshSurface | None:
+        """workpiece.mesh: "" is none; a file name is relative to the cell file that
+        gives it (to the current directory for --set and overrides=)."""
+        if value == "":
+            return None
+        for other in ("workpiece.profile", "workpiece.width"):
+            if self.origins.layer(other) != DEFAULT_CELL_NAME:
+                raise self.error(self.origins.latest(key, other),
+                                 f"workpiece.mesh (from {self.origins.layer(key)}) and {other} (from "
+                                 f"{self.origins.layer(other)}) both shape the workpiece: a mesh has its own "
+                                 f"surface and extent; give one of them")  # fmt: skip
+        layer = self.origins.layer(key)
+        path = Path(value)
+        if not path.is_absolute() and layer not in (DEFAULT_CELL_NAME, COMMAND_LINE_LAYER, API_LAYER):
+            path = Path(layer).parent / path
+        try:
+            return load_mesh_surface(path, value)
+        except UsageError as exc:
+            where = " (relative to the cell file)" if path != Path(value) else ""
+            raise self.error(key, f"{exc}{where}") from None
+        except MeshFileError as exc:
+            raise self.error(key, f"{path}: {exc}") from None
+
     def channels(self, key: str, channels: Any) -> tuple[str, ...]:
         if not 1 <= len(channels) <= len(_WRENCH_COMPONENTS):
             raise self.error(key, f"needs 1 to 6 channels of {', '.join(_WRENCH_COMPONENTS)}, got {len(channels)}")
@@ -722,7 +748,7 @@ class _Builder:
     #: other number is checked against BOUNDS, every true/false by its type alone (_merge).
     RULES: ClassVar[Mapping[str, str]] = {
         "tools.N.pose": "pose", "tools.N.cog": "cog", "workpiece.pose": "pose", "workpiece.profile": "profile",
-        "sensor.channels": "channels", "sensor.offset": "later",
+        "workpiece.mesh": "mesh", "sensor.channels": "channels", "sensor.offset": "later",
     }  # fmt: skip
 
     def value(self, key: str, value: Any, rule_key: str) -> Any:

@@ -123,7 +123,8 @@ def tcp_in_workpiece_mm(result: RunResult) -> np.ndarray:
 def heights_in_workpiece(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
     """Per log row: the TCP's height along the workpiece normal (W z, mm) and the
     surface height under the tool face (mean of h over the face's sample points, mm;
-    NaN where no face point is over the part). The face and the workpiece are the
+    NaN where no face point is over the part): of the profile, or of the mesh's top
+    surface (rrl.world.mesh) along the path. The face and the workpiece are the
     cell's, built as the controller builds them (rrl.sim.world)."""
     from rrl.robot.pose import rpy_to_matrix
     from rrl.sim.world import build_workpiece
@@ -140,10 +141,16 @@ def heights_in_workpiece(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
     o = W[:3, 3] * 1e3  # mm
     tcp_w = tcp_in_workpiece_mm(result)
     pts_w = (points - o) @ W[:3, :3]
-    profile = workpiece.params.profile
     x = pts_w[:, :, 0]
-    over = (x >= profile.x_min_mm) & (x <= profile.x_max_mm)
-    h = np.where(over, profile.height_mm(x), 0.0)
+    mesh = workpiece.params.mesh
+    if mesh is not None:  # the mesh's section under the path: its height table at each face point
+        h = mesh.height_mm(x, pts_w[:, :, 1])
+        over = np.isfinite(h)
+        h = np.where(over, h, 0.0)
+    else:
+        profile = workpiece.params.profile
+        over = (x >= profile.x_min_mm) & (x <= profile.x_max_mm)
+        h = np.where(over, profile.height_mm(x), 0.0)
     counts = over.sum(axis=1)
     surface = np.where(counts > 0, h.sum(axis=1) / np.maximum(counts, 1), np.nan)
     return tcp_w[:, 2], surface

@@ -24,6 +24,7 @@ the face plane. docs/world.md derives the numbers.
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -32,6 +33,7 @@ import numpy.typing as npt
 
 from rrl import cache
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
+from rrl.world.mesh import MeshSurface
 
 MM = 1e-3  # metres per millimetre
 
@@ -188,7 +190,9 @@ class WorkpieceParams:
     ``stiffness_n_per_mm``: total contact stiffness at W x = 0 (N/mm, > 0); it grows by
     ``stiffness_gradient_n_per_mm_per_mm`` per mm along X (never below 0). ``width_mm``:
     extent across the profile, centred on W's y = 0. ``friction``: Coulomb coefficient
-    (needs the TCP velocity). The defaults are the built-in cell's (tests/test_cell.py).
+    (needs the TCP velocity). ``mesh``: a closed mesh's top surface (rrl.world.mesh) that
+    replaces ``profile`` and ``width_mm`` (the mesh has its own extent), or None. The
+    defaults are the built-in cell's (tests/test_cell.py).
     """
 
     pose: tuple[float, ...] | np.ndarray = (450.0, 0.0, 300.0, 0.0, 0.0, 0.0)
@@ -197,6 +201,7 @@ class WorkpieceParams:
     stiffness_gradient_n_per_mm_per_mm: float = 0.0
     width_mm: float = 60.0
     friction: float = 0.0
+    mesh: MeshSurface | None = None
     frame: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -291,10 +296,25 @@ class Workpiece:
         self._k0_point = params.stiffness_n_per_mm / MM / self._n_points  # N/m per point
         self._g_point = params.stiffness_gradient_n_per_mm_per_mm / MM / MM / self._n_points
         self._mu = params.friction
+        self._mesh = params.mesh
+        if self._mesh is not None:
+            self._init_mesh(self._mesh)
+
+    def _init_mesh(self, mesh: MeshSurface) -> None:
+        """The mesh's height table for the hot path: metres, flat float arrays (row i of
+        the table is W x = x0 + i step), read by index like the profile's table."""
+        nx, ny = mesh.shape
+        self._grid = (mesh.x0_mm * MM, mesh.y0_mm * MM, 1.0 / (mesh.step_mm * MM), nx - 1, ny - 1, ny)
+        self._mesh_h, self._mesh_gx, self._mesh_gy = array("d"), array("d"), array("d")
+        self._mesh_h.frombytes(np.ascontiguousarray(mesh.height_mm_table * MM, dtype=float).tobytes())
+        self._mesh_gx.frombytes(np.ascontiguousarray(mesh.gradient_x, dtype=float).tobytes())
+        self._mesh_gy.frombytes(np.ascontiguousarray(mesh.gradient_y, dtype=float).tobytes())
 
     @property
     def length_mm(self) -> float:
         """Length of the workpiece along its X axis (mm)."""
+        if self._mesh is not None:
+            return self._mesh.x_max_mm - self._mesh.x_min_mm
         return self.params.profile.x_max_mm - self.params.profile.x_min_mm
 
     @property
@@ -309,11 +329,19 @@ class Workpiece:
 
     def surface_point(self, x_mm: float) -> np.ndarray:
         """Point of the surface at workpiece x (mm), W's y = 0, in the base frame (m)."""
+        if self._mesh is not None:
+            h = float(self._mesh.height_mm(x_mm, 0.0))
+            if not math.isfinite(h):
+                raise ValueError(f"the mesh has no surface at workpiece x {x_mm:g} mm, y 0")
+            return self._R_bw @ (np.array([x_mm, 0.0, h]) * MM) + self._t_bw
         h = float(self.params.profile.height_mm(x_mm))
         return self._R_bw @ (np.array([x_mm, 0.0, h]) * MM) + self._t_bw
 
     def surface_normal(self, x_mm: float) -> np.ndarray:
         """Outward unit normal of the surface at workpiece x (mm), in the base frame."""
+        if self._mesh is not None:
+            normal: np.ndarray = self._R_bw @ self._mesh.normal(x_mm, 0.0)
+            return normal
         s = float(self.params.profile.slope(x_mm))
         return self._R_bw @ (np.array([-s, 0.0, 1.0]) / math.sqrt(1.0 + s * s))
 
@@ -328,6 +356,8 @@ class Workpiece:
         centred on the TCP. Overhanging an end or a side, it cannot, and the zero-torque
         loops tilt the tool over the edge without end."""
         T_wt = self._in_workpiece(tcp)
+        if self._mesh is not None:
+            return self._mesh_face_over_part(T_wt)
         u, v = self._u_axis, self._v_axis
         ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
         ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
@@ -356,6 +386,8 @@ class Workpiece:
         ``velocity``: linear TCP velocity in the base frame (m/s, first 3 entries used);
         only needed for friction, which is zero without it.
         """
+        if self._mesh is not None:
+            return self._mesh_contact(tcp, velocity)
         T_wt = self._in_workpiece(tcp)  # tool frame in W
         u, v = self._u_axis, self._v_axis
         ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]  # W x of a face point
@@ -415,6 +447,94 @@ class Workpiece:
             fz += pz
             xu += px * pu
             xv += px * pv
+            zu += pz * pu
+            zv += pz * pv
+        if fn == 0.0:
+            return Contact(np.zeros(6), 0.0, False, deepest / MM)
+        return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM)
+
+    def _mesh_face_over_part(self, T_wt: list[list[float]]) -> bool:
+        """face_over_part on a mesh: every face point has surface under it."""
+        u, v = self._u_axis, self._v_axis
+        ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
+        ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
+        x0, y0, inv, nx1, ny1, ny = self._grid
+        H = self._mesh_h
+        for pu, pv in self._face_uv:
+            s = (ax_u * pu + ax_v * pv + tx - x0) * inv
+            t = (ay_u * pu + ay_v * pv + ty - y0) * inv
+            if not (0.0 <= s < nx1 and 0.0 <= t < ny1):
+                return False
+            g = int(s) * ny + int(t)
+            if H[g] != H[g] or H[g + 1] != H[g + 1] or H[g + ny] != H[g + ny] or H[g + ny + 1] != H[g + ny + 1]:
+                return False  # NaN: a corner of the cell has no surface above it
+        return True
+
+    def _mesh_contact(self, tcp: np.ndarray, velocity: np.ndarray | None) -> Contact:
+        """contact() on a mesh: the profile's model on the mesh's height table h(x, y).
+
+        Per face point: the overlap along W's z with the bilinear height under it, the
+        spring force k/n times it, pushing along the local normal n ~ (-h_x, -h_y, 1)
+        with that force as its z part (the profile's rule in two dimensions); friction
+        along the tangential sliding direction."""
+        T_wt = self._in_workpiece(tcp)  # tool frame in W
+        u, v = self._u_axis, self._v_axis
+        ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
+        ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
+        az_u, az_v, tz = T_wt[2][u], T_wt[2][v], T_wt[2][3]
+        x0, y0, inv, nx1, ny1, ny = self._grid
+        H, GX, GY = self._mesh_h, self._mesh_gx, self._mesh_gy
+        k0, kg = self._k0_point, self._g_point
+        friction = self._mu > 0.0 and velocity is not None
+        if friction:
+            vx, vy, vz = (self._R_wb @ np.asarray(velocity, dtype=float)[:3]).tolist()
+            mu = self._mu
+        deepest = -math.inf
+        fx = fy = fz = fn = 0.0
+        xu = xv = yu = yv = zu = zv = 0.0
+        for pu, pv in self._face_uv:
+            x = ax_u * pu + ax_v * pv + tx
+            s = (x - x0) * inv
+            t = (ay_u * pu + ay_v * pv + ty - y0) * inv
+            if not (0.0 <= s < nx1 and 0.0 <= t < ny1):
+                continue  # beyond the mesh's extent
+            i, j = int(s), int(t)
+            r, q = s - i, t - j
+            g = i * ny + j
+            h00, h01, h10, h11 = H[g], H[g + 1], H[g + ny], H[g + ny + 1]
+            h = h00 + r * (h10 - h00) + q * (h01 - h00 + r * (h11 - h10 - h01 + h00))
+            if h != h:
+                continue  # NaN: a corner of the cell has no surface above it (off the part)
+            depth = h - (az_u * pu + az_v * pv + tz)  # along W's z, as on the profile
+            if depth > deepest:
+                deepest = depth
+            if depth <= 0.0:
+                continue
+            f = depth * k0 if kg == 0.0 else depth * max(k0 + kg * x, 0.0)
+            g00, g01, g10, g11 = GX[g], GX[g + 1], GX[g + ny], GX[g + ny + 1]
+            hx = g00 + r * (g10 - g00) + q * (g01 - g00 + r * (g11 - g10 - g01 + g00))
+            g00, g01, g10, g11 = GY[g], GY[g + 1], GY[g + ny], GY[g + ny + 1]
+            hy = g00 + r * (g10 - g00) + q * (g01 - g00 + r * (g11 - g10 - g01 + g00))
+            # the surface pushes the tool along (-hx, -hy, 1) with z part f; the tool
+            # pushes the work the other way
+            px, py, pz = f * hx, f * hy, -f
+            if friction:
+                norm = math.sqrt(1.0 + hx * hx + hy * hy)
+                nx_, ny_, nz_ = -hx / norm, -hy / norm, 1.0 / norm
+                vn = nx_ * vx + ny_ * vy + nz_ * vz
+                tvx, tvy, tvz = vx - nx_ * vn, vy - ny_ * vn, vz - nz_ * vn  # tangential sliding
+                scale = mu * f / max(math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz), _FRICTION_SPEED_EPS_M_S)
+                px += scale * tvx
+                py += scale * tvy
+                pz += scale * tvz
+            fn += f
+            fx += px
+            fy += py
+            fz += pz
+            xu += px * pu
+            xv += px * pv
+            yu += py * pu
+            yv += py * pv
             zu += pz * pu
             zv += pz * pv
         if fn == 0.0:
