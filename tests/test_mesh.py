@@ -298,8 +298,8 @@ def test_ftrack_on_a_tilted_plate_turns_the_tool_to_its_normal() -> None:
 def test_ftrack_over_a_cylinder_follows_its_normal() -> None:
     """Along the top of a 150 mm bar at 10 mm/s the normal turns 3.8 deg/s, 22 deg in 6 s.
     On 10 N/mm the compression is 7 mm; a flat face pressed d below a curved surface
-    settles at a tilt (1 + d/R) times the slope angle (docs/world.md: the sideways pushes
-    differ across the face), 1.0 deg at the end; the zero-torque loop lags the turn by
+    settles at tan(tilt) = tan(slope) / (1 + d/R) (docs/world.md: the sideways pushes
+    differ across the face), 1.0 deg behind the normal at the end; the zero-torque loop lags the turn by
     about 0.03 Nm over 2.8 Nm/rad, 0.6 deg; facets are 1.4 deg apart. Tolerance 3 deg."""
     overrides = {
         "workpiece.mesh": str(PARTS / "cylinder.obj"),
@@ -331,3 +331,36 @@ def test_deburring_on_a_flat_plate_mesh_is_the_run_on_the_flat_profile() -> None
     for key in ("fy", "f_contact", "mx", "mz"):
         assert np.max(np.abs(on_profile.log[key] - on_mesh.log[key])) <= 1e-6
     assert on_profile.summary() == on_mesh.summary()
+
+
+def test_a_face_on_a_curved_part_settles_behind_the_normal_as_docs_derive(tmp_path: Path) -> None:
+    """On a convex bar of radius R, at a point of slope angle alpha, a face compressed d
+    (along W's z, at its centre) has zero torque at tan(tilt) = tan(alpha) / (1 + d / (R
+    cos(alpha))) (docs/world.md; first order in the face radius r: the neglected terms
+    are of order (r / R)^2 = 3 %, so 5 % is the tolerance)."""
+    radius, d, x = 150.0, 30.0, 60.0
+    bar = _surface(*cylinder(radius, 80.0, 2048), tmp_path / "bar.obj")
+    wp = Workpiece(WorkpieceParams(np.eye(4), mesh=bar), ToolFace(radius_mm=25.0))
+    h = float(bar.height_mm(x, 0.0))
+
+    def mz(tilt: float) -> float:
+        T = np.eye(4)
+        T[:3, :3] = rpy_to_matrix(0.0, tilt, 0.0) @ R_DOWN  # sloping down along +x: about +y
+        T[:3, 3] = np.array([x, 0.0, h - d]) * MM
+        return float(wp.contact(T).wrench[5])
+
+    lo, hi = 0.0, math.radians(40.0)
+    assert mz(lo) * mz(hi) < 0
+    for _ in range(40):  # bisection on the sign of the torque
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mz(mid) * mz(lo) > 0 else (lo, mid)
+    alpha = math.asin(x / radius)
+    expected = math.tan(alpha) / (1.0 + d / (radius * math.cos(alpha)))
+    assert math.tan(lo) == pytest.approx(expected, rel=0.05)
+    assert math.degrees(alpha - lo) > 3.0  # behind the normal, by much more than the tolerance
+
+
+def test_the_example_cells_load_their_parts_from_beside_them() -> None:
+    for name, triangles in (("plate", 12), ("paper_profile", 700)):
+        mesh = load_cell(PARTS / f"{name}.cell.toml").workpiece.mesh
+        assert mesh is not None and mesh.triangles == triangles

@@ -18,20 +18,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from rrl.world import paper_profile
-from rrl.world.mesh_shapes import cylinder, heightfield_solid, plate, write_mesh
+from rrl.world.mesh_shapes import cylinder, extruded_profile, plate, write_mesh
 
 HERE = Path(__file__).resolve().parent
-
-
-def paper_profile_solid(points_along_x: int, points_across: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's profile over x -40 .. 200 mm, 60 mm wide, 20 mm below its lowest point."""
-    profile = paper_profile()
-    x = np.linspace(profile.x_min_mm, profile.x_max_mm, points_along_x)
-    y = np.linspace(-30.0, 30.0, points_across)
-    return heightfield_solid(x, y, lambda X, Y: profile.height_mm(X), -20.0)
 
 
 def write_parts(out: Path) -> list[Path]:
@@ -40,7 +30,7 @@ def write_parts(out: Path) -> list[Path]:
         "plate.stl": (plate((-40.0, 200.0), 60.0, 20.0), True),
         "tilted_plate.stl": (plate((-40.0, 200.0), 60.0, 20.0, tilt_deg=10.0), False),
         "cylinder.obj": (cylinder(150.0, 80.0, 256), False),
-        "paper_profile.stl": (paper_profile_solid(88), False),
+        "paper_profile.stl": (extruded_profile(paper_profile(), 60.0, 88), False),
     }
     written = []
     for name, ((vertices, faces), ascii_stl) in parts.items():

@@ -1,11 +1,11 @@
 """Closed meshes of simple workpieces, for examples, tests and benchmarks (mm, W frame).
 
 ``heightfield_solid`` closes a surface ``z = h(x, y)`` over a rectangle with four side
-walls and a flat bottom: a plate (h constant), a tilted plate, the paper's profile
-extruded across its width, at any number of triangles. ``cylinder`` is a round bar
-lying across W's X. ``write_mesh`` writes STL (binary or ASCII) or OBJ through trimesh,
-the library the cell reads them with (rrl.world.mesh). examples/parts/make_parts.py
-writes the example parts with these functions.
+walls and a flat bottom: a plate (h constant), a tilted plate (``plate``), a profile
+extruded across its width (``extruded_profile``, the mesh twin of a profile), at any
+number of triangles. ``cylinder`` is a round bar lying across W's X. ``write_mesh``
+writes STL (binary or ASCII) or OBJ, byte for byte the same on every machine.
+examples/parts/make_parts.py writes the example parts with these functions.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from rrl.world.workpiece import SurfaceProfile
 
 
 def heightfield_solid(
@@ -73,6 +75,18 @@ def plate(x_range_mm: tuple[float, float], width_mm: float, thickness_mm: float,
     y = np.linspace(-0.5 * width_mm, 0.5 * width_mm, ny)
     low = min(slope * x_range_mm[0], slope * x_range_mm[1]) - thickness_mm
     return heightfield_solid(x, y, lambda X, Y: slope * X + 0.0, low)
+
+
+def extruded_profile(
+    profile: SurfaceProfile, width_mm: float, points_along_x: int, points_across: int = 2, depth_mm: float = 20.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The profile's surface over its x extent and ``|y| <= width_mm / 2``, sampled at
+    ``points_along_x`` x ``points_across`` points, closed ``depth_mm`` below its lowest
+    point: the mesh twin of a profile workpiece of that width."""
+    x = np.linspace(profile.x_min_mm, profile.x_max_mm, points_along_x)
+    y = np.linspace(-0.5 * width_mm, 0.5 * width_mm, points_across)
+    bottom = float(np.min(profile.table_h_mm)) - depth_mm
+    return heightfield_solid(x, y, lambda X, Y: profile.height_mm(X) + 0.0 * Y, bottom)
 
 
 def cylinder(radius_mm: float, length_mm: float, sections: int) -> tuple[np.ndarray, np.ndarray]:
