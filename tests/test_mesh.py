@@ -13,6 +13,7 @@ import pytest
 from rrl.cell import load_cell
 from rrl.errors import ConfigError
 from rrl.robot.pose import rpy_to_matrix
+from rrl.sim.plot import forces_figure, heights_in_workpiece
 from rrl.sim.run import RunResult, run
 from rrl.world import ToolFace, Workpiece, WorkpieceParams, paper_profile
 from rrl.world.mesh import MeshSurface, read_mesh_triangles
@@ -188,7 +189,8 @@ def _random_tcp(rng: np.random.Generator) -> np.ndarray:
     T = np.eye(4)
     tilt = rpy_to_matrix(*np.radians(rng.uniform(-8.0, 8.0, 3)))
     T[:3, :3] = R_DOWN @ tilt
-    T[:3, 3] = (0.45 + rng.uniform(-0.01, 0.17), rng.uniform(-0.003, 0.003), 0.3 - rng.uniform(-0.005, 0.08))
+    # x, y over the whole part and beyond its ends and sides (the face reaches 25 mm out)
+    T[:3, 3] = (0.45 + rng.uniform(-0.07, 0.23), rng.uniform(-0.02, 0.02), 0.3 - rng.uniform(-0.005, 0.08))
     return T
 
 
@@ -203,8 +205,8 @@ def test_a_flat_plate_mesh_gives_the_flat_profiles_wrench(tmp_path: Path, params
     profile, mesh = _flat_pair(tmp_path, **params)
     rng = np.random.default_rng(14)
     velocity = np.array([0.01, 0.002, -0.001])
-    touching = 0
-    for _ in range(300):
+    touching = overhanging = 0
+    for _ in range(400):
         T = _random_tcp(rng)
         a, b = profile.contact(T, velocity), mesh.contact(T, velocity)
         assert a.in_contact == b.in_contact
@@ -213,7 +215,8 @@ def test_a_flat_plate_mesh_gives_the_flat_profiles_wrench(tmp_path: Path, params
         assert a.penetration_mm == pytest.approx(b.penetration_mm, rel=1e-12, abs=1e-12)
         assert profile.face_over_part(T) == mesh.face_over_part(T)
         touching += a.in_contact
-    assert touching > 200  # the sample is mostly in contact
+        overhanging += not mesh.face_over_part(T)
+    assert touching > 200 and overhanging > 100  # the sample is mostly in contact, often over an edge
 
 
 def test_a_face_parallel_to_a_tilted_plate_feels_no_torque(tmp_path: Path) -> None:
@@ -293,6 +296,14 @@ def test_ftrack_on_a_tilted_plate_turns_the_tool_to_its_normal() -> None:
     assert np.mean(result.log["fy"][rows]) == pytest.approx(70.0, abs=1.0)
     touch = np.flatnonzero(result.log["contact"] > 0)[0]
     assert _approach_to_normal_deg(result, np.array([touch]))[0] == pytest.approx(10.0, abs=0.5)  # started off
+    # --plot's height panel: the mesh's section under the face. On a plane the mean height
+    # over the face's symmetric points is the height under the TCP, tan(10 deg) x.
+    tcp_z, surface = heights_in_workpiece(result)
+    x_w = result.log["x"][rows] - result.cell.workpiece.frame[0, 3] / MM
+    assert np.allclose(surface[rows], math.tan(math.radians(10.0)) * x_w, atol=1e-3)
+    figure = forces_figure(result)
+    (line,) = [a for ax in figure.axes for a in ax.get_lines() if a.get_gid() == "surface-line7"]
+    assert np.nanmax(line.get_ydata()) > 10.0  # the rising plate, drawn
 
 
 def test_ftrack_over_a_cylinder_follows_its_normal() -> None:
