@@ -298,7 +298,7 @@ def test_ftrack_on_a_tilted_plate_turns_the_tool_to_its_normal() -> None:
     assert _approach_to_normal_deg(result, np.array([touch]))[0] == pytest.approx(10.0, abs=0.5)  # started off
     # --plot's height panel: the mesh's section under the face. On a plane the mean height
     # over the face's symmetric points is the height under the TCP, tan(10 deg) x.
-    tcp_z, surface = heights_in_workpiece(result)
+    _, surface = heights_in_workpiece(result)
     x_w = result.log["x"][rows] - result.cell.workpiece.frame[0, 3] / MM
     assert np.allclose(surface[rows], math.tan(math.radians(10.0)) * x_w, atol=1e-3)
     figure = forces_figure(result)
