@@ -11,12 +11,14 @@ series, and its deflection at the working force is tens of mm (70 mm at 70 N on
 1 N/mm), deeper than many parts are thick; the closest surface of a point 70 mm inside
 a 20 mm plate is its bottom or a side, and the force would turn round.
 
-The height field is rasterised once on a uniform grid (``GRID_STEP_MM``, coarser for a
-part so large that it would need more than ``MAX_GRID_SAMPLES`` samples) by exact
-point-in-triangle tests, vectorised over triangles, and kept in the user's cache
-(rrl.cache) under the digest of the triangles. The contact then interpolates
-bilinearly in that table, as the profile interpolates linearly in its own: its cost
-does not depend on the number of triangles.
+The height field is rasterised once per load on a uniform grid (``GRID_STEP_MM``,
+coarser for a part so large that it would need more than ``MAX_GRID_SAMPLES``
+samples), each facet that faces up cut by the grid's columns, vectorised over facets.
+It is not cached: the default part's table (231 601 samples, 5.6 MB) is larger than an
+entry of the user's cache (rrl.cache), and for large meshes reading and checking the
+file costs more than the rasterisation. The contact then interpolates bilinearly in
+that table, as the profile interpolates linearly in its own: its cost does not depend
+on the number of triangles.
 
 Loading uses trimesh: it reads the three formats, merges the vertices an STL repeats,
 and tells closed (watertight) meshes from open ones; the rasterisation is our own
@@ -25,7 +27,6 @@ and tells closed (watertight) meshes from open ones; the rasterisation is our ow
 
 from __future__ import annotations
 
-import hashlib
 import io
 import math
 from dataclasses import dataclass
@@ -33,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from rrl import cache
 from rrl.files import read_user_file
 
 #: Spacing of the height table (mm). Bilinear interpolation reproduces a plane exactly
@@ -91,7 +91,7 @@ class MeshSurface:
     @classmethod
     def from_triangles(cls, triangles_mm: np.ndarray, source: str = "<triangles>") -> MeshSurface:
         """The surface of a closed solid's triangles (n, 3, 3) in mm, W frame, wound with
-        outward normals (read_mesh_triangles makes them so); cached by their digest."""
+        outward normals (read_mesh_triangles makes them so)."""
         tri = np.ascontiguousarray(triangles_mm, dtype=float)
         if tri.ndim != 3 or tri.shape[1:] != (3, 3) or len(tri) == 0:
             raise MeshFileError("needs at least one triangle of three 3D vertices")
@@ -102,13 +102,7 @@ class MeshSurface:
         y0 = math.floor(lo[1] / step) * step
         nx = math.floor((hi[0] - x0) / step + 1e-9) + 1
         ny = math.floor((hi[1] - y0) / step + 1e-9) + 1
-        digest = hashlib.sha256(tri.tobytes()).hexdigest()
-
-        def compute() -> tuple[np.ndarray, ...]:
-            return _rasterise(tri, x0, y0, step, nx, ny)
-
-        inputs = (digest, len(tri), x0, y0, step, nx, ny)
-        height, gx, gy = cache.cached_arrays("mesh", cache.code_versions(__file__), inputs, compute)
+        height, gx, gy = _rasterise(tri, x0, y0, step, nx, ny)
         return cls(source, len(tri), x0, y0, step, height, gx, gy)
 
     @property
