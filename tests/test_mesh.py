@@ -78,6 +78,11 @@ def test_missing_unreadable_empty_open_and_degenerate_meshes_are_cell_errors(tmp
     flat = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0]])
     write_mesh(flat, np.array([[0, 1, 2], [0, 2, 1]]), tmp_path / "flat.stl")
     assert "is degenerate: it is flat" in _error(_cell_with_mesh(tmp_path, "flat.stl"))
+    # too small to touch: a part exported in metres
+    write_mesh(vertices * 0.001, faces, tmp_path / "metres.stl")
+    assert "is too small: it covers no cell of the 0.25 mm height table" in _error(
+        _cell_with_mesh(tmp_path, "metres.stl")
+    )
     # beyond the cell's extent (the mesh is in mm: a part exported in um)
     write_mesh(vertices * 1000.0, faces, tmp_path / "micrometres.stl")
     assert "beyond 5000 mm" in _error(_cell_with_mesh(tmp_path, "micrometres.stl"))

@@ -103,6 +103,11 @@ class MeshSurface:
         nx = math.floor((hi[0] - x0) / step + 1e-9) + 1
         ny = math.floor((hi[1] - y0) / step + 1e-9) + 1
         height, gx, gy = _rasterise(tri, x0, y0, step, nx, ny)
+        over = np.isfinite(height)
+        if not (over[:-1, :-1] & over[1:, :-1] & over[:-1, 1:] & over[1:, 1:]).any():
+            raise MeshFileError(f"is too small: it covers no cell of the {step:g} mm height table, so no tool "
+                                "point could touch it; the mesh is in mm (a part exported in m is 1000 times "
+                                "too small)")  # fmt: skip
         return cls(source, len(tri), x0, y0, step, height, gx, gy)
 
     @property
