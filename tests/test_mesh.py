@@ -151,6 +151,17 @@ def test_height_table_of_a_tilted_plate_and_a_cylinder(tmp_path: Path) -> None:
     assert angle.max() <= 180.0 / sections + 1e-6
 
 
+def test_a_large_part_gets_a_coarser_table(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """At most MAX_GRID_SAMPLES samples (here lowered to 10 000 to keep the test fast)."""
+    import rrl.world.mesh
+
+    monkeypatch.setattr(rrl.world.mesh, "MAX_GRID_SAMPLES", 10_000)
+    surface = _surface(*plate((-300.0, 300.0), 600.0, 20.0), tmp_path / "large.stl")
+    nx, ny = surface.shape
+    assert 9_000 < nx * ny <= 10_000 and surface.step_mm > 6.0
+    assert surface.height_mm(299.0, -299.0) == 0.0
+
+
 def test_the_highest_of_two_solids_is_the_surface(tmp_path: Path) -> None:
     """Two boxes in one file, the upper one smaller: over it the surface is its top."""
     lower = plate((-40.0, 40.0), 40.0, 10.0)

@@ -39,8 +39,9 @@ from rrl.files import read_user_file
 #: Spacing of the height table (mm). Bilinear interpolation reproduces a plane exactly
 #: and a curved facet mesh to curvature * step^2 / 8 (0.03 um on a 250 mm radius).
 GRID_STEP_MM = 0.25
-#: Most samples the table may have (24 bytes each); a larger part gets a coarser step.
-MAX_GRID_SAMPLES = 4_000_000
+#: Most samples the table may have (24 bytes each, and a facet covering all of them is
+#: cut in one piece while rasterising); a part over 250 x 250 mm gets a coarser step.
+MAX_GRID_SAMPLES = 1_000_000
 #: Largest mesh file (bytes) and triangle count read: a 1 000 000-triangle binary STL is
 #: 50 MB.
 MAX_MESH_BYTES = 64 * 1024 * 1024
@@ -98,10 +99,14 @@ class MeshSurface:
         lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
         area = float((hi[0] - lo[0]) * (hi[1] - lo[1]))
         step = max(GRID_STEP_MM, math.sqrt(area / MAX_GRID_SAMPLES))
-        x0 = math.floor(lo[0] / step) * step
-        y0 = math.floor(lo[1] / step) * step
-        nx = math.floor((hi[0] - x0) / step + 1e-9) + 1
-        ny = math.floor((hi[1] - y0) / step + 1e-9) + 1
+        # the first samples on the part's lowest x and y: its edges there are exact
+        x0, y0 = float(lo[0]), float(lo[1])
+        while True:  # at most MAX_GRID_SAMPLES samples, the end rows included
+            nx = math.floor((hi[0] - x0) / step + 1e-9) + 1
+            ny = math.floor((hi[1] - y0) / step + 1e-9) + 1
+            if nx * ny <= MAX_GRID_SAMPLES:
+                break
+            step *= 1.01
         height, gx, gy = _rasterise(tri, x0, y0, step, nx, ny)
         over = np.isfinite(height)
         if not (over[:-1, :-1] & over[1:, :-1] & over[:-1, 1:] & over[1:, 1:]).any():
