@@ -19,6 +19,10 @@ slope does not read as a softer surface. The summed wrench is the one the tool
 exerts ON the work, at the TCP, in the tool frame (docs/design.md): pressing along +y
 gives ``fy > 0``; a face tilted against the surface gives torques about the two axes in
 the face plane. docs/world.md derives the numbers.
+
+A workpiece from CAD (``WorkpieceParams.mesh``, rrl.world.mesh) replaces the profile by
+the height table h(x, y) of the mesh's top surface; the contact is the same rule in two
+dimensions (``Workpiece._mesh_contact``), and the profile's path is left as it was.
 """
 
 from __future__ import annotations
