@@ -238,8 +238,8 @@ def test_a_flat_plate_mesh_gives_the_flat_profiles_wrench(tmp_path: Path, params
 def test_a_face_parallel_to_a_tilted_plate_feels_no_torque(tmp_path: Path) -> None:
     """A face lying on a 10 deg plate, pressed d_z along W's z: each point's spring takes
     k/n d_z as the z part of a push along the normal, so fy = k d_z / cos(10 deg) along
-    the tool's approach axis, no sideways force and no torque; tilted by a further theta
-    about tool z it gets the rotational stiffness of docs/world.md."""
+    the tool's approach axis, no sideways force and no torque; sliding, the friction of
+    docs/world.md; tilted by a further theta about tool z, the rotational stiffness."""
     tilt = math.radians(10.0)
     mesh = _surface(*plate((-40.0, 200.0), 60.0, 20.0, tilt_deg=10.0), tmp_path / "tilted.stl")
     face = ToolFace(radius_mm=25.0)
@@ -253,6 +253,14 @@ def test_a_face_parallel_to_a_tilted_plate_feels_no_torque(tmp_path: Path) -> No
     assert c.wrench[1] == pytest.approx(2.0 * d_z / math.cos(tilt), rel=1e-4)
     assert np.allclose(c.wrench[[0, 2]], 0.0, atol=1e-6)
     assert np.allclose(c.wrench[3:], 0.0, atol=1e-6)
+    # sliding up the plate at 10 mm/s with friction 0.3: each point drags the work along
+    # the sliding with 0.3 times its spring force, 0.3 k d_z in all, along tool x
+    rubbing = Workpiece(WorkpieceParams(np.eye(4), mesh=mesh, stiffness_n_per_mm=2.0, friction=0.3), face)
+    velocity = 0.01 * np.array([math.cos(tilt), 0.0, math.sin(tilt)])
+    c = rubbing.contact(T, velocity)
+    assert c.wrench[0] == pytest.approx(0.3 * 2.0 * d_z, rel=1e-4)
+    assert c.wrench[1] == pytest.approx(2.0 * d_z / math.cos(tilt), rel=1e-4)
+    assert np.allclose(c.wrench[[2, 3, 4, 5]], 0.0, atol=1e-6)
     theta = math.radians(2.0)
     T2 = T.copy()
     T2[:3, :3] = T[:3, :3] @ rpy_to_matrix(0.0, 0.0, theta)  # about tool z
