@@ -399,3 +399,15 @@ def test_the_example_cells_load_their_parts_from_beside_them() -> None:
     for name, triangles in (("plate", 12), ("paper_profile", 700)):
         mesh = load_cell(PARTS / f"{name}.cell.toml").workpiece.mesh
         assert mesh is not None and mesh.triangles == triangles
+
+
+def test_ftrack_off_the_end_of_a_mesh_part_stops_with_contact_lost(tmp_path: Path) -> None:
+    """A plate ending at x = 40 mm: the 25 mm face overhangs its end from x = 15 mm on
+    (Workpiece.face_over_part on the table), and the FTRACK stops with E_CONTACT_LOST
+    after limits.contact_lost_time, as at the end of a profile."""
+    write_mesh(*plate((-40.0, 40.0), 60.0, 20.0), tmp_path / "short.stl")
+    result = run(FTRACK.format(speed=10.0, seconds=10), overrides={"workpiece.mesh": str(tmp_path / "short.stl")})
+    assert [f.code for f in result.faults] == ["E_CONTACT_LOST"]
+    assert "its face overhung the part's end or side" in result.faults[0].message
+    x_end = result.log["x"][-1] - result.cell.workpiece.frame[0, 3] / MM
+    assert 15.0 < x_end < 20.0  # 0.2 s at 10 mm/s past the place the face left the part
