@@ -11,10 +11,25 @@
   tool "TCP 1 = 0 350 0 0 0 0"); at zero configuration x = base +z, y = base +x,
   z = base +y.
   Units: m, kg, kg m^2, rad, rad/s, N m.
+  Visual geometry (cylinders, boxes) is for viewers only (the replay page of rrl run, the
+  live view of rrl repl, any URDF viewer); the sensor and the paper's deburring tool are
+  drawn on link_6.
 -->
 <robot name="riko106">
 
+  <!-- Colours of the visual geometry (drawing only: no effect on kinematics or dynamics) -->
+  <material name="orange"><color rgba="0.93 0.55 0.13 1"/></material>
+  <material name="dark"><color rgba="0.25 0.25 0.28 1"/></material>
+  <material name="sensor"><color rgba="0.55 0.60 0.68 1"/></material>
+  <material name="tool"><color rgba="0.75 0.75 0.78 1"/></material>
+
   <link name="base_link">
+    <!-- visual: base: a cylinder 240 mm across, up to the J1 bearing -->
+    <visual>
+      <origin xyz="0 0 0.10" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.12" length="0.20"/></geometry>
+      <material name="dark"/>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
       <mass value="15.0"/>
@@ -32,6 +47,18 @@
   </joint>
 
   <link name="link_1">
+    <!-- visual: the turret over J1 -->
+    <visual>
+      <origin xyz="0 0 0.08" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.10" length="0.16"/></geometry>
+      <material name="orange"/>
+    </visual>
+    <!-- visual: the shoulder housing around the J2 axis -->
+    <visual>
+      <origin xyz="0.10 0 0.20" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.08" length="0.20"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0.05 0 0.10" rpy="0 0 0"/>
       <mass value="12.0"/>
@@ -49,6 +76,18 @@
   </joint>
 
   <link name="link_2">
+    <!-- visual: the upper arm, J2 to J3 -->
+    <visual>
+      <origin xyz="0 0 0.225" rpy="0 0 0"/>
+      <geometry><box size="0.10 0.12 0.45"/></geometry>
+      <material name="orange"/>
+    </visual>
+    <!-- visual: the elbow housing around the J3 axis -->
+    <visual>
+      <origin xyz="0 0 0.45" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.07" length="0.18"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.225" rpy="0 0 0"/>
       <mass value="9.0"/>
@@ -66,6 +105,12 @@
   </joint>
 
   <link name="link_3">
+    <!-- visual: the elbow block carrying the forearm -->
+    <visual>
+      <origin xyz="0.04 0 0.03" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.12 0.12"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0.05 0 0.04" rpy="0 0 0"/>
       <mass value="5.0"/>
@@ -83,6 +128,12 @@
   </joint>
 
   <link name="link_4">
+    <!-- visual: the forearm along J4 -->
+    <visual>
+      <origin xyz="0.16 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.05" length="0.32"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0.175 0 0" rpy="0 0 0"/>
       <mass value="3.5"/>
@@ -100,6 +151,12 @@
   </joint>
 
   <link name="link_5">
+    <!-- visual: the wrist housing around the J5 axis -->
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.10"/></geometry>
+      <material name="dark"/>
+    </visual>
     <inertial>
       <origin xyz="0.03 0 0" rpy="0 0 0"/>
       <mass value="1.5"/>
@@ -117,6 +174,30 @@
   </joint>
 
   <link name="link_6">
+    <!-- visual: the flange, wrist centre to the flange face (J6 axis) -->
+    <visual>
+      <origin xyz="0.04 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.035" length="0.08"/></geometry>
+      <material name="dark"/>
+    </visual>
+    <!-- visual: the force/torque sensor on the flange, 40 mm -->
+    <visual>
+      <origin xyz="0.10 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.045" length="0.04"/></geometry>
+      <material name="sensor"/>
+    </visual>
+    <!-- visual: the paper's deburring spindle (TCP 1 = 0 350 0 0 0 0: 350 mm along the flange y axis, which is this link's x) -->
+    <visual>
+      <origin xyz="0.25 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.035" length="0.26"/></geometry>
+      <material name="tool"/>
+    </visual>
+    <!-- visual: the burr: its end face, 10 mm in radius (the default tool face), is the TCP -->
+    <visual>
+      <origin xyz="0.405 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.010" length="0.05"/></geometry>
+      <material name="tool"/>
+    </visual>
     <inertial>
       <origin xyz="0.06 0 0" rpy="0 0 0"/>
       <mass value="0.3"/>
