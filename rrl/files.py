@@ -189,6 +189,9 @@ def append_durable(path: str | Path, text: str, what: str) -> None:
 #: with no extra dependency).
 PLOT_FORMATS = ("png", "pdf", "svg")
 
+#: The replay page's format (``rrl run --html``, rrl.view.page).
+HTML_FORMATS = ("html",)
+
 #: Names an output never takes: they are the user's programs and cells.
 _SOURCE_SUFFIXES = {".rrl": "an RRL program", ".toml": "a cell file"}
 

@@ -49,7 +49,7 @@ def test_pinocchio_loads_the_visual_geometry() -> None:
 def test_the_sensor_and_tool_are_drawn_up_to_the_paper_tcp() -> None:
     """The burr's end face is the TCP of TCP 1 = 0 350 0 0 0 0: 0.08 m (flange) + 0.35 m
     along link_6's x axis, the flange's y."""
-    model, _c, visual = pin.buildModelsFromUrdf(str(URDF))
+    _model, _c, visual = pin.buildModelsFromUrdf(str(URDF))
     ends = []
     for g in visual.geometryObjects:
         if g.parentJoint == 6 and type(g.geometry).__name__ == "Cylinder":

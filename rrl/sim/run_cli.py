@@ -1,6 +1,6 @@
-"""``rrl run FILE [--cell CELL] [--set KEY=VALUE ...] [--log OUT.csv] [--plot OUT.png] [--quiet]``.
+"""``rrl run FILE [--cell CELL] [--set KEY=VALUE ...] [--log OUT.csv] [--plot OUT.png] [--html OUT.html] [--quiet]``.
 
-The run is always reported. The log and plot names are checked before the run
+The run is always reported. The log, plot and replay page names are checked before the run
 (rrl.files.output_target: not the program, not its cell, no program or cell name, not a
 pipe or device, a plot format rrl writes, a directory that exists and can be written
 in), so a run of minutes is never thrown away for a bad name; the files are written
@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 from rrl.errors import EXIT_FAULT, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
-from rrl.files import PLOT_FORMATS, OutputTarget, distinct_targets, output_target, replacing
+from rrl.files import HTML_FORMATS, PLOT_FORMATS, OutputTarget, distinct_targets, output_target, replacing
 
 if TYPE_CHECKING:
     from rrl.sim.run import RunResult
@@ -36,6 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", metavar="OUT.csv", help="write one row per 10 ms force-loop sample (CSV)")
     parser.add_argument(
         "--plot", metavar="OUT.png", help="draw normal force and wrist torques against time (.png, .pdf or .svg)"
+    )
+    parser.add_argument(
+        "--html",
+        metavar="OUT.html",
+        help="write a replay page: the robot in 3D through the run beside the plot (.html)",
     )
     parser.add_argument("--quiet", action="store_true", help="print no trace, only the summary and faults")
 
@@ -74,6 +79,13 @@ class _Trace:
 
 def check_targets(args: argparse.Namespace) -> tuple[OutputTarget | None, OutputTarget | None]:
     """The checked --log and --plot targets (None where not given); UsageError otherwise."""
+    targets = check_all_targets(args)
+    return targets["log"], targets["plot"]
+
+
+def check_all_targets(args: argparse.Namespace) -> dict[str, OutputTarget | None]:
+    """The checked --log, --plot and --html targets by output name (None where not
+    given), distinct from each other; UsageError otherwise."""
     from rrl.cell import cell_path_for
 
     program = Path(args.file)
@@ -89,9 +101,14 @@ def check_targets(args: argparse.Namespace) -> tuple[OutputTarget | None, Output
         log = output_target(args.log, "--log", "log", protected=protected, example="out.csv")
     if args.plot is not None:
         plot = output_target(args.plot, "--plot", "plot", formats=PLOT_FORMATS, protected=protected, example="out.png")
-    if log is not None and plot is not None:
-        distinct_targets([(log, "--log"), (plot, "--plot")])
-    return log, plot
+    page = None
+    if getattr(args, "html", None) is not None:
+        page = output_target(
+            args.html, "--html", "replay page", formats=HTML_FORMATS, protected=protected, example="out.html"
+        )
+    given = [(t, option) for t, option in ((log, "--log"), (plot, "--plot"), (page, "--html")) if t is not None]
+    distinct_targets(given)
+    return {"log": log, "plot": plot, "html": page}
 
 
 def write_plot(result: RunResult, target: OutputTarget) -> None:
@@ -111,6 +128,13 @@ def write_plot(result: RunResult, target: OutputTarget) -> None:
             figure.savefig(tmp, format=target.format, metadata=metadata)
 
 
+def write_page(result: RunResult, target: OutputTarget) -> None:
+    """The replay page (rrl.view.page) to ``target``, atomically."""
+    from rrl.view.page import write_replay_page
+
+    write_replay_page(result, target.path)
+
+
 def _not_written(target: OutputTarget, what: str, error: RRLError | OSError) -> UsageError:
     """The error of an output that could not be written, under the name the user gave
     (the writers name the file they wrote: a symlink's target)."""
@@ -121,8 +145,9 @@ def _not_written(target: OutputTarget, what: str, error: RRLError | OSError) -> 
 def run(args: argparse.Namespace) -> int:
     from rrl.sim.run import run_file, write_log_csv
 
-    log, plot = check_targets(args)
-    trace = _Trace(sys.stdout, keep_running=log is not None or plot is not None)
+    targets = check_all_targets(args)
+    log, plot, page = targets["log"], targets["plot"], targets["html"]
+    trace = _Trace(sys.stdout, keep_running=any(t is not None for t in targets.values()))
     from rrl.cell import command_line_overrides  # errors name the layer "--set"
 
     overrides = command_line_overrides(args.overrides)
@@ -132,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
     writers: list[tuple[OutputTarget | None, str, Callable[[OutputTarget], None]]] = [
         (log, "log", lambda target: write_log_csv(result, target.path)),
         (plot, "plot", lambda target: write_plot(result, target)),
+        (page, "replay page", lambda target: write_page(result, target)),
     ]
     for target, what, write in writers:
         if target is None or target.discard:
