@@ -65,7 +65,7 @@ def frame_rows(t: np.ndarray) -> np.ndarray:
         return np.zeros(1, dtype=np.int64)
     row_s = float(np.median(np.diff(t)))  # 10 ms, or 10 ms x 2^k in a long run
     interval = max(FRAME_INTERVAL_S, float(t[-1] - t[0]) / (MAX_FRAMES - 1))
-    step = max(1, math.floor(interval / row_s + 1e-9))
+    step = max(1, math.ceil(interval / row_s - 1e-9))
     rows = np.arange(0, n, step)
     if rows[-1] != n - 1:
         rows = np.r_[rows, n - 1]

@@ -70,6 +70,7 @@ camera.position.set(1.6, -1.5, 1.1);
 let controls = null;
 if (renderer) {
   renderer.setPixelRatio(window.devicePixelRatio || 1);
+  renderer.domElement.id = "scene";
   container.appendChild(renderer.domElement);
   controls = new OrbitControls(camera, renderer.domElement);
   controls.target.set(0.4, 0.0, 0.35);
@@ -335,5 +336,5 @@ window.rrlReplay = {
   tcpPosition: () => tcpMarker.position.toArray(),
   row: () => rowAt(time),
   pathColour: (i) => pathColours[i].slice(),
-  cursorFraction: () => (plot ? Number.parseFloat(cursor.style.left) / 100 : null),
+  cursorFraction: () => cursorFraction(time),
 };
