@@ -39,6 +39,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--cell", metavar="CELL", help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)"
     )
+    parser.add_argument(
+        "--view",
+        action="store_true",
+        help="show the robot in a browser as it moves (a live view on localhost; needs pip install -e '.[view]')",
+    )
+    parser.add_argument(
+        "--view-port",
+        metavar="PORT",
+        type=int,
+        default=None,
+        help="the live view's port (default 8080, or the next free one)",
+    )
 
 
 class InputTooLong(Exception):
@@ -126,12 +138,46 @@ def run(args: argparse.Namespace) -> int:
         )
     if sys.stdout is None or not hasattr(sys.stdout, "isatty"):
         raise UsageError("standard output is closed: rrl repl writes its answers to it")
+    if getattr(args, "view", False):
+        return _run_with_view(args)
     interactive = sys.stdin.isatty() and sys.stdout.isatty()
     if interactive:
         from rrl.repl.terminal import run_terminal
 
         return run_terminal(args.program, args.cell)
     session = TeachSession(args.program, args.cell)
+    return _run_piped(session)
+
+
+def _run_with_view(args: argparse.Namespace) -> int:
+    """The session with a live view (rrl.view.live) following its robot; the view's
+    address is printed first, and the view stops when the session ends."""
+    from rrl.repl.session import TeachSession
+    from rrl.view.live import DEFAULT_PORT, start_live_view
+
+    port = DEFAULT_PORT if args.view_port is None else args.view_port
+    if not 0 < port < 65536:
+        raise UsageError(f"--view-port {port}: a port is 1 to 65535, e.g. --view-port {DEFAULT_PORT}")
+    session = TeachSession(args.program, args.cell)  # a bad cell stops here, before a server starts
+    view = start_live_view(port)
+    try:
+        session.on_tick = view.follow
+        view.follow(session.controller)
+        print(f"live view: {view.address} (open it in a browser; it follows JOG, MOVE and RUN)", flush=True)
+        if sys.stdin.isatty() and sys.stdout.isatty():
+            from rrl.repl.terminal import run_terminal
+
+            code = run_terminal(args.program, args.cell, session=session)
+        else:
+            code = _run_piped(session)
+    finally:
+        view.close()
+    if view.error is not None:
+        print(f"rrl: {view.error}", file=sys.stderr)
+    return code
+
+
+def _run_piped(session: TeachSession) -> int:
     reconfigure = getattr(sys.stdout, "reconfigure", None)
     if reconfigure is not None:
         reconfigure(errors="backslashreplace")  # a typed byte that is not UTF-8 is shown, not fatal

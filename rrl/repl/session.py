@@ -306,6 +306,20 @@ def _strip_label(text: str) -> str:
     return rest or "*"
 
 
+def _both(
+    first: Callable[[Controller], None] | None, second: Callable[[Controller], None] | None
+) -> Callable[[Controller], None] | None:
+    """One tick callback calling ``first`` then ``second`` (None for neither)."""
+    if first is None or second is None:
+        return first or second
+
+    def both(c: Controller) -> None:
+        first(c)
+        second(c)
+
+    return both
+
+
 class TeachSession:
     """One teach session: the virtual controller, the program buffer and what was taught.
 
@@ -333,6 +347,8 @@ class TeachSession:
         self.interpreter = Interpreter(self.controller)
         self.ask = ask
         self.progress = progress
+        # A live view (rrl.view.live): called after every 10 ms step of JOG, MOVE and RUN.
+        self.on_tick: Callable[[Controller], None] | None = None
         self.buffer: dict[int, str] = {}  # line number -> statement text (without the number)
         self.path: Path | None = None  # the program file LOAD read or SAVE wrote
         self.program_dirty = False
@@ -747,8 +763,8 @@ class TeachSession:
         True when it ran to its end."""
         self.begin_command()
         c = self.controller
-        if watch:
-            c.watch(self._progress_watcher(out))
+        progress = self._progress_watcher(out) if watch else None
+        c.watch(_both(progress, self.on_tick))  # the progress lines, a live view: either, both or none
         try:
             action()
             return True
