@@ -8,6 +8,7 @@ import io
 import socket
 import sys
 import threading
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -20,7 +21,7 @@ from rrl.view import browser
 
 viser = pytest.importorskip("viser", reason="the live view's optional dependency: pip install -e '.[view]'")
 
-from rrl.view.live import LiveView, start_live_view  # noqa: E402  (after the skip)
+from rrl.view.live import SCREEN_RATE_HZ, LiveView, start_live_view  # noqa: E402  (after the skip)
 
 
 def _free_port() -> int:
@@ -84,14 +85,21 @@ def test_the_view_follows_jog_move_and_run(live: tuple[TeachSession, LiveView]) 
     assert view.error is None
 
 
-def test_a_motion_is_shown_as_it_happens(live: tuple[TeachSession, LiveView]) -> None:
-    """A motion of seconds is drawn many times on its way, not only at its end."""
+def test_a_motion_is_shown_as_it_happens_in_real_time(live: tuple[TeachSession, LiveView]) -> None:
+    """A motion is held to real time and drawn many times on its way, at most at the
+    screen's rate."""
     session, view = live
     session.execute("MOVE TO 1")
     pictures = view.shown
-    session.execute("JOG J1 -60")  # 60 deg of J1: over a second of robot time
+    start = time.monotonic()
+    session.execute("JOG J1 -40")  # 40 deg of J1: about half a second of robot time
+    wall_s = time.monotonic() - start
     view.wait_shown()
-    assert view.shown - pictures >= 3
+    robot_s = session.controller.time_s
+    assert robot_s > 0.3
+    assert robot_s - 0.02 <= wall_s <= robot_s + 2.0
+    drawn = view.shown - pictures
+    assert 5 <= drawn <= wall_s * SCREEN_RATE_HZ + 2
 
 
 @pytest.mark.skipif(browser.missing() is not None, reason=str(browser.missing()))

@@ -2,11 +2,12 @@
 served by viser on localhost, follows the session's robot as JOG, MOVE and RUN move it.
 
 The session calls :meth:`LiveView.follow` after every 10 ms step of a motion (its
-``on_tick`` hook, passed on to ``Controller.watch``). ``follow`` only copies the joint
-angles, the TCP and the measured force (microseconds: the simulation does not wait for
-the browser); a thread of the view sends the latest copy to the viewer at the screen's
-rate, SCREEN_RATE_HZ, so a motion that runs faster than real time is shown at 30
-pictures per second of wall time and the pose a command ends in is always shown.
+``on_tick`` hook, passed on to ``Controller.watch``). ``follow`` copies the joint
+angles, the TCP and the measured force (the simulation never waits for the browser),
+and holds the motion to real time: the simulator runs a motion many times faster
+than the robot would, which a viewer would show as a jump to its end. A thread of the
+view sends the latest copy to the viewer at the screen's rate, SCREEN_RATE_HZ; the pose
+a command ends in is always shown.
 
 The scene: the arm (the URDF's visual geometry), the cell's workpiece (redrawn when the
 session's cell changes), the measured force as an arrow at the TCP (the tool on the
@@ -20,7 +21,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import threading
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -40,6 +43,10 @@ SCREEN_RATE_HZ = 30.0
 HOST = "127.0.0.1"
 DEFAULT_PORT = 8080  # viser's own default
 INSTALL_HINT = "pip install -e '.[view]'  (or: pip install viser)"
+
+#: A pause this long between two ticks is the start of another command (s of wall time;
+#: within a motion followed in real time the ticks come every 10 ms).
+_NEW_COMMAND_GAP_S = 0.1
 
 _WORKPIECE_RGB = (140, 154, 168)
 _ARROW_RGB = (214, 39, 40)
@@ -68,7 +75,7 @@ class LiveView:
     ``shown`` counts the pictures sent and ``last_shown`` is the last snapshot drawn
     (for tests and the session's exit note)."""
 
-    def __init__(self, port: int = DEFAULT_PORT) -> None:
+    def __init__(self, port: int = DEFAULT_PORT, *, real_time: bool = True) -> None:
         import pinocchio as pin
         import viser
         from pinocchio.visualize import ViserVisualizer
@@ -83,6 +90,10 @@ class LiveView:
         self.server.scene.add_grid("floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
         self.visualizer: Any = ViserVisualizer(model, collision, visual)
         self.visualizer.initViewer(viewer=self.server, loadModel=True)
+        self.real_time = real_time
+        self._last_robot_s = 0.0
+        self._last_wall_s = -math.inf
+        self._wall_at_zero_s = 0.0
         self.shown = 0
         self.last_shown: Snapshot | None = None
         self.error: str | None = None
@@ -100,11 +111,24 @@ class LiveView:
 
     def follow(self, c: Controller) -> None:
         """The controller's present state, to be shown at the next picture (cheap: the
-        session calls it every 10 ms of a motion)."""
+        session calls it every 10 ms of a motion). With ``real_time``, waits until the
+        wall clock has caught up with the command's robot time."""
         state = snapshot(c)
         with self._lock:
             self._latest = state
         self._changed.set()
+        now = time.monotonic()
+        robot_s = c.time_s
+        # A new command: the robot clock went back to 0 (Controller.new_command), or the
+        # ticks paused (the user typed); its robot time counts from now.
+        if robot_s < self._last_robot_s or now - self._last_wall_s > _NEW_COMMAND_GAP_S:
+            self._wall_at_zero_s = now - robot_s
+        self._last_robot_s = robot_s
+        if self.real_time:
+            ahead = self._wall_at_zero_s + robot_s - now
+            if ahead > 0.0:
+                time.sleep(ahead)
+        self._last_wall_s = time.monotonic()
 
     def wait_shown(self, timeout_s: float = 5.0) -> bool:
         """Wait until the latest state followed has been drawn; False on timeout."""
@@ -161,7 +185,7 @@ class LiveView:
             self.server.stop()
 
 
-def start_live_view(port: int = DEFAULT_PORT) -> LiveView:
+def start_live_view(port: int = DEFAULT_PORT, *, real_time: bool = True) -> LiveView:
     """A live view on ``port`` (the next free port if that one is taken: the address
     says which); UsageError when viser is not installed or no port can be opened."""
     try:
@@ -169,6 +193,6 @@ def start_live_view(port: int = DEFAULT_PORT) -> LiveView:
     except ImportError:
         raise UsageError(f"--view needs the optional package viser: {INSTALL_HINT}") from None
     try:
-        return LiveView(port)
+        return LiveView(port, real_time=real_time)
     except OSError as exc:
         raise UsageError(f"--view: cannot serve the live view on {HOST}:{port}: {exc.strerror or exc}") from None

@@ -66,14 +66,14 @@ const scene = new THREE.Scene();
 scene.background = new THREE.Color(0xdfe3e8);
 const camera = new THREE.PerspectiveCamera(40, 1, 0.01, 50);
 camera.up.set(0, 0, 1); // the robot's base frame: z up
-camera.position.set(1.6, -1.5, 1.1);
+camera.position.set(1.5, -1.3, 1.0);
 let controls = null;
 if (renderer) {
   renderer.setPixelRatio(window.devicePixelRatio || 1);
   renderer.domElement.id = "scene";
   container.appendChild(renderer.domElement);
   controls = new OrbitControls(camera, renderer.domElement);
-  controls.target.set(0.4, 0.0, 0.35);
+  controls.target.set(0.42, 0.0, 0.32); // between the arm and the default workpiece
   controls.addEventListener("change", () => render());
   controls.update();
 }
@@ -162,6 +162,10 @@ if (nRows > 1) {
   const path = new THREE.Line(geometry, new THREE.LineBasicMaterial({ vertexColors: true }));
   path.name = "tcp-path";
   scene.add(path);
+  // WebGL draws lines one pixel wide: dots of 4 pixels make the colour readable.
+  const dots = new THREE.Points(geometry, new THREE.PointsMaterial({ vertexColors: true, size: 4, sizeAttenuation: false }));
+  dots.name = "tcp-path-dots";
+  scene.add(dots);
 }
 const tcpMarker = new THREE.Mesh(new THREE.SphereGeometry(0.006, 16, 12), new THREE.MeshBasicMaterial({ color: 0xd62728 }));
 scene.add(tcpMarker);

@@ -41,9 +41,10 @@ NO_CONTACT_COLOUR = (0.62, 0.62, 0.62)
 FORCE_SCALE_STEP_N = 10.0
 
 #: Sample spacing of the workpiece mesh along its profile (mm), and its thickness below
-#: the profile's lowest point (mm).
+#: the profile's lowest point (mm): deep enough to hold the TCP at the paper's 70 N on
+#: 1 N/mm (70 mm into the surface, the contact's compression) inside the drawn part.
 WORKPIECE_STEP_MM = 2.0
-WORKPIECE_DEPTH_MM = 20.0
+WORKPIECE_DEPTH_MM = 100.0
 
 
 def force_scale_top_n(f_contact: np.ndarray) -> float:
