@@ -23,6 +23,8 @@ from rrl.view.scene import (
     workpiece_mesh,
 )
 
+ROOT = Path(__file__).resolve().parents[1]
+
 # A press that slides: contact forces from 0 to about 40 N, joints moving all the time.
 SLIDE = (
     "MAXSP = 500 30\nSPEED = 40\nTCP 1 = 0 350 0 0 0 0\nAPPRO TO 1 FOR 0 -10 0\nCALIBRATE FS\n"
@@ -196,3 +198,15 @@ def test_html_and_plot_cannot_name_one_file(tmp_path: Path, capsys: pytest.Captu
 
 def test_html_to_dev_null_is_accepted(tmp_path: Path) -> None:
     assert main(["run", str(_program(tmp_path)), "--html", "/dev/null", "--quiet"]) == 0
+
+
+def test_a_run_that_faults_still_gets_its_page(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The page is written after a fault, as the log and plot are: it shows what led to it."""
+    page = tmp_path / "fault.html"
+    program = ROOT / "programs" / "faults" / "force_limit.rrl"
+    assert main(["run", str(program), "--html", str(page), "--quiet"]) == 2
+    assert "E_FORCE_LIMIT" in capsys.readouterr().err
+    data = _page_data(page.read_text(encoding="utf-8"))
+    assert [f.split(":")[0] for f in data["faults"]] == ["E_FORCE_LIMIT"]
+    # the force rising to the limit is in the page (the row of the fault itself is not logged)
+    assert max(data["rows"]["f_contact"]) > 0.95 * 250
