@@ -1,8 +1,10 @@
 """Kinematics of the virtual RIKO 106: the Pinocchio adapter.
 
-This is the only module of rrl that imports pinocchio. It loads the arm from a URDF
-(by default the packaged ``riko106.urdf``) and offers forward kinematics, the TCP
-Jacobian, inverse kinematics and the limit and singularity checks the controller needs.
+This is the only module of rrl that computes kinematics with pinocchio (rrl.view
+imports it too, for the URDF's visual geometry and its visualizer only). It loads the
+arm from a URDF (by default the packaged ``riko106.urdf``) and offers forward
+kinematics, the TCP Jacobian, inverse kinematics and the limit and singularity checks
+the controller needs.
 
 Units: metres, radians, seconds. Poses are 4x4 homogeneous matrices in the base frame;
 a tool is the 4x4 pose of the TCP in the flange frame. Joint vectors have shape (6,).
