@@ -167,7 +167,7 @@ def _press_ctrl_c_at(session: TeachSession, time_s: float) -> list[float]:
             pressed.append(c.time_s)
             signal.raise_signal(signal.SIGINT)
 
-    session.controller.watch(watch)
+    session.on_tick = watch  # the session's per-tick hook (a live view uses it too)
     return pressed
 
 
@@ -287,7 +287,7 @@ def test_a_second_ctrl_c_ends_the_program_and_leaves_nothing_to_proceed() -> Non
             presses.append(c.time_s)
             signal.raise_signal(signal.SIGINT)
 
-    session.controller.watch(press_twice)
+    session.on_tick = press_twice
     assert session.execute("RUN").endswith("interrupted")
     assert len(presses) == 2 and session.stopped is None
     assert "nothing to PROCEED: the program was interrupted; " in session.execute("PROCEED")

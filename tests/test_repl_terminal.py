@@ -288,7 +288,7 @@ def test_ctrl_c_during_run_then_proceed_on_the_terminal_finishes_the_program() -
             pressed.append(session.controller.time_s)
             signal.raise_signal(signal.SIGINT)
 
-    session.controller.watch(press_ctrl_c)
+    session.on_tick = press_ctrl_c
     keys = "RUN" + ENTER + "WHERE" + ENTER + "PROCEED" + ENTER + "LISTR" + ENTER + "EXIT" + ENTER + "y" + ENTER
     session, printed = _drive(keys, session)
     text = "\n".join(printed)
