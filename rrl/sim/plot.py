@@ -278,8 +278,8 @@ def _height_panel(ax: Axes, result: RunResult, ftracks: Sequence[StatementSpan])
     on (from its first contact when it never settled or settled less than
     _MIN_SETTLED_SHOWN_S before its end, from its start when it never touched).
 
-    The TCP curve is shifted by its mean height over the surface over that part (minus
-    the contact's compression): at a constant force the two curves then lie on each
+    The TCP curve is shifted by minus its mean height over the surface over that part
+    (in contact: up by the contact's compression): at a constant force the two curves then lie on each
     other, and where they part the force changed (by the stiffness times the gap)."""
     t = result.log["t"]
     contact = result.log["contact"] > 0
@@ -318,7 +318,11 @@ def _height_panel(ax: Axes, result: RunResult, ftracks: Sequence[StatementSpan])
             color="tab:blue",
             lw=0.8,
             gid=f"tcp-line{span.line}",
-            label=(f"TCP {-over:+.1f} mm\n(its mean height over the\nsurface over this part)" if k == 0 else "_tcp"),
+            label=(
+                f"TCP {-over:+.1f} mm\n(shifted: its mean height over\nthe surface, {over:+.1f} mm, is 0)"
+                if k == 0
+                else "_tcp"
+            ),
         )
         if k > 0:
             i = int(np.argmax(shown))
