@@ -382,4 +382,5 @@ def test_help_answers_the_location_forms_and_functions_with_their_chapters(
     functions = session.execute("HELP yaw")
     assert functions.startswith("Functions\n") and "DX(p), DY(p), DZ(p) (mm)" in functions
     assert "Conventions chosen" not in functions  # one chapter, not the rest of the text
+    assert session.execute("HELP FORCE") == functions and "FORCE(d)" in functions  # the chapter's other function
     assert "no help for 'dxx'" in session.execute("HELP dxx")

@@ -555,7 +555,7 @@ def language_sections(text: str) -> dict[str, str]:
 HELP_CHAPTERS: dict[str, str] = {
     "LOCATIONS": "Locations", "SHIFT": "Locations", "BY": "Locations", "INVERSE": "Locations", ":": "Locations",
     "FUNCTIONS": "Functions", "DX": "Functions", "DY": "Functions", "DZ": "Functions", "ROLL": "Functions",
-    "PITCH": "Functions", "YAW": "Functions",
+    "PITCH": "Functions", "YAW": "Functions", "FORCE": "Functions",
 }  # fmt: skip
 
 
