@@ -146,6 +146,12 @@ COMMANDS: list[Command] = [
         _run_design,
     ),
     Command(
+        "sweep",
+        "run a program over a grid of cell keys and seeds, locally or on a Dask cluster: DIR/results.csv",
+        lambda parser: __import__("rrl.sweep_cli", fromlist=["add_arguments"]).add_arguments(parser),
+        lambda args: __import__("rrl.sweep_cli", fromlist=["run"]).run(args),
+    ),
+    Command(
         "repl",
         "interactive teach session on the virtual RIKO 106 (reads commands from a pipe too)",
         lambda parser: __import__("rrl.repl.cli", fromlist=["add_arguments"]).add_arguments(parser),

@@ -1,0 +1,582 @@
+"""``rrl sweep``: one program over a grid of cell keys and seeds, one row per run
+(docs/sweep.md).
+
+A sweep is a :class:`SweepDefinition`: the program's text, the cell file's text (if
+any), the ``--set`` overrides laid over every run, the grids and the number of seeds.
+Its runs are the cross product of the grids (the first grid varies slowest) times the
+seeds 1..N, numbered from 0 in that order (:meth:`SweepDefinition.runs`).
+
+Every run is a pure function of (definition, run): :func:`run_one` turns the texts into
+a run on a fresh controller and the result into a :class:`Row` of fixed-format texts.
+Nothing is read from a file on the worker, so a Dask worker on another machine gives the
+row a local process gives, bit for bit.
+
+Runs reach workers through one code path, :class:`distributed.Client`: on an embedded
+``LocalCluster`` of worker processes, or on the cluster of ``--scheduler``
+(:func:`execute`). Rows are appended to ``DIR/rows.jsonl`` (fsynced) as runs finish;
+``DIR/results.csv`` is written from all rows, ordered by ``run``, at the end
+(:class:`Journal`). ``--resume`` runs only what the journal lacks and refuses a DIR whose
+``DIR/sweep.json`` holds another definition.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import itertools
+import json
+import logging
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rrl.cell import Setting, load_cell, parse_override
+from rrl.errors import ConfigError, RRLError, Source, UsageError, render
+from rrl.files import append_durable, atomic_write, read_user_file
+
+#: The layer a grid value comes from in messages (``--grid: key 'x': ...``).
+GRID_LAYER = "--grid"
+SEEDS_LAYER = "--seeds"
+SET_LAYER = "--set"
+
+#: Columns of one FTRACK, in this order; the first FTRACK's have no suffix, later ones
+#: ``_2``, ``_3``, ... (docs/sweep.md, "Columns").
+FTRACK_COLUMNS = ("settle_s", "overshoot_pct", "mean_n", "rms_n", "liftoffs")
+
+#: Fixed formats of the row's numbers: the CSV is the same text on every machine.
+FORMATS = {"settle_s": "{:.3f}", "overshoot_pct": "{:.2f}", "mean_n": "{:.3f}", "rms_n": "{:.3f}"}
+
+#: Upper bounds that keep a typo from starting a sweep of a billion runs.
+MAX_SEEDS = 1_000_000
+MAX_RUNS = 1_000_000
+
+#: Exit code of a run that hit a defect of rrl (as ``rrl run`` exits 3): still a row.
+EXIT_INTERNAL = 3
+
+#: Format of sweep.json and rows.jsonl; a DIR written by another format is refused.
+JOURNAL_FORMAT = 1
+
+
+# ------------------------------------------------------------------ the definition
+
+
+@dataclass(frozen=True)
+class Grid:
+    """One ``--grid KEY=V1,V2,...``: the key, each value as written and as read (TOML)."""
+
+    key: str
+    texts: tuple[str, ...]
+    values: tuple[Any, ...]
+
+    @property
+    def numeric(self) -> bool:
+        return all(isinstance(v, int | float) and not isinstance(v, bool) for v in self.values)
+
+
+def _split_values(text: str) -> list[str]:
+    """``1,2,[3, 4],'a,b'`` → ``["1", "2", "[3, 4]", "'a,b'"]``: commas inside brackets,
+    braces or quotes belong to a value (a TOML array or string)."""
+    items, depth, quote, start = [], 0, "", 0
+    for i, ch in enumerate(text):
+        if quote:
+            if ch == quote:
+                quote = ""
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+        elif ch == "," and depth == 0:
+            items.append(text[start:i])
+            start = i + 1
+    items.append(text[start:])
+    return [item.strip() for item in items]
+
+
+def parse_grid(text: str) -> Grid:
+    """One ``--grid`` option. Raises UsageError for a missing ``=``, an empty key, no
+    value, an empty value or a value given twice; the key and the values are checked
+    against the cell by :func:`check_grids`."""
+    key, sep, rest = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise UsageError(f"--grid {text!r}: expected KEY=V1,V2,..., e.g. --grid workpiece.stiffness=0.5,1,4")
+    if not rest.strip():
+        raise UsageError(f"--grid {key}=: no values; give one or more, separated by commas, e.g. --grid {key}=1,2")
+    if key == "seed":
+        raise UsageError("--grid seed=...: the seeds of a sweep are --seeds N (seed 1 to N); a grid cannot set them")
+    texts = _split_values(rest)
+    values = []
+    for position, item in enumerate(texts, start=1):
+        if not item:
+            raise UsageError(f"--grid {key}={rest}: value {position} is empty (two commas, or one at an end)")
+        values.append(parse_override(f"{key}={item}")[1])
+    for i, item in enumerate(texts):
+        if item in texts[:i]:
+            raise UsageError(f"--grid {key}={rest}: value {item!r} is given twice; each value once")
+    return Grid(key, tuple(texts), tuple(values))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: its index, the grid values (key, text) and its seed."""
+
+    run: int
+    settings: tuple[tuple[str, str], ...]
+    seed: int
+
+
+@dataclass(frozen=True)
+class SweepDefinition:
+    """What a sweep runs: everything a worker needs, as text (no shared filesystem)."""
+
+    program_name: str
+    program_text: str
+    cell_name: str | None  # the cell file's path as the user named it; None: built-in cell
+    cell_text: str | None
+    overrides: tuple[str, ...]  # --set KEY=VALUE, laid over the cell for every run
+    grids: tuple[Grid, ...]
+    seeds: int
+
+    @property
+    def run_count(self) -> int:
+        return math.prod(len(g.texts) for g in self.grids) * self.seeds
+
+    def runs(self) -> list[RunSpec]:
+        """Every run, ``run`` 0, 1, ...: the cross product of the grids (the first grid
+        slowest), then the seeds 1..N fastest."""
+        keys = [g.key for g in self.grids]
+        combos = itertools.product(*(g.texts for g in self.grids))
+        out: list[RunSpec] = []
+        for combo in combos:
+            for seed in range(1, self.seeds + 1):
+                out.append(RunSpec(len(out), tuple(zip(keys, combo, strict=True)), seed))
+        return out
+
+    def description(self) -> dict[str, Any]:
+        """What identifies the sweep (DIR/sweep.json): a resumed sweep must have the same."""
+        return {
+            "format": JOURNAL_FORMAT,
+            "program": self.program_name,
+            "program_sha256": _sha256(self.program_text),
+            "cell": self.cell_name,
+            "cell_sha256": None if self.cell_text is None else _sha256(self.cell_text),
+            "set": list(self.overrides),
+            "grids": [[g.key, list(g.texts)] for g in self.grids],
+            "seeds": self.seeds,
+        }
+
+    @property
+    def columns(self) -> list[str]:
+        """The columns before the FTRACK ones."""
+        return ["run", *(g.key for g in self.grids), "seed", "exit", "fault"]
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def define(
+    program: str | Path,
+    grids: Sequence[str],
+    *,
+    seeds: int = 1,
+    cell: str | Path | None = None,
+    overrides: Sequence[str] = (),
+) -> SweepDefinition:
+    """Read the program and its cell (``cell``, else ``P.cell.toml`` beside ``P.rrl``,
+    else the built-in cell) and check the grids; the definition. Raises UsageError for a
+    bad grid, seed count or file, before anything runs."""
+    from rrl.cell import cell_path_for
+
+    if not 1 <= seeds <= MAX_SEEDS:
+        raise UsageError(f"--seeds {seeds}: must be 1 to {MAX_SEEDS}")
+    parsed = [parse_grid(text) for text in grids]
+    keys = [g.key for g in parsed]
+    for i, key in enumerate(keys):
+        if key in keys[:i]:
+            raise UsageError(f"--grid {key}=...: the key is given twice; give all its values in one --grid")
+    program_text = _read_text(program, "program")
+    cell_path = cell_path_for(program, cell)
+    cell_text = None if cell_path is None else _read_text(cell_path, "cell file")
+    definition = SweepDefinition(
+        str(program), program_text, None if cell_path is None else str(cell_path), cell_text,
+        tuple(overrides), tuple(parsed), seeds,
+    )  # fmt: skip
+    if definition.run_count > MAX_RUNS:
+        raise UsageError(f"the grids and seeds make {definition.run_count} runs; at most {MAX_RUNS}")
+    check_grids(definition, cell_path)
+    return definition
+
+
+def _read_text(path: str | Path, what: str) -> str:
+    data = read_user_file(path, what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{path}: not UTF-8 text (byte {exc.start}); save the {what} as UTF-8") from None
+
+
+def check_grids(definition: SweepDefinition, cell_path: Path | None) -> None:
+    """Every grid value on its own over the cell and ``--set`` (an unknown key, a value
+    of the wrong type or out of its range): a UsageError in the words of ``--set``, before
+    anything runs. Combinations are checked by the runs (a bad one is a row, exit 1)."""
+    base = _base_settings(definition)
+    try:
+        load_cell(cell_path, base)
+    except ConfigError as error:
+        raise UsageError(str(error)) from None
+    for grid in definition.grids:
+        for text, value in zip(grid.texts, grid.values, strict=True):
+            try:
+                load_cell(cell_path, [*base, Setting(grid.key, value, GRID_LAYER)])
+            except ConfigError as error:
+                raise UsageError(f"{error} (--grid {grid.key}=...{text}...)") from None
+
+
+def _base_settings(definition: SweepDefinition) -> list[Setting]:
+    return [Setting(*parse_override(text, SET_LAYER), SET_LAYER) for text in definition.overrides]
+
+
+# ------------------------------------------------------------------ one run → one row
+
+Row = dict[str, str]
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a worker sends back: the row and, for a run that erred, its message."""
+
+    run: int
+    row: Row
+    message: str = ""
+
+
+#: Per worker process: cell texts written to a private temporary file, by digest.
+_CELL_FILES: dict[str, Path] = {}
+
+
+def _cell_file(name: str, text: str) -> Path:
+    """A private temporary copy of the cell text named as the user's file (load_cell
+    reads a path); messages then name the user's path (:func:`_user_message`)."""
+    digest = _sha256(name + "\0" + text)
+    path = _CELL_FILES.get(digest)
+    if path is None or not path.is_file():
+        directory = Path(tempfile.mkdtemp(prefix="rrl-sweep-cell-"))
+        path = directory / (Path(name).name or "cell.toml")
+        path.write_text(text, encoding="utf-8")
+        _CELL_FILES[digest] = path
+    return path
+
+
+def run_one(definition: SweepDefinition, spec: RunSpec) -> RunOutcome:
+    """Run ``spec`` of ``definition`` on a fresh controller; its row. A pure function of
+    its arguments: the same row, bit for bit, on any worker, in any order. A robot fault
+    is exit 2 with its code, a program or cell error exit 1 (the row has no FTRACK
+    columns then), a defect of rrl exit 3: all rows, none raises."""
+    from rrl.sim.run import run_text
+
+    grid_values = dict(zip((g.key for g in definition.grids), range(len(definition.grids)), strict=True))
+    settings = _base_settings(definition)
+    for key, text in spec.settings:
+        grid = definition.grids[grid_values[key]]
+        settings.append(Setting(key, grid.values[grid.texts.index(text)], GRID_LAYER))
+    settings.append(Setting("seed", spec.seed, SEEDS_LAYER))
+    row: Row = {"run": str(spec.run), **dict(spec.settings), "seed": str(spec.seed)}
+    cell_path = None
+    if definition.cell_name is not None and definition.cell_text is not None:
+        cell_path = _cell_file(definition.cell_name, definition.cell_text)
+    try:
+        result = run_text(Source(definition.program_name, definition.program_text), cell_path, settings)
+    except RRLError as error:
+        message = _user_message(render(error), cell_path, definition.cell_name)
+        return RunOutcome(spec.run, {**row, "exit": str(error.exit_code), "fault": ""}, message)
+    except Exception as error:  # a defect of rrl: a row, so the sweep goes on
+        return RunOutcome(
+            spec.run,
+            {**row, "exit": str(EXIT_INTERNAL), "fault": ""},
+            f"internal error: {type(error).__name__}: {error}",
+        )
+    fault = result.faults[0] if result.faults else None
+    row["exit"] = "0" if fault is None else str(fault.exit_code)
+    row["fault"] = "" if fault is None else fault.code
+    row.update(ftrack_columns(result))
+    message = "" if fault is None else _user_message(render(fault), cell_path, definition.cell_name)
+    return RunOutcome(spec.run, row, message)
+
+
+def _user_message(text: str, cell_path: Path | None, cell_name: str | None) -> str:
+    first = text.splitlines()[0] if text else ""
+    if cell_path is not None and cell_name is not None:
+        first = first.replace(str(cell_path), cell_name)
+    return first
+
+
+def ftrack_columns(result: Any) -> Row:
+    """The FTRACK columns of a run (``rrl.RunResult``): for each FTRACK that controlled a
+    force, in the order they ran, its first controlled force direction (N):
+
+    - ``settle_s``: from the FTRACK's start to its settling sample (rrl.control.settling:
+      within 5 % of the desired force from then to its end), empty if it never settled;
+    - ``overshoot_pct``: the largest measured force beyond the desired one, % of it (0 if
+      it never went past);
+    - ``mean_n``, ``rms_n``: the measured force's mean and rms error after settling (over
+      the whole FTRACK if it never settled), as ``rrl run`` prints them;
+    - ``liftoffs``: contact lost after the first contact."""
+    row: Row = {}
+    t = result.log["t"]
+    for index, summary in enumerate(result.ftracks):
+        suffix = "" if index == 0 else f"_{index + 1}"
+        direction = next((d for d in summary.directions if d.unit == "N"), None)
+        values: dict[str, str] = dict.fromkeys(FTRACK_COLUMNS, "")
+        values["liftoffs"] = str(summary.contact_lost)
+        if direction is not None:
+            if summary.settled_s is not None:
+                values["settle_s"] = _fixed("settle_s", summary.settled_s - summary.start_s)
+            window = (t >= summary.start_s - 1e-9) & (t <= summary.end_s + 1e-9)
+            force = result.log["f" + direction.direction][window]
+            desired = direction.desired
+            if force.size and abs(desired) > 1e-12:
+                beyond = float(np.max(force * math.copysign(1.0, desired))) - abs(desired)
+                values["overshoot_pct"] = _fixed("overshoot_pct", max(0.0, 100.0 * beyond / abs(desired)))
+            values["mean_n"] = _fixed("mean_n", direction.mean)
+            values["rms_n"] = _fixed("rms_n", direction.rms_error)
+        row.update({name + suffix: v for name, v in values.items()})
+    return row
+
+
+def _fixed(column: str, value: float) -> str:
+    if not math.isfinite(value):
+        return ""
+    text = FORMATS[column].format(value)
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text  # no "-0.000"
+
+
+# ------------------------------------------------------------------ the journal and results
+
+
+@dataclass
+class Journal:
+    """DIR of a sweep: ``sweep.json`` (the definition), ``rows.jsonl`` (one line per
+    finished run, appended and fsynced) and ``results.csv`` (written from all rows)."""
+
+    directory: Path
+    definition: SweepDefinition
+    outcomes: dict[int, RunOutcome] = field(default_factory=dict)
+
+    @property
+    def rows_path(self) -> Path:
+        return self.directory / "rows.jsonl"
+
+    @property
+    def results_path(self) -> Path:
+        return self.directory / "results.csv"
+
+    @property
+    def definition_path(self) -> Path:
+        return self.directory / "sweep.json"
+
+    @classmethod
+    def open(cls, directory: Path, definition: SweepDefinition, resume: bool) -> Journal:
+        """A new sweep in ``directory`` (missing or empty), or with ``resume`` the rows
+        already there. Raises UsageError for a DIR that holds another sweep, or a sweep
+        without ``--resume``, so no results are overwritten."""
+        journal = cls(directory, definition)
+        described = journal.definition_path.is_file()
+        if directory.exists() and not directory.is_dir():
+            raise UsageError(f"--out {directory}: not a directory")
+        if not resume:
+            if described:
+                raise UsageError(
+                    f"--out {directory}: holds a sweep already; add --resume to finish it, or give another --out"
+                )
+            if directory.is_dir() and any(directory.iterdir()):
+                raise UsageError(f"--out {directory}: not empty; give a new or empty directory")
+            try:
+                directory.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise UsageError(f"--out {directory}: cannot create it: {exc.strerror or exc}") from None
+            atomic_write(journal.definition_path, json.dumps(definition.description(), indent=1) + "\n")
+            return journal
+        if not described:
+            raise UsageError(f"--resume: {directory} holds no sweep (no sweep.json); run it without --resume first")
+        journal._check_same(definition)
+        journal._read_rows()
+        return journal
+
+    def _check_same(self, definition: SweepDefinition) -> None:
+        try:
+            stored = json.loads(read_user_file(self.definition_path, "sweep definition").decode("utf-8"))
+        except (ValueError, UnicodeDecodeError):
+            raise UsageError(f"{self.definition_path}: damaged (not JSON); start the sweep in a new --out") from None
+        current = definition.description()
+        if not isinstance(stored, dict):
+            stored = {}
+        names = {"program_sha256": "the program's text", "cell_sha256": "the cell file's text", "set": "--set"}
+        differ = [names.get(k, k) for k in current if stored.get(k) != current[k]]
+        if differ:
+            raise UsageError(
+                f"--resume: {self.directory} holds another sweep ({', '.join(differ)} differ); "
+                "resume with the same program, cell, --set, --grid and --seeds, or give another --out"
+            )
+
+    def _read_rows(self) -> None:
+        """The rows of the journal. A line cut short by a killed sweep (or not one of
+        this sweep's runs) is dropped, and the journal rewritten without it."""
+        if not self.rows_path.exists():
+            return
+        data = read_user_file(self.rows_path, "sweep journal", limit=1 << 31).decode("utf-8", errors="replace")
+        runs = self.definition.run_count
+        kept, dropped = [], False
+        for line in data.splitlines(keepends=True):
+            outcome = _parse_line(line, runs)
+            if outcome is None or outcome.run in self.outcomes:
+                dropped = True
+                continue
+            self.outcomes[outcome.run] = outcome
+            kept.append(line)
+        if dropped:
+            atomic_write(self.rows_path, "".join(kept))
+
+    def add(self, outcome: RunOutcome) -> None:
+        """Append a finished run to the journal (fsynced before this returns)."""
+        line = json.dumps({"run": outcome.run, "row": outcome.row, "message": outcome.message}, sort_keys=True)
+        append_durable(self.rows_path, line + "\n", "sweep journal")
+        self.outcomes[outcome.run] = outcome
+
+    def missing(self) -> list[RunSpec]:
+        return [spec for spec in self.definition.runs() if spec.run not in self.outcomes]
+
+    def write_results(self) -> None:
+        """DIR/results.csv from every row so far, ordered by ``run``."""
+        atomic_write(
+            self.results_path, results_csv(self.definition, [self.outcomes[r].row for r in sorted(self.outcomes)])
+        )
+
+
+def _parse_line(line: str, runs: int) -> RunOutcome | None:
+    if not line.endswith("\n"):
+        return None
+    try:
+        item = json.loads(line)
+        run, row, message = item["run"], item["row"], item.get("message", "")
+    except (ValueError, KeyError, TypeError):
+        return None
+    ok = isinstance(run, int) and 0 <= run < runs and isinstance(row, dict) and isinstance(message, str)
+    if not ok or not all(isinstance(k, str) and isinstance(v, str) for k, v in row.items()):
+        return None
+    return RunOutcome(run, row, message)
+
+
+def ftrack_count(rows: Iterable[Row]) -> int:
+    """How many FTRACKs the runs had at most: the FTRACK column groups of results.csv."""
+    count = 0
+    for row in rows:
+        while f"liftoffs_{count + 1}" in row or (count == 0 and "liftoffs" in row):
+            count += 1
+    return count
+
+
+def results_csv(definition: SweepDefinition, rows: Sequence[Row]) -> str:
+    """results.csv: the definition's columns, then the FTRACK columns of as many FTRACKs
+    as the runs had at most (a run with fewer leaves them empty)."""
+    columns = definition.columns
+    for index in range(ftrack_count(rows)):
+        suffix = "" if index == 0 else f"_{index + 1}"
+        columns += [name + suffix for name in FTRACK_COLUMNS]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([row.get(c, "") for c in columns])
+    return out.getvalue()
+
+
+# ------------------------------------------------------------------ running on workers
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class WorkerLost(RRLError):
+    """The cluster gave up on a run (its workers died too often): the sweep stops, the
+    rows so far are kept (exit 2; ``--resume`` goes on)."""
+
+    exit_code = 2
+
+
+def client(workers: int | None, scheduler: str | None) -> Any:
+    """A ``distributed.Client``: on the cluster at ``scheduler``, or on an embedded
+    ``LocalCluster`` of ``workers`` processes with one thread each (the simulator is
+    Python-bound: processes, not threads). The caller closes it (a context manager)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover - a dependency of rrl
+        raise UsageError("rrl sweep needs the Python package 'distributed' (pip install distributed)") from None
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise UsageError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+        except ValueError as exc:
+            raise UsageError(f"--scheduler {scheduler}: {exc}; give tcp://HOST:PORT") from None
+    cluster = LocalCluster(
+        n_workers=workers or default_workers(),
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+        worker_dashboard_address=None,
+    )
+    return Client(cluster)
+
+
+def execute(
+    definition: SweepDefinition,
+    specs: Sequence[RunSpec],
+    dask_client: Any,
+    on_outcome: Callable[[RunOutcome], None],
+) -> None:
+    """Run ``specs`` on the client's workers, calling ``on_outcome`` in this process as
+    each finishes (in the order they finish). The definition goes to every worker once
+    (scattered); each run is one task. A worker that dies costs the re-run of its tasks
+    on the others (the scheduler's doing); a run whose workers died too often raises
+    WorkerLost, after the outcomes that did come."""
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    if not specs:
+        return
+    shared = dask_client.scatter(definition, broadcast=True, hash=False)
+    tag = _sha256(json.dumps(definition.description(), sort_keys=True))[:12]
+    futures = [
+        dask_client.submit(run_one, shared, spec, key=f"rrl-run-{tag}-{spec.run}", pure=False, retries=0)
+        for spec in specs
+    ]
+    try:
+        for future in as_completed(futures):
+            try:
+                outcome = future.result()
+            except KilledWorker as exc:
+                raise WorkerLost(
+                    f"run {future.key.rsplit('-', 1)[-1]}: the workers running it died too often ({exc}); "
+                    "the rows so far are kept: --resume goes on"
+                ) from None
+            on_outcome(outcome)
+    finally:
+        for future in futures:
+            future.release()
