@@ -239,7 +239,7 @@ def check_grids(definition: SweepDefinition, cell_path: Path | None) -> None:
             try:
                 load_cell(cell_path, [*base, Setting(grid.key, value, GRID_LAYER)])
             except ConfigError as error:
-                raise UsageError(f"{error} (--grid {grid.key}=...{text}...)") from None
+                raise UsageError(f"{error} (the value {text!r} of --grid {grid.key})") from None
 
 
 def _base_settings(definition: SweepDefinition) -> list[Setting]:
