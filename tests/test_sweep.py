@@ -149,7 +149,7 @@ def test_other_usage_errors(program: Path, tmp_path: Path, capsys: pytest.Captur
         (
             ["sweep", str(program), "--grid=workpiece.stiffness=1", "--workers", "2", "--scheduler", "tcp://x:1"],
             "--workers is for local workers",
-        ),  # fmt: skip
+        ),
         (["sweep", str(program), "--grid=workpiece.stiffness=1", "--resume", "--out", str(tmp_path)], "holds no sweep"),
         (["sweep", str(tmp_path / "none.rrl"), "--grid=workpiece.stiffness=1"], "no such file"),
     ]
