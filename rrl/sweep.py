@@ -538,9 +538,12 @@ def client(workers: int | None, scheduler: str | None) -> Any:
         n_workers=workers or default_workers(),
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        host="127.0.0.1",  # the embedded cluster listens on this machine only
         silence_logs=logging.ERROR,
         worker_dashboard_address=None,
+        # No dashboard; the scheduler's own HTTP server takes a free port, not 8787 (taken
+        # by any other sweep or Dask session on the machine, and a warning each time).
+        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
     )
     return Client(cluster)
 

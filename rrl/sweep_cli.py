@@ -218,6 +218,7 @@ def save_map(definition: SweepDefinition, journal: Journal, path: Path) -> None:
             set_scale("log")
         set_ticks(values, list(grid.texts))
     ax.minorticks_off()
+    ax.margins(0.08)
     ax.set_xlabel(gx.key)
     ax.set_ylabel(gy.key)
     seeds = f", worst of {definition.seeds} seeds" if definition.seeds > 1 else ""

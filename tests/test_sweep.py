@@ -193,6 +193,22 @@ def test_a_line_cut_short_in_the_journal_is_run_again(program: Path, tmp_path: P
     assert journal.rows_path.read_text(encoding="utf-8").endswith("}\n")  # the broken tail is gone
 
 
+def test_the_map_colours_each_grid_point_by_its_worst_seed(program: Path, tmp_path: Path, reference: list) -> None:
+    pytest.importorskip("matplotlib")
+    from rrl.sweep_cli import outcome_code, save_map
+
+    definition = define(program, GRIDS, seeds=SEEDS, overrides=SETTINGS)
+    journal = Journal.open(tmp_path / "d", definition, resume=False)
+    for outcome in reference:
+        journal.add(outcome)
+    codes = {(o.row["workpiece.stiffness"], o.row["sensor.range"]): outcome_code([o.row]) for o in reference}
+    assert codes == {("1", "300"): 0, ("40", "300"): 3, ("1", "20"): 4, ("40", "20"): 4}
+    assert outcome_code([{"exit": "0", "settle_s": "", "liftoffs": "0"}]) == 1
+    assert outcome_code([{"exit": "0", "settle_s": "0.5", "liftoffs": "2"}, reference[0].row]) == 2
+    save_map(definition, journal, tmp_path / "map.png")
+    assert (tmp_path / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 # ---------------------------------------------------------------- on worker processes
 
 
