@@ -13,6 +13,11 @@
 desired force from at most 1 s after the first contact on, and contact never lost after
 that. The per-sample figure (no averaging) is printed beside it.
 
+The tables and the map are sweeps: their runs go to the worker processes of ``rrl sweep``
+(rrl.sweep.client and parallel_map, one worker per core); each run computes its measures
+on the worker, and the lines are printed in the order of the tables. ``--fast`` (a few
+runs) runs them in this process: the workers' start-up would take longer than its runs.
+
     python examples/robustness.py [--fast] [--out DIR]
 """
 
@@ -39,6 +44,7 @@ from rrl.reproduce import (
     press,
 )
 from rrl.sim.plot import save_png
+from rrl.sweep import client, parallel_map
 
 CONTOUR_LINE = 9  # FTRACK of programs/stiff_contour.rrl
 CONTOUR_FORCE_N = 40.0
@@ -55,33 +61,51 @@ def verdict(m) -> str:
     return "stable" if ok else "NOT met"
 
 
-def table(kind: str, stiffnesses, noises, duration: float, fast: bool) -> None:
+def table_line(case: tuple) -> str:
+    """One row of a robustness table: one run (on a sweep worker)."""
+    kind, k, noise, duration, fast = case
+    over = {"sensor.noise": noise}
+    if kind == "press":
+        result, _, m = press(k, True, duration_s=duration, overrides=over)
+    else:
+        if fast:
+            over["signals.input"] = [{"signal": 0, "workpiece_x": 40.0}]
+        result, _, m = deburr(k, True, overrides=over)
+    faults = " ".join(f.code for f in result.faults)
+    return (
+        f"{k:5g} {noise:5g} {format_seconds(m.settle_mean_s):>15} {format_seconds(m.settle_s):>17} "
+        f"{m.liftoffs_after_settle_mean:9d} "
+        f"{m.rms_after_1s:7.2f} {100 * m.overshoot:8.1f}% {m.kf_final / designer_gain_mm_per_n(k):12.3f}  "
+        f"{verdict(m)} {faults}"
+    )
+
+
+def table(kind: str, stiffnesses, noises, duration: float, fast: bool, workers) -> None:
     desired = PRESS_FORCE_N if kind == "press" else DEBURR_FORCE_N
     print(f"\n{kind}, adaptive, desired {desired:g} N")
     print(
         f"{'N/mm':>5} {'noise':>5} {'settle mean (s)':>15} {'settle sample (s)':>17} {'lift-offs':>9} {'rms (N)':>7} "
         f"{'overshoot':>9} {'K_f/designer':>12}  verdict"
     )
-    for k in stiffnesses:
-        for noise in noises:
-            over = {"sensor.noise": noise}
-            if kind == "press":
-                result, _, m = press(k, True, duration_s=duration, overrides=over)
-            else:
-                if fast:
-                    over["signals.input"] = [{"signal": 0, "workpiece_x": 40.0}]
-                result, _, m = deburr(k, True, overrides=over)
-            faults = " ".join(f.code for f in result.faults)
-            print(
-                f"{k:5g} {noise:5g} {format_seconds(m.settle_mean_s):>15} {format_seconds(m.settle_s):>17} "
-                f"{m.liftoffs_after_settle_mean:9d} "
-                f"{m.rms_after_1s:7.2f} {100 * m.overshoot:8.1f}% {m.kf_final / designer_gain_mm_per_n(k):12.3f}  "
-                f"{verdict(m)} {faults}",
-                flush=True,
-            )
+    cases = [(kind, k, noise, duration, fast) for k in stiffnesses for noise in noises]
+    for line in parallel_map(table_line, cases, workers):
+        print(line, flush=True)
 
 
-def stability_map(stiffnesses, scales, duration: float, out) -> None:
+def map_outcome(case: tuple) -> tuple[int, list[str]]:
+    """The outcome code of one non-adaptive press of the map, and its fault codes."""
+    k, s, duration = case
+    result, _, m = press(k, False, duration_s=duration, overrides={"force.design_stiffness": 1.0 / s})
+    if result.faults:
+        return 3, [f.code for f in result.faults]
+    if m.liftoffs_after_settle_mean > 0 or (m.settle_mean_s is None and m.liftoffs > 0):
+        return 2, []
+    if m.settle_mean_s is None or m.settle_mean_s > duration - 1.0:
+        return 1, []
+    return 0, []
+
+
+def stability_map(stiffnesses, scales, duration: float, out, workers) -> None:
     f = default_cell().force
     d = design_force_loop(1.0, f.damping, pi_zero=f.pi_zero)
     boundary = d.critical_loop_gain / d.design_loop_gain  # k * scale at L = L_crit
@@ -92,17 +116,12 @@ def stability_map(stiffnesses, scales, duration: float, out) -> None:
     codes = np.zeros((len(scales), len(stiffnesses)), dtype=int)  # 0 stable, 1 oscillating, 2 bouncing, 3 fault
     fault_seen: set[str] = set()
     print("scale \\ N/mm " + " ".join(f"{k:>11g}" for k in stiffnesses))
+    outcomes = parallel_map(map_outcome, [(k, s, duration) for s in scales for k in stiffnesses], workers)
     for i, s in enumerate(scales):
         cells = []
-        for j, k in enumerate(stiffnesses):
-            result, _, m = press(k, False, duration_s=duration, overrides={"force.design_stiffness": 1.0 / s})
-            if result.faults:
-                codes[i, j] = 3
-                fault_seen.update(f.code for f in result.faults)
-            elif m.liftoffs_after_settle_mean > 0 or (m.settle_mean_s is None and m.liftoffs > 0):
-                codes[i, j] = 2
-            elif m.settle_mean_s is None or m.settle_mean_s > duration - 1.0:
-                codes[i, j] = 1
+        for j in range(len(stiffnesses)):
+            codes[i, j], faults = outcomes[i * len(stiffnesses) + j]
+            fault_seen.update(faults)
             cells.append(f"{MAP_NAMES[codes[i, j]]:>11}")
         print(f"{s:12g} " + " ".join(cells), flush=True)
     fault_codes = sorted(fault_seen)
@@ -212,15 +231,18 @@ def gradient(gradients, out) -> None:
 def main() -> None:
     fast = fast_mode()
     out = output_dir()
-    if fast:
-        table("press", [0.5, 32.0], [2.0], 1.5, fast)
-        table("deburr", [4.0], [2.0], 0.0, fast)
-        stability_map([1.0, 8.0], [1.0], 1.5, out)
+    if fast:  # a handful of runs: in this process (the workers' start would take longer)
+        table("press", [0.5, 32.0], [2.0], 1.5, fast, None)
+        table("deburr", [4.0], [2.0], 0.0, fast, None)
+        stability_map([1.0, 8.0], [1.0], 1.5, out, None)
         gradient([0.2], out)
         return
-    table("press", [0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0], [0.3, 1.0, 2.0], 3.0, fast)
-    table("deburr", [0.5, 1.0, 4.0, 16.0, 32.0], [0.3, 2.0], 0.0, fast)
-    stability_map([0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 16.0, 32.0], [0.25, 0.5, 1.0, 2.0, 4.0], 2.5, out)
+    # The tables and the map are sweeps: their runs go to the worker processes of
+    # rrl sweep (rrl.sweep.client: one per core), each run the same function as --fast's.
+    with client(None, None) as workers:
+        table("press", [0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0], [0.3, 1.0, 2.0], 3.0, fast, workers)
+        table("deburr", [0.5, 1.0, 4.0, 16.0, 32.0], [0.3, 2.0], 0.0, fast, workers)
+        stability_map([0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 16.0, 32.0], [0.25, 0.5, 1.0, 2.0, 4.0], 2.5, out, workers)
     gradient([0.05, 0.2], out)
 
 

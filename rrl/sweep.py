@@ -583,3 +583,19 @@ def execute(
     finally:
         for future in futures:
             future.release()
+
+
+def parallel_map(function: Callable[[Any], Any], items: Sequence[Any], dask_client: Any | None) -> list[Any]:
+    """``[function(item) for item in items]`` on the client's workers, in the order of
+    ``items``: the path of :func:`execute` for scripts whose measures are not the sweep's
+    row (examples/robustness.py). ``function`` and the items must pickle; a function of
+    a script's ``__main__`` travels by value (cloudpickle). With no client, in this
+    process, one after the other."""
+    if dask_client is None:
+        return [function(item) for item in items]
+    futures = [dask_client.submit(function, item, pure=False) for item in items]
+    try:
+        return list(dask_client.gather(futures))
+    finally:
+        for future in futures:
+            future.release()
