@@ -21,6 +21,7 @@ Runs reach workers through one code path, :class:`distributed.Client`: on an emb
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -29,8 +30,10 @@ import json
 import logging
 import math
 import os
+import signal
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -534,18 +537,35 @@ def client(workers: int | None, scheduler: str | None) -> Any:
             raise UsageError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
         except ValueError as exc:
             raise UsageError(f"--scheduler {scheduler}: {exc}; give tcp://HOST:PORT") from None
-    cluster = LocalCluster(
-        n_workers=workers or default_workers(),
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",  # the embedded cluster listens on this machine only
-        silence_logs=logging.ERROR,
-        worker_dashboard_address=None,
-        # No dashboard; the scheduler's own HTTP server takes a free port, not 8787 (taken
-        # by any other sweep or Dask session on the machine, and a warning each time).
-        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-    )
+    with _workers_ignore_ctrl_c():
+        cluster = LocalCluster(
+            n_workers=workers or default_workers(),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",  # the embedded cluster listens on this machine only
+            silence_logs=logging.ERROR,
+            worker_dashboard_address=None,
+            # No dashboard; the scheduler's own HTTP server takes a free port, not 8787
+            # (taken by any other sweep or Dask session on the machine: a warning each time).
+            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+        )
     return Client(cluster)
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """Start the worker processes with SIGINT ignored (an ignored signal stays ignored
+    across exec, and Python then installs no KeyboardInterrupt handler): Ctrl-C on a
+    terminal reaches the whole process group, and only ``rrl sweep`` should act on it,
+    stopping the workers itself, instead of every worker printing its traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def execute(

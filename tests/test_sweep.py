@@ -232,13 +232,16 @@ def _wait_gone(pids: set[int], timeout_s: float = 30.0) -> set[int]:
     return alive
 
 
+@pytest.mark.parametrize("stop", ["ctrl-c", "kill-9"])
 def test_an_interrupted_sweep_resumes_with_only_the_missing_runs(
-    program: Path, tmp_path: Path, reference: list[RunOutcome]
+    program: Path, tmp_path: Path, reference: list[RunOutcome], stop: str
 ) -> None:
     pytest.importorskip("distributed", reason="rrl sweep runs on distributed")
     out = tmp_path / "out"
     argv = [*RRL, *sweep_args(program, out, "--workers", "1")]
-    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     workers: set[int] = set()
     try:
         deadline = time.monotonic() + 120
@@ -249,14 +252,20 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_runs(
                 break
             time.sleep(0.05)
         assert proc.poll() is None, proc.communicate()
-        proc.send_signal(signal.SIGKILL)  # the hardest stop: no clean-up in the sweep at all
-        proc.wait(timeout=30)
+        if stop == "ctrl-c":  # as a terminal sends it: to the whole process group
+            os.killpg(proc.pid, signal.SIGINT)
+        else:  # the hardest stop: no clean-up in the sweep at all
+            proc.send_signal(signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
-        proc.communicate()
-    assert not _wait_gone(workers), "worker processes outlived the killed sweep"
+            proc.communicate()
+    assert not _wait_gone(workers), "worker processes outlived the stopped sweep"
+    if stop == "ctrl-c":
+        assert proc.returncode == 130 and err == "rrl: interrupted\n"  # no worker's traceback
+        partial = (out / "results.csv").read_text(encoding="utf-8").splitlines()
+        assert 3 <= len(partial) < 9  # the rows so far, written on the way out
     done_before = rows.read_text(encoding="utf-8").count("\n")
     assert 2 <= done_before < 8
     resumed = subprocess.run([*argv, "--resume"], cwd=ROOT, capture_output=True, text=True, timeout=180)
