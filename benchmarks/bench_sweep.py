@@ -15,7 +15,10 @@ and also given in references (wall / reference), the figure that carries from ru
 on this shared machine. The projection for 1000 runs adds the measured start to 1000 times
 the measured per-run time.
 
-Run: python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2]
+``--profile`` prints instead where the time of one in-process run goes (cProfile, the
+functions with the most cumulative time).
+
+Run: python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2] [--profile]
 """
 
 from __future__ import annotations
@@ -27,9 +30,11 @@ from pathlib import Path
 
 from machine import reference_s  # benchmarks/machine.py
 
+import rrl
 from rrl.sweep import Journal, client, define, execute, run_one
 
-# A 5 s press: 1.9 s to approach and calibrate, the 2 s FTRACK, 1.1 s to withdraw.
+# A 5.00 s press: 1.91 s to approach and calibrate, the 2 s FTRACK, 0.55 s to withdraw
+# 60 mm and 0.53 s of standing still.
 PRESS_5S = """\
 MAXSP = 500 30
 SPEED = 40
@@ -39,6 +44,7 @@ CALIBRATE FS
 FSEL 0 1 0 0 0 0
 FTRACK 0 50 0 0 0 0 UNTIL TIME 2
 DEPART FOR 0 -60 0
+DELAY 0.53
 """
 STIFFNESSES = "0.5,1,2,4,8"  # N/mm; the seeds make up the rest of the runs
 
@@ -74,18 +80,36 @@ def whole_sweep(definition, runs: int, workers: int, directory: Path) -> tuple[f
     return t1 - t0, t2 - t1, len(journal.outcomes)
 
 
+def profile_one() -> None:
+    import cProfile
+    import pstats
+
+    with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
+        definition = sweep_definition(Path(tmp), 1)
+        spec = definition.runs()[0]
+        run_one(definition, spec)  # warm
+        profiler = cProfile.Profile()
+        profiler.runcall(run_one, definition, spec)
+    pstats.Stats(profiler).sort_stats("cumulative").print_stats(25)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000, help="runs per sweep (default 1000, the issue's)")
     parser.add_argument("--workers", default="1,2", help="worker counts to measure (default 1,2)")
     parser.add_argument("--in-process", type=int, default=10, help="runs timed in this process (default 10)")
+    parser.add_argument("--profile", action="store_true", help="profile one in-process run and stop")
     args = parser.parse_args()
+    if args.profile:
+        profile_one()
+        return
     counts = [int(w) for w in args.workers.split(",")]
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         directory = Path(tmp)
         definition = sweep_definition(directory, max(args.runs, args.in_process))
         probe = run_one(definition, definition.runs()[0])
-        print(f"press program: 5 s of robot time, a 2 s FTRACK; first run: {probe.row}")
+        robot_s = rrl.run_text(PRESS_5S).robot_time_s
+        print(f"press program: {robot_s:.2f} s of robot time, a 2 s FTRACK; first run: {probe.row}")
         before = reference_s()
         per_run = in_process(definition, args.in_process)
         ref = 0.5 * (before + reference_s())
