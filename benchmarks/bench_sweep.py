@@ -67,17 +67,24 @@ def in_process(definition, runs: int) -> float:
     return (time.perf_counter() - start) / len(specs)
 
 
-def whole_sweep(definition, runs: int, workers: int, directory: Path) -> tuple[float, float, int]:
+def whole_sweep(definition, runs: int, workers: int, directory: Path) -> tuple[float, float, int, float, float]:
+    """(start s, runs s, rows, CPU s of the workers, CPU s of this process) of one sweep.
+    The CPU seconds carry over to a machine whose cores are free: on a shared machine the
+    wall time of 2 workers says more about the other jobs than about the sweep."""
     specs = definition.runs()[:runs]
     journal = Journal.open(directory / f"out{workers}", definition, resume=False)
     t0 = time.perf_counter()
     with client(workers, None) as dask_client:
         dask_client.wait_for_workers(workers)
+        cpu0 = sum(dask_client.run(time.process_time).values())
+        own0 = time.process_time()
         t1 = time.perf_counter()
         execute(definition, specs, dask_client, journal.add)
         journal.write_results()
         t2 = time.perf_counter()
-    return t1 - t0, t2 - t1, len(journal.outcomes)
+        own = time.process_time() - own0
+        cpu = sum(dask_client.run(time.process_time).values()) - cpu0
+    return t1 - t0, t2 - t1, len(journal.outcomes), cpu, own
 
 
 def profile_one() -> None:
@@ -119,15 +126,22 @@ def main() -> None:
               f"{per_run / ref:13.4f} {1000 * per_run:12.1f}")  # fmt: skip
         per_worker: dict[int, float] = {}
         total: dict[int, float] = {}
+        cpu_lines = []
         for workers in counts:
             before = reference_s()
-            start_s, runs_s, done = whole_sweep(definition, args.runs, workers, directory)
+            start_s, runs_s, done, cpu, own = whole_sweep(definition, args.runs, workers, directory)
             ref = 0.5 * (before + reference_s())
             assert done == args.runs
             per_worker[workers] = runs_s / done
             total[workers] = start_s + runs_s
             print(f"{'workers=' + str(workers):<12} {start_s:8.2f} {runs_s:8.2f} {runs_s / done:10.4f} {ref:12.3f} "
                   f"{runs_s / done / ref:13.4f} {start_s + 1000 * runs_s / done:12.1f}")  # fmt: skip
+            cpu_lines.append(
+                f"workers={workers}: CPU per run {cpu / done:.4f} s in the workers ({cpu / done / ref:.4f} refs), "
+                f"{own / done:.4f} s in this process (scheduler, client, journal)"
+            )
+        for line in cpu_lines:
+            print(line)
         if 1 in per_worker and 2 in per_worker:
             print(
                 f"2 workers against 1: {per_worker[1] / per_worker[2]:.2f}x as fast over the runs, "
