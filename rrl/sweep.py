@@ -196,8 +196,9 @@ def define(
     overrides: Sequence[str] = (),
 ) -> SweepDefinition:
     """Read the program and its cell (``cell``, else ``P.cell.toml`` beside ``P.rrl``,
-    else the built-in cell) and check the grids; the definition. Raises UsageError for a
-    bad grid, seed count or file, before anything runs."""
+    else the built-in cell), check the grids and parse the program; the definition.
+    Raises, before anything runs, UsageError for a bad grid, seed count or file,
+    ConfigError for a bad cell file or ``--set``, SourceError for a syntax error."""
     from rrl.cell import cell_path_for
 
     if not 1 <= seeds <= MAX_SEEDS:
@@ -217,6 +218,11 @@ def define(
     if definition.run_count > MAX_RUNS:
         raise UsageError(f"the grids and seeds make {definition.run_count} runs; at most {MAX_RUNS}")
     check_grids(definition, cell_path)
+    # A syntax error is the same in every cell: said once, before anything runs (exit 1).
+    # The check against the cell is each run's (a grid point's cell may fail it).
+    from rrl.lang.parser import parse
+
+    parse(Source(definition.program_name, program_text))
     return definition
 
 
@@ -231,12 +237,10 @@ def _read_text(path: str | Path, what: str) -> str:
 def check_grids(definition: SweepDefinition, cell_path: Path | None) -> None:
     """Every grid value on its own over the cell and ``--set`` (an unknown key, a value
     of the wrong type or out of its range): a UsageError in the words of ``--set``, before
-    anything runs. Combinations are checked by the runs (a bad one is a row, exit 1)."""
+    anything runs. Combinations are checked by the runs (a bad one is a row, exit 1).
+    The cell and ``--set`` alone are checked first: their errors are ConfigError."""
     base = _base_settings(definition)
-    try:
-        load_cell(cell_path, base)
-    except ConfigError as error:
-        raise UsageError(str(error)) from None
+    load_cell(cell_path, base)  # a bad cell file or --set: ConfigError, exit 1, as for rrl run
     for grid in definition.grids:
         for text, value in zip(grid.texts, grid.values, strict=True):
             try:

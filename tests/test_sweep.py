@@ -158,6 +158,21 @@ def test_other_usage_errors(program: Path, tmp_path: Path, capsys: pytest.Captur
         assert words in capsys.readouterr().err
 
 
+def test_a_syntax_error_or_a_bad_cell_is_said_once_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.rrl"
+    bad.write_text("FSEL 0 1 0\n", encoding="utf-8")
+    assert main(["sweep", str(bad), "--grid=workpiece.stiffness=1,2", "--out", str(tmp_path / "o1")]) == 1
+    assert "bad.rrl:1:" in capsys.readouterr().err and not (tmp_path / "o1").exists()
+    good = tmp_path / "good.rrl"
+    good.write_text(PRESS, encoding="utf-8")
+    (tmp_path / "good.cell.toml").write_text("[workpiece]\nstiffness = -3\n", encoding="utf-8")
+    assert main(["sweep", str(good), "--grid=sensor.noise=1,2", "--out", str(tmp_path / "o2")]) == 1
+    err = capsys.readouterr().err
+    assert "good.cell.toml: key 'workpiece.stiffness': must be in" in err and not (tmp_path / "o2").exists()
+
+
 def test_grid_values_may_be_toml_arrays() -> None:
     grid = parse_grid("robot.home=[0, 0, 0, 0, 0, 0],[0, 10, 0, 0, 0, 0]")
     assert grid.texts == ("[0, 0, 0, 0, 0, 0]", "[0, 10, 0, 0, 0, 0]") and not grid.numeric
