@@ -21,6 +21,7 @@ Runs reach workers through one code path, :class:`distributed.Client`: on an emb
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import csv
 import hashlib
@@ -30,6 +31,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import signal
 import tempfile
 import threading
@@ -278,6 +280,7 @@ def _cell_file(name: str, text: str) -> Path:
     path = _CELL_FILES.get(digest)
     if path is None or not path.is_file():
         directory = Path(tempfile.mkdtemp(prefix="rrl-sweep-cell-"))
+        atexit.register(shutil.rmtree, directory, ignore_errors=True)  # when the worker ends
         path = directory / (Path(name).name or "cell.toml")
         path.write_text(text, encoding="utf-8")
         _CELL_FILES[digest] = path
