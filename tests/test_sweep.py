@@ -105,6 +105,22 @@ def test_columns_are_those_of_the_issue(program: Path, reference: list[RunOutcom
     assert rows[5]["exit"] == "2" and rows[5]["mean_n"] != ""  # a fault: its FTRACK's figures up to the fault
 
 
+def test_the_cell_file_travels_as_text(tmp_path: Path) -> None:
+    import rrl
+
+    path = tmp_path / "soft.rrl"
+    path.write_text(PRESS, encoding="utf-8")
+    cell = tmp_path / "soft.cell.toml"
+    cell.write_text("[workpiece]\nstiffness = 0.5\n", encoding="utf-8")
+    definition = define(path, ["sensor.noise=0.3"])
+    assert definition.cell_name == str(cell) and definition.cell_text == cell.read_text(encoding="utf-8")
+    cell.write_text("[workpiece]\nstiffness = 8\n", encoding="utf-8")  # the sweep read it once
+    row = run_one(definition, definition.runs()[0]).row
+    (summary,) = rrl.run_text(PRESS, overrides={"workpiece.stiffness": 0.5, "sensor.noise": 0.3}).ftracks
+    assert row["rms_n"] == f"{summary.directions[0].rms_error:.3f}"
+    assert row["settle_s"] == ("" if summary.settled_s is None else f"{summary.settled_s - summary.start_s:.3f}")
+
+
 def test_later_ftracks_get_suffixed_columns(tmp_path: Path) -> None:
     path = tmp_path / "two.rrl"
     path.write_text(PRESS + "FTRACK 0 20 0 0 0 0 UNTIL TIME 0.5\n", encoding="utf-8")
