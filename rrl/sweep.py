@@ -539,11 +539,17 @@ def client(workers: int | None, scheduler: str | None) -> Any:
     logging.getLogger("distributed").setLevel(logging.ERROR)
     if scheduler is not None:
         try:
-            return Client(scheduler, timeout="10s")
+            remote = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise UsageError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
         except ValueError as exc:
             raise UsageError(f"--scheduler {scheduler}: {exc}; give tcp://HOST:PORT") from None
+        try:
+            _check_cluster(remote, scheduler)
+        except BaseException:
+            remote.close()
+            raise
+        return remote
     with _workers_ignore_ctrl_c():
         cluster = LocalCluster(
             n_workers=workers or default_workers(),
@@ -557,6 +563,34 @@ def client(workers: int | None, scheduler: str | None) -> Any:
             scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
         )
     return Client(cluster)
+
+
+#: How long a sweep waits for a cluster's first worker.
+WORKER_WAIT_S = 60.0
+
+
+def _check_cluster(remote: Any, scheduler: str) -> None:
+    """A cluster with at least one worker, every worker with this rrl: a sweep on none
+    would wait for ever, and a worker without rrl (or with another version, whose rows
+    could differ) fails each run it takes. UsageError naming what to do."""
+    import importlib.metadata
+
+    from rrl import __version__
+
+    try:
+        remote.wait_for_workers(1, timeout=WORKER_WAIT_S)
+    except TimeoutError:
+        raise UsageError(
+            f"--scheduler {scheduler}: the cluster has no workers (waited {WORKER_WAIT_S:g} s); "
+            f"start some: dask worker {scheduler} --nthreads 1"
+        ) from None
+    versions = remote.run(importlib.metadata.version, "rrl", on_error="return")
+    wrong = sorted(address for address, version in versions.items() if version != __version__)
+    if wrong:
+        raise UsageError(
+            f"--scheduler {scheduler}: {len(wrong)} of {len(versions)} workers have no rrl {__version__} "
+            f"(first: {wrong[0]}); install this rrl on every worker machine"
+        )
 
 
 @contextlib.contextmanager

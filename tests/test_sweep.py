@@ -336,7 +336,7 @@ def _dask(*args: str) -> list[str]:
 
 
 def test_a_sweep_on_a_real_dask_cluster_gives_the_local_rows(
-    program: Path, tmp_path: Path, reference: list[RunOutcome]
+    program: Path, tmp_path: Path, reference: list[RunOutcome], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     pytest.importorskip("distributed", reason="the cluster test needs distributed's scheduler and workers")
     scheduler_file = tmp_path / "scheduler.json"
@@ -354,6 +354,11 @@ def test_a_sweep_on_a_real_dask_cluster_gives_the_local_rows(
         assert scheduler_file.exists(), (tmp_path / "cluster.log").read_text()
         address = json.loads(scheduler_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
+        import rrl.sweep
+
+        monkeypatch.setattr(rrl.sweep, "WORKER_WAIT_S", 0.5)
+        with pytest.raises(UsageError, match="the cluster has no workers"):  # rather than wait for ever
+            rrl.sweep.client(None, address)
         for _ in range(2):
             procs.append(subprocess.Popen(
                 _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1",
