@@ -6,6 +6,7 @@ table and the stability map (docs/sweep.md). The runs and their rows are rrl.swe
 from __future__ import annotations
 
 import argparse
+import logging
 import signal
 import sys
 from collections.abc import Sequence
@@ -70,7 +71,11 @@ def run(args: argparse.Namespace) -> int:
                     journal.add(outcome)
                     bar.update(1)
 
-                execute(definition, missing, dask_client, finished)
+                try:
+                    execute(definition, missing, dask_client, finished)
+                except KeyboardInterrupt:
+                    _quiet_cluster_shutdown()
+                    raise
     finally:
         journal.write_results()  # what is done so far, also after Ctrl-C
     print(summary(definition, journal, earlier))
@@ -79,6 +84,16 @@ def run(args: argparse.Namespace) -> int:
         save_map(definition, journal, path)
         print(f"wrote {path}")
     return EXIT_OK
+
+
+def _quiet_cluster_shutdown() -> None:
+    """After Ctrl-C the client and the cluster are closed with their tasks pending; Dask's
+    event loop then logs the cancelled calls as tracebacks ("tornado.application"): the
+    user asked for the stop, and says so with one line (rrl: interrupted)."""
+    families = ("tornado", "distributed", "asyncio")
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in families]  # each may set its own level
+    for name in (*families, *names):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def _terminate_as_interrupt() -> None:
