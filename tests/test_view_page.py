@@ -18,6 +18,7 @@ from rrl.view.page import FRAME_INTERVAL_S, MAX_FRAMES, frame_rows, replay_data,
 from rrl.view.scene import (
     FORCE_COLOUR_STOPS,
     NO_CONTACT_COLOUR,
+    WORKPIECE_MESH_SAMPLES,
     force_colour,
     force_scale_top_n,
     workpiece_mesh,
@@ -110,6 +111,27 @@ def test_workpiece_mesh_is_the_cells_surface(slide: RunResult) -> None:
     # closed: every edge is shared by exactly two triangles
     edges = Counter(tuple(sorted((int(f[i]), int(f[(i + 1) % 3])))) for f in faces for i in range(3))
     assert set(edges.values()) == {2}
+
+
+def test_a_mesh_workpiece_is_drawn_as_its_top_surface() -> None:
+    """A cell's workpiece.mesh: the page draws the surface the contact reads (its height
+    table), not the built-in profile the mesh replaced."""
+    from rrl.cell import load_cell
+
+    tilted = ROOT / "examples" / "parts" / "tilted_plate.stl"
+    params = load_cell(overrides={"workpiece.mesh": str(tilted)}).workpiece
+    assert params.mesh is not None
+    vertices, faces = workpiece_mesh(params)
+    W = params.frame
+    local_mm = (vertices - W[:3, 3]) @ W[:3, :3] * 1e3
+    used = np.unique(faces)
+    heights = params.mesh.height_mm(local_mm[used, 0], local_mm[used, 1])
+    inside = np.isfinite(heights)  # the interpolation needs a sample beyond: not on the far edges
+    assert inside.mean() > 0.9
+    np.testing.assert_allclose(local_mm[used, 2][inside], heights[inside], atol=1e-6)  # the contact's surface
+    assert local_mm[used, 2].max() - local_mm[used, 2].min() > 1.0  # the tilt shows, not a flat profile
+    assert local_mm[used, 0].min() == pytest.approx(params.mesh.x_min_mm, abs=params.mesh.step_mm)
+    assert 0 < len(faces) <= 2 * WORKPIECE_MESH_SAMPLES**2
 
 
 def _page_data(page: str) -> dict:

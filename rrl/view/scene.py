@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from rrl.world.mesh import MeshSurface
 from rrl.world.workpiece import WorkpieceParams
 
 #: Length of the measured-force arrow per newton (m/N): 70 N, the paper's force, is a
@@ -122,10 +123,20 @@ def robot_drawing() -> RobotDrawing:
     return RobotDrawing(joints, visuals, flange)
 
 
+#: A mesh workpiece is drawn as its top surface (what the tool touches) from its height
+#: table, at most this many samples along each side (every k-th sample).
+WORKPIECE_MESH_SAMPLES = 200
+
+
 def workpiece_mesh(params: WorkpieceParams) -> tuple[np.ndarray, np.ndarray]:
     """The workpiece as a closed slab: its surface ``z = h(x)`` over the profile's
     extent and ``width_mm`` across, down to WORKPIECE_DEPTH_MM below the profile's lowest
-    point. Returns vertices (n, 3) in the base frame (m) and triangles (m, 3)."""
+    point; a workpiece from CAD (``params.mesh``) as its top surface, the height table
+    the contact reads. Returns vertices (n, 3) in the base frame (m) and triangles (m, 3)."""
+    if params.mesh is not None:
+        vertices_w, mesh_faces = _mesh_top_surface(params.mesh)
+        W = params.frame
+        return vertices_w * 1e-3 @ W[:3, :3].T + W[:3, 3], mesh_faces
     profile = params.profile
     n = max(2, math.ceil((profile.x_max_mm - profile.x_min_mm) / WORKPIECE_STEP_MM) + 1)
     x = np.linspace(profile.x_min_mm, profile.x_max_mm, n)
@@ -158,3 +169,25 @@ def workpiece_mesh(params: WorkpieceParams) -> tuple[np.ndarray, np.ndarray]:
     W = params.frame
     vertices = vertices_w * 1e-3 @ W[:3, :3].T + W[:3, 3]
     return vertices, np.array(faces, dtype=np.int64)
+
+
+def _mesh_top_surface(mesh: MeshSurface) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh's top surface from its height table (mm, workpiece frame): every k-th
+    sample (the last row and column kept), two triangles per grid cell whose four corners
+    lie over the part."""
+    nx, ny = mesh.shape
+    stride = max(1, math.ceil(max(nx, ny) / WORKPIECE_MESH_SAMPLES))
+    ii = np.unique(np.r_[np.arange(0, nx, stride), nx - 1])
+    jj = np.unique(np.r_[np.arange(0, ny, stride), ny - 1])
+    h = mesh.height_mm_table[np.ix_(ii, jj)]
+    over = np.isfinite(h)
+    x, y = np.meshgrid(mesh.x0_mm + ii * mesh.step_mm, mesh.y0_mm + jj * mesh.step_mm, indexing="ij")
+    z = np.where(over, h, float(np.nanmin(h)))  # unused vertices get a finite height
+    vertices = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    m = len(jj)
+    cells = over[:-1, :-1] & over[1:, :-1] & over[:-1, 1:] & over[1:, 1:]
+    i, j = np.nonzero(cells)
+    a = i * m + j  # the cell's corners: a (i, j), b (i+1, j), c (i+1, j+1), d (i, j+1)
+    b, c, d = a + m, a + m + 1, a + 1
+    faces = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)]).astype(np.int64)
+    return vertices, faces
