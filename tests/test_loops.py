@@ -505,3 +505,16 @@ def test_random_loop_structures_run_or_give_located_errors(lines: list[str]) -> 
         return
     for fault in result.faults:  # a loop that never advances the robot time
         assert fault.code == "E_TIMEOUT" and fault.span is not None
+
+
+def test_an_end_meant_to_close_a_loop_is_named_in_the_hint() -> None:
+    """V+ closes a loop with END; in RRL END ends the program. A FOR left open with an
+    END after it says which END to make END FOR."""
+    with pytest.raises(SourceError) as caught:
+        parse(Source("p.rrl", "FOR i = 1 TO 3\n  DELAY 0.1\nEND\n"))
+    (d,) = caught.value.diagnostics()
+    assert d.message == "FOR without END FOR: the program ends inside the loop"
+    assert d.hint == "the END of line 3 ends the program, it does not close a loop: write END FOR there"
+    with pytest.raises(SourceError) as caught:  # no END: the plain hint
+        parse(Source("p.rrl", "WHILE 1 = 1 DO\n  DELAY 0.1\n"))
+    assert caught.value.diagnostics()[0].hint == "close the loop with END WHILE after its last statement"

@@ -1286,14 +1286,16 @@ def _match_loops(lines: Sequence[ast.Line]) -> tuple[dict[int, int], list[Diagno
     for head in open_loops:
         stmt = lines[head].statement
         head_word, end_word = _LOOP_WORDS[type(stmt)]
-        errors.append(
-            Diagnostic(
-                "error",
-                f"{head_word} without {end_word}: the program ends inside the loop",
-                stmt.span,
-                hint=f"close the loop with {end_word} after its last statement",
+        hint = f"close the loop with {end_word} after its last statement"
+        # V+ closes every block with END; in RRL END ends the program: say so at the first one
+        inside = next((ln for ln in lines[head + 1 :] if isinstance(ln.statement, ast.End)), None)
+        if inside is not None:
+            hint = (
+                f"the END of line {inside.statement.span.line} ends the program, it does not close a loop: "
+                f"write {end_word} there"
             )
-        )
+        message = f"{head_word} without {end_word}: the program ends inside the loop"
+        errors.append(Diagnostic("error", message, stmt.span, hint=hint))
     return partners, errors
 
 
