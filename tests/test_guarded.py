@@ -419,3 +419,21 @@ APPRO TO 1 FOR 0 20 0 0 0 0 UNTIL FORCE Y > 5
     notes = [row for row in result.trace if "->" in row]
     assert notes[0].endswith("-> ended before FORCE Y > 5") and "-> stopped: FORCE Y" in notes[1]
     assert 300.0 - 10.0 < result.log["z"][-1] < 300.0  # on the surface, not 20 mm into it
+
+
+def test_a_condition_that_holds_only_in_the_end_ramp_lets_the_move_reach_its_target() -> None:
+    """Into a 1 N/mm surface 5 mm below it at 10 mm/s: the move's end ramp covers its last
+    v * RAMP_S / 2 = 1.25 mm (3.75 to 5 N of contact). A 4.5 N guard holds there: the move
+    finishes at its target and the trace says so; a 2 N guard holds before the ramp and
+    stops it short."""
+    program = (
+        "MAXSP = 100 30\nTCP 1 = 0 350 0 0 0 0\nPOINT above = 450 0 320 -90 0 0\n"
+        "POINT deep = 450 0 295 -90 0 0\nMOVE TO above\nCALIBRATE FS\nSPEED = 10\n"
+        "MOVES TO deep UNTIL FORCE Y > {threshold}\nz = DZ(HERE)\n"
+    )
+    ended = rrl.run_text(program.format(threshold=4.5))
+    assert any("-> reached its end: FORCE Y" in line and line.endswith(", in its end ramp") for line in ended.trace)
+    assert float(ended.log["z"][-1]) == pytest.approx(295.0, abs=0.01)
+    stopped = rrl.run_text(program.format(threshold=2))
+    assert any("-> stopped: FORCE Y" in line for line in stopped.trace)
+    assert float(stopped.log["z"][-1]) > 296.0  # short of the target

@@ -525,13 +525,21 @@ class Interpreter:
         guarded = motions.GuardedMove(motion, condition)
         self.until_text = None
         self.c.run(guarded)
-        self._note_until(s, condition, guarded.held_s, guarded.reading)
+        self._note_until(s, condition, guarded.held_s, guarded.reading, cut_short=guarded.cut_short)
 
     def _note_until(
-        self, s: ast.Statement, condition: motions.ForceCondition, held_s: float | None, reading: float | None
+        self,
+        s: ast.Statement,
+        condition: motions.ForceCondition,
+        held_s: float | None,
+        reading: float | None,
+        *,
+        cut_short: bool = True,
     ) -> None:
         """The trace note of a statement's UNTIL FORCE: ``-> stopped: FORCE Y 10.50 N > 10
-        at 1.230 s`` (the reading when the condition held, N to 0.01, Nm to 0.001), or
+        at 1.230 s`` (the reading when the condition held, N to 0.01, Nm to 0.001);
+        ``-> reached its end: FORCE Y 10.50 N > 10 at 1.230 s, in its end ramp`` when it
+        held only as the motion was coming to rest at its target (``cut_short`` False); or
         ``-> ended before FORCE Y > 10``."""
         name = DIRECTIONS[condition.direction].upper()
         threshold = values.number(condition.threshold + 0.0)
@@ -540,7 +548,8 @@ class Interpreter:
         else:
             unit = FORCE_UNITS[condition.direction]
             shown = f"{round(reading, 2 if unit == 'N' else 3) + 0.0:.{2 if unit == 'N' else 3}f}"
-            text = f"-> stopped: FORCE {name} {shown} {unit} {condition.op} {threshold} at {held_s:.3f} s"
+            held = f"FORCE {name} {shown} {unit} {condition.op} {threshold} at {held_s:.3f} s"
+            text = f"-> stopped: {held}" if cut_short else f"-> reached its end: {held}, in its end ramp"
         self.until_text = text
         self._trace_note(s, text)
 

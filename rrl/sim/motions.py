@@ -147,6 +147,12 @@ class GuardedMove:
     _stop: tuple[float, float] | None = None  # path parameter and its rate when stopping began
     _stop_s: float = 0.0  # time since then
 
+    @property
+    def cut_short(self) -> bool:
+        """The condition stopped the motion: it held before the motion's end ramp, or
+        before it set off (False: the motion ended first, or in its end ramp, at its end)."""
+        return self.held_s is not None and (self._stop is not None or self.motion.profile is None)
+
     def tick(self, c: Controller) -> bool:
         m = self.motion
         if self.held_s is None:
