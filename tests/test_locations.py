@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rrl_text import check_messages, one, syntax_errors  # tests/rrl_text.py
 
 from rrl.cell import default_cell
-from rrl.errors import RobotFault, Source, SourceError, Span
-from rrl.lang import ast, check, parse
-from rrl.lang.parser import MAX_DEPTH, parse_line
+from rrl.errors import RobotFault, Source, Span
+from rrl.lang import ast, parse
+from rrl.lang.parser import MAX_DEPTH
 from rrl.repl.session import TeachSession
 from rrl.robot.pose import matrix_to_pose, pose_to_matrix
 from rrl.sim.controller import Controller
@@ -26,22 +27,6 @@ from rrl.sim.run import run_text
 ROOT = Path(__file__).resolve().parents[1]
 MM_TOL = 1e-9  # mm
 DEG_TOL = 1e-9  # deg
-
-
-def one(text: str) -> ast.Statement:
-    line = parse_line(text)
-    assert line is not None
-    return line.statement
-
-
-def syntax_errors(text: str) -> list[tuple[str, str | None, int]]:
-    with pytest.raises(SourceError) as info:
-        parse(Source("t.rrl", text))
-    return [(d.message, d.hint, d.span.column if d.span else 0) for d in info.value.diagnostics()]
-
-
-def check_messages(text: str, locations: tuple[str, ...] = ()) -> list[str]:
-    return [d.message for d in check(parse(Source("t.rrl", text)), locations=locations)]
 
 
 def printed(text: str) -> list[str]:

@@ -10,11 +10,12 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rrl_text import check_messages, one, parse_diagnostics  # tests/rrl_text.py
 
 from rrl.cell import default_cell
 from rrl.errors import RobotFault, Source, SourceError, Span, render
 from rrl.lang import ast, check, parse
-from rrl.lang.parser import MAX_LOOP_DEPTH, parse_line
+from rrl.lang.parser import MAX_LOOP_DEPTH
 from rrl.repl.session import TeachSession
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import PRINT_ARROW, STATEMENTS_PER_PERIOD, Interpreter
@@ -23,24 +24,12 @@ from rrl.sim.run import RunResult, run_text
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def one(text: str) -> ast.Statement:
-    line = parse_line(text)
-    assert line is not None
-    return line.statement
-
-
 def syntax_errors(text: str) -> list[tuple[str, str | None, int, int]]:
     """(message, hint, line, column) of each error the parser gives ``text``."""
-    with pytest.raises(SourceError) as info:
-        parse(Source("t.rrl", text))
     return [
         (d.message, d.hint, d.span.line if d.span else 0, d.span.column if d.span else 0)
-        for d in info.value.diagnostics()
+        for d in parse_diagnostics(text)
     ]
-
-
-def check_messages(text: str) -> list[str]:
-    return [d.message for d in check(parse(Source("t.rrl", text)))]
 
 
 def printed(result: RunResult) -> list[str]:

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rrl_text import one  # tests/rrl_text.py
 
 from rrl import cache
 from rrl.errors import Source, SourceError, Span
@@ -16,12 +17,6 @@ from rrl.lang import ast, parser
 from rrl.lang.parser import MAX_DEPTH, MAX_LINE_LENGTH, parse, parse_line
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def one(text: str) -> ast.Statement:
-    line = parse_line(text)
-    assert line is not None
-    return line.statement
 
 
 def errors(text: str) -> list[str]:

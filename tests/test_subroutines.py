@@ -6,33 +6,17 @@ import re
 from pathlib import Path
 
 import pytest
+from rrl_text import check_messages, one, syntax_errors  # tests/rrl_text.py
 
 from rrl.cell import default_cell
-from rrl.errors import RobotFault, Source, SourceError, Span
-from rrl.lang import ast, check, parse
-from rrl.lang.parser import parse_line
+from rrl.errors import RobotFault, Source, Span
+from rrl.lang import ast, parse
 from rrl.repl.session import TeachSession, number_lines
 from rrl.sim.controller import Controller
 from rrl.sim.interpreter import MAX_GOSUB_DEPTH, PRINT_ARROW, Interpreter
 from rrl.sim.run import run_text
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def one(text: str) -> ast.Statement:
-    line = parse_line(text)
-    assert line is not None
-    return line.statement
-
-
-def syntax_errors(text: str) -> list[tuple[str, str | None, int]]:
-    with pytest.raises(SourceError) as info:
-        parse(Source("t.rrl", text))
-    return [(d.message, d.hint, d.span.column if d.span else 0) for d in info.value.diagnostics()]
-
-
-def check_messages(text: str) -> list[str]:
-    return [d.message for d in check(parse(Source("t.rrl", text)))]
 
 
 # ---------------------------------------------------------------- PRINT: parsing
