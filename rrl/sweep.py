@@ -42,14 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from rrl.cell import Setting, load_cell, parse_override
+from rrl.cell import Setting, command_line_overrides, load_cell, parse_override
 from rrl.errors import ConfigError, RRLError, Source, UsageError, render
 from rrl.files import append_durable, atomic_write, read_user_file
 
 #: The layer a grid value comes from in messages (``--grid: key 'x': ...``).
 GRID_LAYER = "--grid"
 SEEDS_LAYER = "--seeds"
-SET_LAYER = "--set"
 
 #: Columns of one FTRACK, in this order; the first FTRACK's have no suffix, later ones
 #: ``_2``, ``_3``, ... (docs/sweep.md, "Columns").
@@ -252,7 +251,7 @@ def check_grids(definition: SweepDefinition, cell_path: Path | None) -> None:
 
 
 def _base_settings(definition: SweepDefinition) -> list[Setting]:
-    return [Setting(*parse_override(text, SET_LAYER), SET_LAYER) for text in definition.overrides]
+    return command_line_overrides(definition.overrides)
 
 
 # ------------------------------------------------------------------ one run → one row
