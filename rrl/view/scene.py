@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from rrl.world.mesh import MeshSurface
+from rrl.world.mesh_shapes import heightfield_solid
 from rrl.world.workpiece import WorkpieceParams
 
 #: Length of the measured-force arrow per newton (m/N): 70 N, the paper's force, is a
@@ -140,35 +141,15 @@ def workpiece_mesh(params: WorkpieceParams) -> tuple[np.ndarray, np.ndarray]:
     profile = params.profile
     n = max(2, math.ceil((profile.x_max_mm - profile.x_min_mm) / WORKPIECE_STEP_MM) + 1)
     x = np.linspace(profile.x_min_mm, profile.x_max_mm, n)
-    h = np.asarray(profile.height_mm(x), dtype=float)
-    bottom = float(h.min()) - WORKPIECE_DEPTH_MM
+    bottom = float(np.min(profile.height_mm(x))) - WORKPIECE_DEPTH_MM
     half = 0.5 * params.width_mm
-    # four vertex rows along x: top front (y = -half), top back, bottom front, bottom back
-    rows = [
-        np.stack([x, np.full(n, -half), h], axis=1),
-        np.stack([x, np.full(n, half), h], axis=1),
-        np.stack([x, np.full(n, -half), np.full(n, bottom)], axis=1),
-        np.stack([x, np.full(n, half), np.full(n, bottom)], axis=1),
-    ]
-    vertices_w = np.concatenate(rows)  # mm, workpiece frame
-    faces: list[list[int]] = []
 
-    def strip(a: int, b: int) -> None:  # quads between vertex rows a and b, along x
-        for i in range(n - 1):
-            p, q = a * n + i, b * n + i
-            faces.append([p, p + 1, q + 1])
-            faces.append([p, q + 1, q])
+    def surface(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        return np.asarray(profile.height_mm(X), dtype=float)
 
-    strip(0, 1)  # top (the surface)
-    strip(2, 0)  # front side
-    strip(1, 3)  # back side
-    strip(3, 2)  # bottom
-    for i in (0, n - 1):  # the two ends
-        tf, tb, bf, bb = i, n + i, 2 * n + i, 3 * n + i
-        faces += [[tf, tb, bb], [tf, bb, bf]] if i == 0 else [[tf, bb, tb], [tf, bf, bb]]
+    vertices_w, faces = heightfield_solid(x, np.array([-half, half]), surface, bottom)
     W = params.frame
-    vertices = vertices_w * 1e-3 @ W[:3, :3].T + W[:3, 3]
-    return vertices, np.array(faces, dtype=np.int64)
+    return vertices_w * 1e-3 @ W[:3, :3].T + W[:3, 3], faces
 
 
 def _mesh_top_surface(mesh: MeshSurface) -> tuple[np.ndarray, np.ndarray]:
