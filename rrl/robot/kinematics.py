@@ -18,11 +18,12 @@ One :class:`Arm` owns one pinocchio ``Data`` scratch buffer: an Arm is not threa
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -108,6 +109,16 @@ class IKResult(NamedTuple):
     reason: str | None
     detail: str = ""
     jacobian_inverse: np.ndarray | None = None
+
+
+@functools.cache
+def _lapack() -> Any:
+    """scipy's LAPACK wrappers, imported on first use: a plain run that never solves a
+    pose needs no scipy.linalg, and an import statement in the 10 ms loop costs as
+    much as the solve it serves (the import machinery runs on every execution)."""
+    from scipy.linalg import lapack
+
+    return lapack
 
 
 def _fmt_deg(rad: float) -> str:
@@ -222,7 +233,9 @@ class Arm:
         """
         self._use_tool(np.asarray(tool, dtype=float))
         J = pin.computeFrameJacobian(self._model, self._data, q, self._tcp_id, _LWA)
-        return self._data.oMf[self._tcp_id].homogeneous, J
+        # the frame's pose again from the joint placements computeFrameJacobian left (the
+        # same product, bit for bit): reading data.oMf builds a proxy of the whole list
+        return pin.updateFramePlacement(self._model, self._data, self._tcp_id).homogeneous, J
 
     def sigma_min(self, q: np.ndarray, tool: np.ndarray) -> float:
         """Smallest singular value of the TCP Jacobian with translational rows divided
@@ -231,7 +244,7 @@ class Arm:
         return self._sigma_min_of(J)
 
     def _sigma_min_of(self, J: np.ndarray) -> float:
-        from scipy.linalg import lapack  # here, not at start-up: a plain run needs no scipy.linalg
+        lapack = _lapack()
 
         if JACOBIAN_LENGTH_SCALE_M != 1.0:
             J = self._row_scale[:, None] * J
@@ -290,7 +303,7 @@ class Arm:
         Reaches the target within 1e-7 m / 1e-7 rad for such targets, on the branch of
         q_near (no restarts). A target further away may fail with "unreachable".
         """
-        from scipy.linalg import lapack  # here, not at start-up: a plain run needs no scipy.linalg
+        lapack = _lapack()
 
         self._use_tool(np.asarray(tool, dtype=float))
         model, data, frame = self._model, self._data, self._tcp_id
@@ -357,7 +370,7 @@ class Arm:
 
         The tool must already be set (_use_tool). Error and Jacobian as in ik_step.
         """
-        from scipy.linalg import lapack  # here, not at start-up: a plain run needs no scipy.linalg
+        lapack = _lapack()
 
         model, data, frame = self._model, self._data, self._tcp_id
         q = np.array(start, dtype=float)
