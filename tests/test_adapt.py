@@ -124,6 +124,38 @@ def test_no_identification_off_the_surface() -> None:
     assert np.all(k_hat == K_DESIGN)
 
 
+def test_a_noiseless_sensor_does_not_identify_in_free_space() -> None:
+    """An ideal sensor (no noise, no steps) gives no noise floor: a tool moving in the air
+    while its reading wanders by tenths of a newton (the gravity crosstalk of a turning
+    tool) must still not read as a surface, because the force stays below the force
+    loop's contact threshold. Once it presses above the threshold, it identifies."""
+
+    def ideal() -> StiffnessAdaptation:
+        a = StiffnessAdaptation(
+            K0, np.array([K_DESIGN] * 3 + [0.3] * 3), np.zeros(6), np.array([1e-6] * 3 + [1e-5] * 3),
+            TS, 50.0, AdaptationSettings(), contact_force=3.0,
+        )  # fmt: skip
+        a.active = True
+        return a
+
+    t = np.arange(200) * TS
+    x = 5e-3 * np.sin(2 * np.pi * 2 * t)
+    wander = 0.4 * np.sin(2 * np.pi * 0.7 * t)  # N, below the 3 N threshold
+    assert np.all(_feed(ideal(), x, wander) == K_DESIGN)
+    k = 4000.0
+    x, f, _ = _contact(k, 60, np.random.default_rng(9), amp_m=10.0 / k, noise=0.0)
+    assert _feed(ideal(), x, f)[-1] == pytest.approx(k, rel=0.01)
+
+
+def test_the_contact_threshold_floors_the_force_of_translations_only() -> None:
+    a = StiffnessAdaptation(
+        K0, np.array([K_DESIGN] * 3 + [0.3] * 3), np.full(6, 0.1), np.array([1e-6] * 3 + [1e-5] * 3),
+        TS, 50.0, AdaptationSettings(), contact_force=3.0,
+    )  # fmt: skip
+    np.testing.assert_array_equal(a.force_min[:3], 3.0)  # 4 rms = 0.4 N is below the threshold
+    np.testing.assert_allclose(a.force_min[3:], 0.4)  # a torque has no contact threshold
+
+
 def test_identification_only_in_a_window_after_onset() -> None:
     """Continuous excitation: identification stops ``window`` samples after the onset."""
     rng = np.random.default_rng(5)
@@ -202,3 +234,27 @@ def test_forgetting_factor_sets_the_tracking_speed() -> None:
     err_slow = np.abs(slow[start + 25] / 8000.0 - 1.0)
     assert err_fast < 0.1
     assert err_slow > 2 * err_fast
+
+
+def test_an_ideal_sensor_adapts_to_the_workpiece_in_a_run() -> None:
+    """The adaptive press of programs/press_adaptive.rrl (4 N/mm, designed for 1 N/mm)
+    with a sensor without noise or steps: the gain stays at the design value in free
+    space and ends at the model-following gain K_0 / k of the real stiffness."""
+    from pathlib import Path
+
+    import rrl
+    from rrl.sim.loop import design as loop_design
+
+    ideal = {"sensor.noise": 0, "sensor.resolution": 0, "sensor.noise_torque": 0, "sensor.resolution_torque": 0}
+    program = Path(__file__).parent.parent / "programs" / "press_adaptive.rrl"
+    result = rrl.run_file(program, overrides=ideal)
+    assert not result.faults
+    kf, force = result.log["kf_y"], result.log["f_contact"]
+    loop_gain, k_design = loop_design(result.cell)
+    design = loop_gain / k_design[1] * 1e3  # mm/N: K_0 / k at the design stiffness
+    before_contact = np.arange(len(force)) < np.argmax(force > 0.0)
+    free = before_contact & (kf > 0.0)  # force-controlled, not touching yet
+    assert free.any()
+    np.testing.assert_allclose(kf[free], design, rtol=1e-9)
+    assert kf.max() == pytest.approx(design, rel=1e-9)
+    assert kf[-1] == pytest.approx(design / 4.0, rel=0.03)

@@ -16,8 +16,11 @@ following means K_f(k) * k = K_0, so per force-controlled direction we
 
 Identification runs only with excitation and contact: while |dF_f| is above a threshold
 epsilon set from the sensor's noise and resolution, |dx_f| above the position noise
-floor, and the force itself above the noise (a bouncing tool off the surface has
-dF_f = 0 with dx_f != 0, which must not read as a soft surface). It runs only in a
+floor, and the force itself above the noise and, in a translational direction, above
+the force loop's contact threshold (a bouncing tool off the surface has dF_f = 0 with
+dx_f != 0, which must not read as a soft surface; and a sensor without noise would
+otherwise identify in free space, where the gravity crosstalk a turning tool shows is
+all the force there is). It runs only in a
 window of ``window`` samples after each excitation onset (dF_f rising above epsilon
 after at least ``quiet`` samples below it): the contact onset of the paper, and any
 later event. Later onsets are how the loop re-identifies a stiffness that changes while
@@ -78,6 +81,9 @@ class StiffnessAdaptation:
     (N/m for translations, Nm/rad for rotations). ``force_noise``: rms of one sample of
     the measured force per direction (noise and quantisation), N or Nm.
     ``position_noise``: rms of the measured position per direction (m or rad).
+    ``contact_force``: the force (N) below which a translational direction is in free
+    space (the force law's contact threshold): no identification below it, whatever
+    the noise (0: the noise alone sets the floor).
     """
 
     def __init__(
@@ -89,6 +95,7 @@ class StiffnessAdaptation:
         sample_s: float,
         filter_pole_rad_s: float,
         settings: AdaptationSettings = AdaptationSettings(),
+        contact_force: float = 0.0,
     ) -> None:
         self.settings = settings
         self.K0 = float(design_loop_gain)
@@ -99,6 +106,7 @@ class StiffnessAdaptation:
         self.epsilon = settings.epsilon_sigmas * gain * np.asarray(force_noise, dtype=float)
         self.psi_min = settings.epsilon_sigmas * gain * np.asarray(position_noise, dtype=float)
         self.force_min = settings.epsilon_sigmas * np.asarray(force_noise, dtype=float)
+        self.force_min[:3] = np.maximum(self.force_min[:3], contact_force)
         self._psi_ref = np.array([1e-3] * 3 + [1e-2] * 3)[: len(self.k_design)]
         self.p_max = settings.covariance_max / self._psi_ref**2
         self._sample_s = sample_s

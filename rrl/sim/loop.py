@@ -49,7 +49,7 @@ def build_force_loop(cell: Cell) -> ForceLoop:
     )  # fmt: skip
     adaptation = StiffnessAdaptation(
         loop_gain, k_design, noise, np.array([1e-6] * 3 + [1e-5] * 3),
-        MAIN_PERIOD_S, cell.sensor.filter_pole_rad_s, AdaptationSettings(forgetting=f.forgetting),
+        MAIN_PERIOD_S, cell.sensor.filter_pole_rad_s, AdaptationSettings(forgetting=f.forgetting), threshold,
     )  # fmt: skip
     return ForceLoop(law, adaptation)
 
