@@ -306,14 +306,17 @@ def test_line_length_limit_leaves_trailing_blanks_and_comments_alone() -> None:
     assert parse(Source("t", "* " + "c" * 5000 + "\nHOME")).lines[0].line == 2
 
 
-def _best_time(text: str, repeat: int = 3) -> float:
-    source = Source("t", text)
-    best = float("inf")
+def _best_times(*texts: str, repeat: int = 5) -> list[float]:
+    """The shortest parse time of each text, the texts timed in turn ``repeat`` times:
+    a spell of load on the shared machine then slows every text, not one of them."""
+    sources = [Source("t", text) for text in texts]
+    best = [float("inf")] * len(texts)
     for _ in range(repeat):
-        start = time.perf_counter()
-        with contextlib.suppress(SourceError):
-            parse(source)
-        best = min(best, time.perf_counter() - start)
+        for i, source in enumerate(sources):
+            start = time.perf_counter()
+            with contextlib.suppress(SourceError):
+                parse(source)
+            best[i] = min(best[i], time.perf_counter() - start)
     return best
 
 
@@ -323,8 +326,8 @@ def test_trailing_blanks_cost_linear_time() -> None:
     quadratic; the bound of 10 leaves room for a loaded machine."""
     parse(Source("warm", "HOME"))
     n = 250_000  # both beyond the processor's caches, whose edge alone looks quadratic
-    one_n = _best_time("HOME" + " " * n)
-    four_n = _best_time("HOME" + " " * (4 * n))  # 1 MB of blanks: the old parser never finished
+    # 1 MB of blanks at 4N: the old parser never finished
+    one_n, four_n = _best_times("HOME" + " " * n, "HOME" + " " * (4 * n))
     assert four_n < 10 * one_n + 0.002, (one_n, four_n)
     assert four_n < 2.0
 
@@ -343,7 +346,8 @@ def test_padded_program_costs_about_the_unpadded_one() -> None:
     plain = "\n".join(lines)
     padded = "\n".join(line.ljust(132) for line in lines)
     parse(Source("warm", plain))
-    assert _best_time(padded) < 3 * _best_time(plain) + 0.01
+    padded_s, plain_s = _best_times(padded, plain)
+    assert padded_s < 3 * plain_s + 0.01
 
 
 # ---------------------------------------------------------------- spans and messages (issue 9, item 16)
