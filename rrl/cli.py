@@ -80,14 +80,28 @@ def report(error: RRLError) -> None:
 # ---------------------------------------------------------------- rrl check
 
 
-def _check_one(path: str, cell: str | None) -> int:
-    from rrl.cell import cell_for_program
+def add_cell_arguments(parser: argparse.ArgumentParser, program: str, *, overrides: str | None = None) -> None:
+    """``--cell`` and, when ``overrides`` gives its help's example, ``--set``: the one
+    declaration of the options that choose a command's cell (docs/cell.md, "Which cell
+    a run uses"). ``program``: how the command's help names its program argument."""
+    parser.add_argument(
+        "--cell", metavar="CELL", help=f"cell file (default: {program}'s .cell.toml beside it, else the built-in cell)"
+    )
+    if overrides is not None:
+        parser.add_argument(
+            "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+            help=f"override a cell key, e.g. --set {overrides} (repeatable)",
+        )  # fmt: skip
+
+
+def _check_one(path: str, cell: str | None, overrides: Sequence[str]) -> int:
+    from rrl.cell import cell_for_program, command_line_overrides
     from rrl.lang import check_in_cell, parse, read_source
 
     source = read_source(path)
     program = parse(source)
     # The cell rrl run would use, read as rrl run reads it: both give one answer.
-    diagnostics = check_in_cell(program, cell_for_program(path, cell))
+    diagnostics = check_in_cell(program, cell_for_program(path, cell, command_line_overrides(overrides)))
     for diag in diagnostics:
         print(render_diagnostic(diag, source), file=sys.stderr)
     return EXIT_USER_ERROR if any(d.severity == "error" for d in diagnostics) else EXIT_OK
@@ -95,16 +109,14 @@ def _check_one(path: str, cell: str | None) -> int:
 
 def _add_check_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="RRL program files")
-    parser.add_argument(
-        "--cell", metavar="FILE", help="cell file (default: P.cell.toml beside P.rrl, else the built-in cell)"
-    )
+    add_cell_arguments(parser, "FILE", overrides="sensor.range=500")
 
 
 def _run_check(args: argparse.Namespace) -> int:
     status = EXIT_OK
     for path in args.files:
         try:
-            status = max(status, _check_one(path, args.cell))
+            status = max(status, _check_one(path, args.cell, args.overrides))
         except RRLError as error:  # report it and go on with the next file
             report(error)
             status = max(status, error.exit_code)

@@ -216,3 +216,15 @@ def test_the_examples_of_docs_api_md_run(monkeypatch: pytest.MonkeyPatch, capsys
     assert "0.5 N/mm: peak fy " in out and "8 N/mm: peak fy " in out
     assert "bad.rrl:1:6: error: FSEL takes 6 values, got 3\n    1 | FSEL 0 1 0\n" in out
     assert out.rstrip().endswith("E_UNREACHABLE False")
+
+
+def test_check_takes_the_cell_overrides_run_takes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``rrl check --set`` checks against the cell ``rrl run --set`` would run in: a guard on
+    x is an error for the built-in sensor (fy mx mz) and fine for one that measures fx."""
+    program = _write(tmp_path, "guard.rrl", "CALIBRATE FS\nMOVES TO 1 UNTIL FORCE X > 5\n")
+    assert main(["check", str(program)]) == 1
+    assert "no channel of the sensor measures" in capsys.readouterr().err
+    assert main(["check", str(program), "--set", "sensor.channels=['fx','fy','fz']"]) == 0
+    assert capsys.readouterr().err == ""
+    assert main(["check", str(program), "--set", "sensor.range=-1"]) == 1
+    assert "--set: key 'sensor.range': must be in" in capsys.readouterr().err

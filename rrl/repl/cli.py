@@ -18,6 +18,7 @@ import threading
 from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, BinaryIO
 
+from rrl.cli import add_cell_arguments
 from rrl.errors import EXIT_OK, UsageError
 
 if TYPE_CHECKING:
@@ -36,9 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="PROGRAM.rrl",
         help="program to load (a file that does not exist yet is the name SAVE writes)",
     )
-    parser.add_argument(
-        "--cell", metavar="CELL", help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)"
-    )
+    add_cell_arguments(parser, "PROGRAM")
     parser.add_argument(
         "--view",
         action="store_true",

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
+from rrl.cli import add_cell_arguments
 from rrl.errors import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, RRLError, UsageError, render
 from rrl.files import (
     HTML_FORMATS,
@@ -36,13 +37,7 @@ if TYPE_CHECKING:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="the RRL program to run")
-    parser.add_argument(
-        "--cell", metavar="CELL", help="cell file (default: FILE's .cell.toml beside it, else the built-in cell)"
-    )
-    parser.add_argument(
-        "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
-        help="override a cell key, e.g. --set workpiece.stiffness=4 (repeatable)",
-    )  # fmt: skip
+    add_cell_arguments(parser, "FILE", overrides="workpiece.stiffness=4")
     parser.add_argument("--log", metavar="OUT.csv", help="write one row per 10 ms force-loop sample (CSV)")
     parser.add_argument(
         "--plot", metavar="OUT.png", help="draw normal force and wrist torques against time (.png, .pdf or .svg)"
