@@ -252,11 +252,13 @@ class Arm:
 
     # --- limits -----------------------------------------------------------------------
 
-    def within_limits(self, q: np.ndarray) -> bool:
-        """True when every joint is inside its position limits."""
+    def within_limits(self, q: np.ndarray | list[float]) -> bool:
+        """True when every joint is inside its position limits (``q`` an array, or the
+        joint angles as a list of floats: the 10 ms loop has them as one already)."""
         # A Python loop over 6 floats is faster here than numpy's vectorised compare; strict=False:
         # called every 10 ms, and q has the 6 joints (the motions build it).
-        for lo, x, hi in zip(self._lower_list, np.asarray(q).tolist(), self._upper_list, strict=False):
+        values = q if isinstance(q, list) else np.asarray(q).tolist()
+        for lo, x, hi in zip(self._lower_list, values, self._upper_list, strict=False):
             if x < lo or x > hi:
                 return False
         return True

@@ -443,7 +443,7 @@ class Controller:
         q_list = q_new.tolist()
         if not all(map(math.isfinite, q_list)):
             raise self.fault("E_DIVERGED", "the commanded joint set point is not finite")
-        violation = None if self.arm.within_limits(q_new) else self.arm.limit_violation(q_new)
+        violation = None if self.arm.within_limits(q_list) else self.arm.limit_violation(q_new)
         if violation is not None:
             j, value, limit = violation
             raise self.fault(
@@ -461,7 +461,7 @@ class Controller:
                 )
         # Servo lag: the TCP's distance from the set point the axis computer follows now
         # (the 20 ms pipeline to that set point is not lag).
-        lag = self._J_ref[:3] @ (self._axis_q - self._q_ref)
+        lag = self._J_ref[:3].dot(self._axis_q - self._q_ref)  # ndarray.dot: less call overhead than @
         lag_mm = math.sqrt(lag.dot(lag)) / MM  # np.linalg.norm's own sum, without its overhead
         if lag_mm > self.cell.controller.max_tracking_error_mm:
             raise self.fault(

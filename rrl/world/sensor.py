@@ -25,6 +25,7 @@ load, the change of the tool's gravity since the calibration pose.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -43,10 +44,12 @@ _SATURATION_MARGIN = 1e-9
 _NOISE_BLOCK = 256
 
 
+@functools.lru_cache(maxsize=8)
 def _ramp_coefficients(a_dt: float) -> tuple[float, float, float]:
     """(e, 1 - e, ramp) of the first-order filter's exact step for an input running
     linearly over the step, a_dt = pole x step: y1 = e y0 + (1 - e) u0 + ramp (u1 - u0),
-    e = exp(-a dt), ramp = 1 - (1 - e) / (a dt)."""
+    e = exp(-a dt), ramp = 1 - (1 - e) / (a dt). Cached: every 10 ms period has the same
+    step (the cache returns the very floats the computation gives)."""
     one_minus_e = -math.expm1(-a_dt)
     return 1.0 - one_minus_e, one_minus_e, 1.0 - one_minus_e / a_dt
 
