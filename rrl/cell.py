@@ -39,6 +39,7 @@ from typing import Any, ClassVar, NamedTuple
 import tomlkit
 import tomlkit.exceptions
 
+from rrl.control.force import APPROACH_AXES
 from rrl.errors import ConfigError, RRLError, UsageError
 from rrl.files import read_user_file
 from rrl.lang.parser import KEYWORDS
@@ -192,6 +193,8 @@ class Tool:
     mass_kg: float
     cog_mm: tuple[float, float, float]  # in the tool frame
     face_radius_mm: float
+    approach: str = "y"  # the tool axis the face looks along (rrl.control.force.APPROACH_AXES)
+    face: str = "disc"  # TOOL_FACES: a flat disc of face_radius, or a ball of that radius
 
 
 @dataclass(frozen=True)
@@ -270,7 +273,10 @@ SECTIONS: dict[str, tuple[type, tuple[tuple[str, str], ...]]] = {
     )),
 }  # fmt: skip
 #: The keys of a tool table and the fields of Tool they fill.
-TOOL_FIELDS = (("pose", "pose"), ("mass", "mass_kg"), ("cog", "cog_mm"), ("face_radius", "face_radius_mm"))
+TOOL_FIELDS = (("pose", "pose"), ("mass", "mass_kg"), ("cog", "cog_mm"), ("face_radius", "face_radius_mm"),
+               ("approach", "approach"), ("face", "face"))  # fmt: skip
+#: The tool faces of tools.N.face (rrl.world.workpiece.ToolFace.shape).
+TOOL_FACES = ("disc", "ball")
 
 
 @dataclass(frozen=True)
@@ -660,6 +666,21 @@ class _Builder:
 
     # -- sections
 
+    def approach(self, key: str, value: Any) -> str:
+        """tools.N.approach: the tool axis the face looks along, with its sign."""
+        if value not in APPROACH_AXES:
+            names = ", ".join(f'"{a}"' for a in APPROACH_AXES)
+            raise self.error(key, f"must be one of {names} (the tool axis the face looks along), got {_show(value)}")
+        return str(value)
+
+    def face(self, key: str, value: Any) -> str:
+        """tools.N.face: the shape of the tool's face."""
+        if value not in TOOL_FACES:
+            names = ", ".join(f'"{f}"' for f in TOOL_FACES)
+            raise self.error(key, f"must be one of {names} (a flat disc or a ball of radius face_radius), "
+                                  f"got {_show(value)}")  # fmt: skip
+        return str(value)
+
     def cog(self, key: str, value: Any) -> tuple[float, ...]:
         return self.numbers(key, value, (POSITION,) * 3, what="numbers (x y z mm)", names=("x", "y", "z"))
 
@@ -749,6 +770,7 @@ class _Builder:
     RULES: ClassVar[Mapping[str, str]] = {
         "tools.N.pose": "pose", "tools.N.cog": "cog", "workpiece.pose": "pose", "workpiece.profile": "profile",
         "workpiece.mesh": "mesh", "sensor.channels": "channels", "sensor.offset": "later",
+        "tools.N.approach": "approach", "tools.N.face": "face",
     }  # fmt: skip
 
     def value(self, key: str, value: Any, rule_key: str) -> Any:
@@ -946,7 +968,7 @@ def _fresh_cell(settings: Mapping[str, Any], default: Mapping[str, Any], tools: 
         if key == "tools":
             tables = tomlkit.table(is_super_table=True)
             for number, table in tools.items():
-                tables.add(str(number), tomlkit.item(dict(table)))
+                tables.add(str(number), tomlkit.item(_tool_table(table, default["tools"]["1"])))
             doc.add(tomlkit.nl())
             doc.add("tools", tables)
         elif key == "locations":
@@ -959,6 +981,15 @@ def _fresh_cell(settings: Mapping[str, Any], default: Mapping[str, Any], tools: 
             doc.add(tomlkit.nl())
             doc.add(key, diff[key])
     return doc
+
+
+#: Tool keys a new cell file writes only when they differ from the built-in tool's: the
+#: paper's tool (approach y, a disc) reads as it did before the keys existed.
+_TOOL_KEYS_WHEN_CHANGED = ("approach", "face")
+
+
+def _tool_table(table: Mapping[str, Any], built_in: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in table.items() if k not in _TOOL_KEYS_WHEN_CHANGED or v != built_in.get(k)}
 
 
 def _matching_key(table: Any, canonical: str, section: str) -> str | None:
@@ -1011,7 +1042,7 @@ def _update_cell(doc: Any, settings: Mapping[str, Any], default: Mapping[str, An
         if written is None and dict(table) == default["tools"].get(str(number)):
             continue  # the built-in cell's tool, untouched: the file need not repeat it
         if written is None:
-            doc["tools"][str(number)] = dict(table)
+            doc["tools"][str(number)] = _tool_table(table, template)
             kept_tools.add(str(number))
         else:
             sync(doc["tools"][written], table, template)

@@ -12,6 +12,7 @@ tool does to the work. ``sensor_*`` figures give the same on the measured force.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -174,13 +175,14 @@ def shape_tracking(
 ) -> tuple[float, float, float]:
     """(slope, correlation, surface span mm) of the TCP height against the surface height
     under the tool face (mean over the face), after ``settled_abs_s``: 1:1 is tracking."""
-    from rrl.world.workpiece import ToolFace, paper_profile
+    from rrl.sim.world import tool_face
+    from rrl.world.workpiece import paper_profile
 
     cell = default_cell()
     radius = cell.tools[1].face_radius_mm if face_radius_mm is None else face_radius_mm
     window = rows["t"] > settled_abs_s
     x, z = rows["x"][window], rows["z"][window]
-    face_x = ToolFace(radius_mm=radius).points_mm()[:, 0]
+    face_x = dataclasses.replace(tool_face(cell.tools[1]), radius_mm=radius).points_mm()[:, 0]
     work_x = x - cell.workpiece.pose[0]
     surface = paper_profile().height_mm(work_x[:, None] + face_x[None, :]).mean(axis=1)
     n = 50  # 0.5 s running mean: the force noise

@@ -519,7 +519,8 @@ def test_a_new_cell_holds_what_differs_from_the_built_in_one_every_tool_and_loca
     tools = {int(n): t for n, t in cell.data["tools"].items()}
     text = cell_toml(cell, dict(cell.locations), tools, tmp_path / "new.rrl")
     assert tomllib.loads(text) == {
-        "tools": {"1": default_cell().data["tools"]["1"]},
+        # approach and face are written only when they are not the paper's tool's
+        "tools": {"1": {k: v for k, v in default_cell().data["tools"]["1"].items() if k not in ("approach", "face")}},
         "locations": {"1": [450, 0, 300, -90, 0, 0], "P": [1.5, 2, 3, 0, 0, 0]},
         "workpiece": {"stiffness": 4},
     }

@@ -213,16 +213,18 @@ def test_tools_must_approach_along_tool_y_for_now() -> None:
     ]
     tcp, fsel = found
     assert tcp.message == (
-        "tool 1 cannot press on the work: rrl's tools press along tool +y, and this TCP's +y points "
+        "tool 1 cannot press on the work: it presses along tool +y (tools.1.approach), and this TCP's +y points "
         "along flange +y while the tool reaches along flange +z"
     )
-    assert tcp.hint is not None and tcp.hint.endswith(": TCP 1 = 0 0 350 90 0 0")
-    assert fsel.message == "FSEL force control along z cannot work: rrl's tools press along tool +y only"
+    assert tcp.hint is not None and tcp.hint.endswith(
+        ': TCP 1 = 0 0 350 90 0 0, or make tool z its approach axis: tools.1.approach = "z" in the cell'
+    )
+    assert fsel.message == "FSEL force control along z cannot work: tool 1 presses along tool +y only"
     assert fsel.hint is not None and "FSEL 0 1 0 0 2 3" in fsel.hint
     # what works: tool y turned onto the tool's direction, force along y
     assert messages("TCP 1 = 0 0 350 90 0 0\nTCP 2 = 0 350 0 0 0 0\nTCP 3 = -200 0 0 0 0 90\nFSEL 0 1 0 0 2 3\n") == []
     assert messages("TCP 1 = 0 0 0 0 0 0\n") == []  # a tool at the flange has no direction of its own
     assert messages("FSEL 0 1 0 1 0 0\n")[-1] == (
-        "FSEL torque control about roll (tool y) cannot work: rrl's tools press along tool +y only"
+        "FSEL torque control about roll (tool y) cannot work: tool 1 presses along tool +y only"
     )
     assert "along flange -y" in messages("TCP 1 = 0 -350 0 0 0 0\n")[0]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rrl.cell import default_cell
-from rrl.control.force import DIRECTION_COMPONENT, HybridForceLaw, Selection, direction_to_twist, twist_to_direction
+from rrl.control.force import DIRECTION_COMPONENTS, HybridForceLaw, Selection, direction_to_twist, twist_to_direction
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.lang.parser import parse_line
@@ -97,7 +97,7 @@ def test_bumpless_gain_change() -> None:
 
 def test_directions_map_rotations_from_the_approach_axis() -> None:
     # roll turns about the tool's approach axis y, pitch about x, yaw about z
-    assert DIRECTION_COMPONENT == (0, 1, 2, 4, 3, 5)
+    assert DIRECTION_COMPONENTS["y"] == (0, 1, 2, 4, 3, 5)
     d = np.arange(6.0)
     assert list(direction_to_twist(d)) == [0, 1, 2, 4, 3, 5]
     assert np.array_equal(twist_to_direction(direction_to_twist(d)), d)

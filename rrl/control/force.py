@@ -32,24 +32,49 @@ FORCE_UNITS = ("N", "N", "N", "Nm", "Nm", "Nm")
 
 # The six directions of FSEL, FTRACK and APPRO/DEPART offsets, as components of a tool
 # frame twist [vx vy vz wx wy wz] or wrench [fx fy fz mx my mz]. Translations are along
-# x, y, z; the rotations are named from the tool's approach axis y: roll turns the tool
-# about its approach axis (y), pitch about x, yaw about z. This is the reading under
-# which the paper's FSEL 0 1 0 0 2 3 controls the two torques a flat face pressed along
-# y can feel (about x and z); see docs/language.md.
-DIRECTION_COMPONENT = (0, 1, 2, 4, 3, 5)
-_TO_TWIST = np.array(DIRECTION_COMPONENT)
+# x, y, z; the rotations are named from the tool's approach axis (cell key
+# tools.N.approach): roll turns the tool about its approach axis, pitch about the other
+# tool axis that comes first in x, y, z, yaw about the remaining one. The sign of the
+# approach does not change the names. For the paper's tool (approach y) roll is about
+# y, pitch about x, yaw about z: the reading under which the paper's FSEL 0 1 0 0 2 3
+# controls the two torques a flat face pressed along y can feel; see docs/language.md.
+# This table is the one place the mapping is written down.
+APPROACH_AXES = ("x", "y", "z", "-x", "-y", "-z")
+DEFAULT_APPROACH = "y"
 
 
-def direction_to_twist(values: np.ndarray) -> np.ndarray:
+def _components(axis: int) -> tuple[int, int, int, int, int, int]:
+    others = [k for k in range(3) if k != axis]
+    return (0, 1, 2, 3 + axis, 3 + others[0], 3 + others[1])
+
+
+#: Per approach axis: the twist/wrench component of each direction (x y z roll pitch yaw).
+DIRECTION_COMPONENTS: dict[str, tuple[int, int, int, int, int, int]] = {
+    name: _components("xyz".index(name[-1])) for name in APPROACH_AXES
+}
+
+
+def approach_axis(approach: str) -> tuple[int, float]:
+    """The tool axis (0, 1, 2 for x, y, z) and sign (+1.0, -1.0) of an approach name."""
+    return "xyz".index(approach[-1]), -1.0 if approach.startswith("-") else 1.0
+
+
+def direction_components(approach: str = DEFAULT_APPROACH) -> tuple[int, int, int, int, int, int]:
+    """The twist/wrench component of each direction x y z roll pitch yaw for a tool
+    approaching along ``approach`` (one of APPROACH_AXES)."""
+    return DIRECTION_COMPONENTS[approach]
+
+
+def direction_to_twist(values: np.ndarray, approach: str = DEFAULT_APPROACH) -> np.ndarray:
     """Direction-ordered values (x y z roll pitch yaw) as a twist/wrench [x y z rx ry rz]."""
     out = np.empty(6)
-    out[_TO_TWIST] = values
+    out[list(DIRECTION_COMPONENTS[approach])] = values
     return out
 
 
-def twist_to_direction(twist: np.ndarray) -> np.ndarray:
+def twist_to_direction(twist: np.ndarray, approach: str = DEFAULT_APPROACH) -> np.ndarray:
     """A twist/wrench [x y z rx ry rz] in direction order (x y z roll pitch yaw)."""
-    return np.asarray(twist)[_TO_TWIST]
+    return np.asarray(twist)[list(DIRECTION_COMPONENTS[approach])]
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ def check_in_cell(program: Program, cell: Cell, *, locations: Collection[str] | 
         channels=len(sensor.channels),
         sensor_range=(sensor.range_n, sensor.range_nm),
         sensor_channels=tuple(sensor.channels),
+        tools={number: (tool.approach, tool.face) for number, tool in cell.tools.items()},
     )
 
 

@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Collection, Iterator
+from collections.abc import Callable, Collection, Iterator, Mapping
 
+from rrl.control.force import DEFAULT_APPROACH, DIRECTION_COMPONENTS, DIRECTIONS, approach_axis
 from rrl.errors import Diagnostic, Span
 from rrl.lang import ast, values
 
@@ -39,10 +40,23 @@ __all__ = ["check"]
 _FSEL = "\0FSEL"  # facts that are not names (names never hold NUL)
 _CALIBRATED = "\0CAL"
 
-# Until tools may approach along another axis, the face presses along tool +y: a force
-# along x or z has no face to push, a torque about y (roll) no stiffness to act on.
-_NOT_PRESSABLE = {0: "force control along x", 2: "force control along z", 3: "torque control about roll (tool y)"}
-# How far a tool's +y may point from the direction the tool reaches from the flange.
+# A tool's face presses along its approach axis (cell key tools.N.approach): a force
+# along another axis has no face to push, a torque about the approach axis (roll) no
+# stiffness to act on, and a ball no torque at all (its force passes through its centre).
+_TOOL_KIND_DEFAULT = (DEFAULT_APPROACH, "disc")  # (approach, face) of the paper's tool
+
+
+def _not_pressable(approach: str, face: str) -> dict[int, str]:
+    """The FSEL directions (0..5) a tool approaching along ``approach`` cannot control."""
+    axis, _ = approach_axis(approach)
+    out = {k: f"force control along {'xyz'[k]}" for k in range(3) if k != axis}
+    for k in range(3, 6) if face == "ball" else (3,):
+        about = "xyz"[DIRECTION_COMPONENTS[approach][k] - 3]
+        out[k] = f"torque control about {DIRECTIONS[k]} (tool {about})"
+    return dict(sorted(out.items()))
+
+
+# How far a tool's approach axis may point from the direction the tool reaches from the flange.
 APPROACH_TOLERANCE_DEG = 45.0
 # FSEL/MAXSP combinations an FTRACK is checked under; beyond this many the checker
 # stops tracking them (no FTRACK value is then checked against MAXSP or the sensor).
@@ -52,12 +66,32 @@ _Config = tuple[tuple[int, ...] | None, tuple[float, float] | None]  # FSEL valu
 _UNTRACKED: frozenset[_Config] = frozenset({(None, None)})  # compared by identity
 
 
-def _tool_y_axis(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
-    """Tool +y in the flange frame for fixed-axis angles (deg): Rz(yaw) Ry(pitch) Rx(roll) [0 1 0]."""
+def _tool_axis(roll: float, pitch: float, yaw: float, axis: int = 1, sign: float = 1.0) -> tuple[float, float, float]:
+    """Tool axis ``sign`` e_axis in the flange frame for fixed-axis angles (deg):
+    Rz(yaw) Ry(pitch) Rx(roll) applied to it (axis 1, sign +1: tool +y)."""
     r, p, w = (math.radians(a) for a in (roll, pitch, yaw))
-    a, b, c = 0.0, math.cos(r), math.sin(r)
+    v = [0.0, 0.0, 0.0]
+    v[axis] = sign
+    a, b, c = v
+    b, c = b * math.cos(r) - c * math.sin(r), b * math.sin(r) + c * math.cos(r)
     a, c = a * math.cos(p) + c * math.sin(p), -a * math.sin(p) + c * math.cos(p)
     return a * math.cos(w) - b * math.sin(w), a * math.sin(w) + b * math.cos(w), c
+
+
+def _approach_text(approach: str) -> str:
+    """``+y``, ``-z``: a tool axis with its sign."""
+    return approach if approach.startswith("-") else "+" + approach
+
+
+def _axis_along(roll: float, pitch: float, yaw: float, direction: tuple[float, float, float]) -> str | None:
+    """The tool axis (``z``, ``-x``) that points along ``direction`` (a unit vector in the
+    flange frame) for this TCP's angles, if one does."""
+    for name in ("x", "y", "z", "-x", "-y", "-z"):
+        axis, sign = approach_axis(name)
+        v = _tool_axis(roll, pitch, yaw, axis, sign)
+        if sum(a * b for a, b in zip(v, direction, strict=True)) > 1.0 - 1e-9:
+            return name
+    return None
 
 
 def _direction_text(v: tuple[float, float, float]) -> str:
@@ -67,8 +101,11 @@ def _direction_text(v: tuple[float, float, float]) -> str:
     return "towards [" + " ".join(f"{round(c, 2) + 0.0:g}" for c in v) + "]"
 
 
-def _approach_suggestion(tool: int, x: float, y: float, z: float) -> str | None:
-    """The TCP that turns tool y onto a tool along a flange axis (None: not along one)."""
+def _approach_suggestion(tool: int, x: float, y: float, z: float, approach: str = "y") -> str | None:
+    """The TCP that turns the approach axis onto a tool along a flange axis (None: not
+    along one)."""
+    if approach != "y":
+        return _turn_suggestion(tool, x, y, z, approach)
     turns = {
         (0, 1): "0 0 -90",
         (0, -1): "0 0 90",
@@ -84,6 +121,72 @@ def _approach_suggestion(tool: int, x: float, y: float, z: float) -> str | None:
             turn = turns[(k, 1 if coords[k] > 0 else -1)]
             return f"TCP {tool} = {values.number(x)} {values.number(y)} {values.number(z)} {turn}"
     return None
+
+
+def _turn_suggestion(tool: int, x: float, y: float, z: float, approach: str) -> str | None:
+    """:func:`_approach_suggestion` for any approach axis: the fewest and smallest quarter
+    turns (roll first) that bring it onto the tool's direction along a flange axis."""
+    coords = (x, y, z)
+    nonzero = [k for k in range(3) if coords[k] != 0]
+    if len(nonzero) != 1:
+        return None
+    target = [0.0, 0.0, 0.0]
+    target[nonzero[0]] = 1.0 if coords[nonzero[0]] > 0 else -1.0
+    axis, sign = approach_axis(approach)
+    quarter = (0.0, 90.0, -90.0, 180.0)
+    turns = sorted(
+        ((r, p, w) for r in quarter for p in quarter for w in quarter),
+        key=lambda t: (sum(a != 0 for a in t), sum(abs(a) for a in t), [a == 0 for a in t]),
+    )
+    for r, p, w in turns:
+        v = _tool_axis(r, p, w, axis, sign)
+        if sum(a * b for a, b in zip(v, target, strict=True)) > 1.0 - 1e-9:
+            angles = " ".join(values.number(a) for a in (r, p, w))
+            return f"TCP {tool} = {values.number(x)} {values.number(y)} {values.number(z)} {angles}"
+    return None
+
+
+def _face_text(face: str, approach: str) -> str:
+    """What the face is, for a hint: ``a disc normal to tool y``."""
+    if face == "ball":
+        return f"a ball whose lowest point along tool {_approach_text(approach)} is the TCP"
+    return f"a disc normal to tool {approach.lstrip('-')}"
+
+
+def _press_selection(axis: int, sign: float, *, ball: bool) -> str:
+    """The FSEL that presses along the approach axis (channel 1, its sign) and, for a
+    disc, controls pitch and yaw on channels 2 and 3: ``0 1 0 0 2 3`` for tool +y."""
+    selection = ["0"] * 3 + (["0", "0", "0"] if ball else ["0", "2", "3"])
+    selection[axis] = "1" if sign > 0 else "-1"
+    return " ".join(selection)
+
+
+class _ActiveTools:
+    """For each statement, the tool numbers that can be active when it runs (tool 1 at
+    the start; TCP n makes tool n active): a forward may-analysis, as _Configs."""
+
+    def __init__(self, program: ast.Program, successors: list[tuple[int, ...]]) -> None:
+        n = len(program.lines)
+        self.sets: list[frozenset[int] | None] = [None] * (n + 1)
+        if not n:
+            return
+        self.sets[0] = frozenset({1})
+        changed = True
+        while changed:
+            changed = False
+            for i in range(n):
+                before = self.sets[i]
+                if before is None:
+                    continue
+                stmt = program.lines[i].statement
+                after = frozenset({stmt.tool}) if isinstance(stmt, ast.Tcp) else before
+                for j in successors[i]:
+                    old = self.sets[j]
+                    new = after if old is None else old | after
+                    if new != old:
+                        self.sets[j] = new
+                        if j <= i:
+                            changed = True
 
 
 def _walk(expr: ast.Expr) -> Iterator[ast.Expr]:
@@ -425,9 +528,9 @@ class _Configs:
         return None if found is _UNTRACKED else found
 
 
-# The sensor components FORCE(d) and UNTIL FORCE read, by direction (x y z roll pitch
-# yaw; rrl.control.force.DIRECTION_COMPONENT names them as wrench components).
-_DIRECTION_COMPONENTS = ("fx", "fy", "fz", "my", "mx", "mz")
+# The sensor components FORCE(d) and UNTIL FORCE read, by wrench component (the
+# direction's component for the active tool: rrl.control.force.DIRECTION_COMPONENTS).
+_WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 
 
 def _force_readings(stmt: ast.Statement, exprs: tuple[ast.Expr, ...]) -> Iterator[tuple[str, int, Span, Span]]:
@@ -450,8 +553,12 @@ class _Checker:
         channels: int,
         sensor_range: tuple[float, float] | None,
         sensor_channels: tuple[str, ...] | None = None,
+        tools: Mapping[int, tuple[str, str]] | None = None,
     ) -> None:
         self.program = program
+        # (approach, face) of each tool the cell defines; another number is tool 1's
+        self.tools = dict(tools) if tools else {1: _TOOL_KIND_DEFAULT}
+        self.active_tools: _ActiveTools | None = None
         self.cell_locations = frozenset(locations)
         self.channels = channels
         self.sensor_range = sensor_range
@@ -460,6 +567,22 @@ class _Checker:
         self.context = values.Context(None, None, sensor_range)
         self._ftrack_rules: dict[_Config, list[values.Rule | None]] = {}
         self.out: list[Diagnostic] = []
+
+    def tool_kind(self, number: int) -> tuple[str, str]:
+        """(approach, face) of the tool ``TCP number`` mounts (the cell's, else tool 1's)."""
+        return self.tools.get(number, self.tools.get(1, _TOOL_KIND_DEFAULT))
+
+    def active_tool(self) -> tuple[int, tuple[str, str]] | None:
+        """The tool active at the statement being checked and its kind, when every path
+        to it has tools of one kind (the lowest such number); None when it is unknown."""
+        numbers = frozenset({1})
+        if self.active_tools is not None:
+            found = self.active_tools.sets[self.index]
+            if found is None:
+                return None  # unreachable
+            numbers = found
+        kinds = {self.tool_kind(n) for n in numbers}
+        return (min(numbers), kinds.pop()) if len(kinds) == 1 else None
 
     def spelling(self, span: Span) -> str:
         """The text at a span as the user wrote it."""
@@ -488,11 +611,14 @@ class _Checker:
                 program.lines[i].statement.span,
                 hint="end the main program with END before its subroutines",
             )
+        if any(isinstance(line.statement, ast.Tcp) for line in program.lines):
+            self.active_tools = _ActiveTools(program, facts.successors)
         configs = None
         if any(isinstance(line.statement, ast.Ftrack) for line in program.lines):
             configs = _Configs(program, facts.successors)
         for i, line in enumerate(program.lines):
             stmt = line.statement
+            self.index = i
             rules = values.argument_rules(stmt, self.context)
             exprs = _expressions(stmt, rules)
             refs, offsets = _location_uses(stmt, exprs)
@@ -631,8 +757,12 @@ class _Checker:
         measured = self.sensor_channels
         if measured is None:
             return
+        active = self.active_tool()
+        if active is None:
+            return
+        components = DIRECTION_COMPONENTS[active[1][0]]
         for _, direction, word, _ in _force_readings(stmt, exprs):
-            component = _DIRECTION_COMPONENTS[direction]
+            component = _WRENCH_COMPONENTS[components[direction]]
             if component not in measured:
                 self.error(
                     f"FORCE {self.spelling(word)}: no channel of the sensor measures {component}; "
@@ -642,7 +772,7 @@ class _Checker:
                 )
 
     def tool_approach(self, stmt: ast.Tcp) -> None:
-        """A tool whose +y axis does not point away from the flange along the tool."""
+        """A tool whose approach axis does not point away from the flange along the tool."""
         pose = [_constant(e) for e in stmt.pose]
         if any(v is None for v in pose):
             return
@@ -650,23 +780,33 @@ class _Checker:
         length = math.sqrt(x * x + y * y + z * z)
         if length == 0.0:
             return  # a tool at the flange has no direction of its own
-        axis = _tool_y_axis(roll, pitch, yaw)
+        approach, face = self.tool_kind(stmt.tool)
+        axis = _tool_axis(roll, pitch, yaw, *approach_axis(approach))
         along = (axis[0] * x + axis[1] * y + axis[2] * z) / length
         if along >= math.cos(math.radians(APPROACH_TOLERANCE_DEG)):
             return
         span = stmt.pose[0].span.to(stmt.pose[-1].span)
-        suggestion = _approach_suggestion(stmt.tool, x, y, z)
+        reach = (x / length, y / length, z / length)
+        suggestion = _approach_suggestion(stmt.tool, x, y, z, approach)
+        key = f"tools.{stmt.tool if stmt.tool in self.tools else 1}.approach"
+        other = _axis_along(roll, pitch, yaw, reach)
+        name, shown = approach.lstrip("-"), _approach_text(approach)
+        hint = f"the tool face is {_face_text(face, approach)} (docs/world.md); "
+        hint += f"turn tool {name} onto the tool's direction"
+        hint += f": {suggestion}" if suggestion else " with roll, pitch, yaw"
+        if other is not None:
+            hint += f', or make tool {other} its approach axis: {key} = "{other}" in the cell'
         self.warning(
-            f"tool {stmt.tool} cannot press on the work: rrl's tools press along tool +y, and this TCP's +y "
-            f"points {_direction_text(axis)} "
-            f"while the tool reaches {_direction_text((x / length, y / length, z / length))}",
+            f"tool {stmt.tool} cannot press on the work: it presses along tool {shown} ({key}), and this TCP's "
+            f"{shown} points {_direction_text(axis)} while the tool reaches {_direction_text(reach)}",
             span,
-            hint="the tool face is a disc normal to tool y (docs/world.md); turn tool y onto the tool's direction"
-            + (f": {suggestion}" if suggestion else " with roll, pitch, yaw"),
+            hint=hint,
         )
 
     def fsel(self, stmt: ast.Fsel) -> None:
         seen: dict[int, int] = {}
+        active = self.active_tool()
+        not_pressable = {} if active is None else _not_pressable(*active[1])
         for k, (s, span) in enumerate(zip(stmt.selection, stmt.value_spans, strict=True)):
             channel = abs(s)
             if channel == 0:
@@ -680,12 +820,27 @@ class _Checker:
             elif channel in seen:
                 self.warning(f"FSEL channel {channel} is selected for two directions", span)
             seen.setdefault(channel, k)
-            if k in _NOT_PRESSABLE:
+            if active is not None and k in not_pressable:
+                number, (approach, face) = active
+                name, shown = approach.lstrip("-"), _approach_text(approach)
+                axis, sign = approach_axis(approach)
+                if face == "ball" and k >= 3:
+                    self.warning(
+                        f"FSEL {not_pressable[k]} cannot work: tool {number} is a ball, whose contact force "
+                        "passes through its centre (no torque to push)",
+                        span,
+                        hint=f"control the force along {name} only and keep roll, pitch and yaw under position "
+                        f"control (FSEL {_press_selection(axis, sign, ball=True)})",
+                    )
+                    continue
                 self.warning(
-                    f"FSEL {_NOT_PRESSABLE[k]} cannot work: rrl's tools press along tool +y only",
+                    f"FSEL {not_pressable[k]} cannot work: tool {number} presses along tool {shown} only",
                     span,
-                    hint="the tool face is a disc normal to tool y (docs/world.md): control the force along y "
-                    "and the torques pitch and yaw (FSEL 0 1 0 0 2 3), and make tool y the approach axis in TCP",
+                    hint=f"the tool face is {_face_text(face, approach)} (docs/world.md): control the force "
+                    f"along {name}"
+                    + ("" if face == "ball" else " and the torques pitch and yaw")
+                    + f" (FSEL {_press_selection(axis, sign, ball=face == 'ball')}), and make tool {name} the "
+                    "approach axis in TCP",
                 )
 
     # ------------------------------------------------------------ control flow
@@ -769,6 +924,7 @@ def check(
     channels: int = 3,
     sensor_range: tuple[float, float] | None = None,
     sensor_channels: tuple[str, ...] | None = None,
+    tools: Mapping[int, tuple[str, str]] | None = None,
 ) -> list[Diagnostic]:
     """Semantic errors and warnings of a program, sorted by position.
 
@@ -777,6 +933,8 @@ def check(
     ``sensor_range``: its range (N, Nm), against which constant FTRACK forces are
     checked (None: not checked here; the run checks them); ``sensor_channels``: the
     component each channel measures (``fy``, ``mx`` ...), against which the directions
-    FORCE reads are checked (None: not checked here; the run checks them).
+    FORCE reads are checked (None: not checked here; the run checks them); ``tools``:
+    (approach, face) of each tool of the cell (``("y", "disc")``: the paper's tool), by
+    which the TCP, FSEL and FORCE directions are checked (None: tool 1 is the paper's).
     """
-    return _Checker(program, locations, channels, sensor_range, sensor_channels).run()
+    return _Checker(program, locations, channels, sensor_range, sensor_channels, tools).run()

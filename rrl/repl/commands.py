@@ -458,7 +458,7 @@ def _jog(session: TeachSession, args: tuple[str, float, str], out: Output) -> No
         values = np.zeros(6)
         i = JOG_AXES.index(axis)
         values[i] = delta * (MM if i < 3 else math.pi / 180.0)
-        target = move_in_tool(c.T_cmd, direction_to_twist(values))
+        target = move_in_tool(c.T_cmd, direction_to_twist(values, c.physical_tool.approach))
         motion = motions.LinearMove(
             target, c.max_speed_mm_s * fraction * MM, math.radians(c.max_speed_deg_s * fraction)
         )

@@ -35,7 +35,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from rrl.cell import Cell
-from rrl.control.force import DIRECTION_COMPONENT, DIRECTIONS, Selection
+from rrl.control.force import DIRECTIONS, Selection, direction_components
 from rrl.control.servo import JointServos, paper_joint3
 from rrl.errors import RobotFault
 from rrl.robot.kinematics import Arm, IKResult
@@ -44,7 +44,7 @@ from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.sim.frame import FrameStepper
 from rrl.sim.log import LOG_COLUMNS, LogStore, log_arrays
 from rrl.sim.loop import build_force_loop
-from rrl.sim.world import build_sensor, build_workpiece
+from rrl.sim.world import build_sensor, build_workpiece, physical_tool
 from rrl.world.sensor import COMPONENTS
 from rrl.world.workpiece import Contact
 
@@ -159,14 +159,18 @@ class Controller:
         self._axis_q = q_start.copy()
         self.servos.command(q_start, np.zeros(6))
 
-        # The sensor's load and the contact face are those of the cell's tool 1; the
-        # start-up contact is evaluated at the active tool's TCP: the cell's tool 1, or
-        # the program's tool of a restarted controller (which may stand in contact).
+        # The sensor's load, the contact face and the direction names are those of the
+        # active tool (rrl.sim.world.physical_tool): the cell's tool 1, or the program's
+        # tool of a restarted controller (which may stand in contact); set_tool follows
+        # TCP n. The start-up contact is evaluated at the active tool's TCP.
         self.program = ProgramState.of_cell(cell) if program is None else program
         self.T_cmd = self.arm.tcp(q_start, self.tool)
 
-        self.sensor = build_sensor(cell, cell.tools[1], self.rng)
-        self.workpiece = build_workpiece(cell, cell.tools[1])
+        self.physical_tool = physical_tool(cell, self.program.tool_number)
+        #: twist/wrench component of each direction x y z roll pitch yaw for the active tool
+        self.direction_components = direction_components(self.physical_tool.approach)
+        self.sensor = build_sensor(cell, self.physical_tool, self.rng)
+        self.workpiece = build_workpiece(cell, self.physical_tool)
         self.calibrated = False
         self._calibrated_tick = -1  # the tick CALIBRATE FS ended at (force_reading)
         self.force_law, self.adaptation = build_force_loop(cell)
@@ -553,18 +557,34 @@ class Controller:
 
     def set_tool(self, number: int, pose: np.ndarray) -> None:
         """TCP n: the commanded and the actual pose are now those of this tool frame (the
-        actual one at the last main tick's joint angles, as the next tick would see it)."""
+        actual one at the last main tick's joint angles, as the next tick would see it).
+
+        ``pose`` is the frame; the tool itself (approach, face, mass, centre of gravity)
+        is the cell's tools.n (rrl.sim.world.physical_tool). Another face or approach
+        changes the contact face and the direction names from here on; another mass or
+        centre of gravity is a tool change: the sensor carries the new load, settled at
+        this pose, and reads uncalibrated until the next CALIBRATE FS."""
         self.program.tool_number = number
         self.program.tool = pose
+        tool = physical_tool(self.cell, number)
+        old, self.physical_tool = self.physical_tool, tool
+        if (tool.face, tool.face_radius_mm, tool.approach) != (old.face, old.face_radius_mm, old.approach):
+            self.workpiece = build_workpiece(self.cell, tool)
+            self.direction_components = direction_components(tool.approach)
         self.T_cmd = self.arm.tcp(self.q_cmd, pose)
         self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, pose)
         self.T_act = self._T_ref
+        if (tool.mass_kg, tool.cog_mm) != (old.mass_kg, old.cog_mm):
+            self.sensor = build_sensor(self.cell, tool, self.rng)
+            self.contact = self.workpiece.contact(self._T_ref)
+            self.sensor.reset(self.contact.wrench, self._T_ref[:3, :3])
+            self.calibrated = False
 
     def force_channel(self, direction: int) -> int | None:
         """The A/D channel (0-based) that measures ``direction`` (0..5: x y z roll pitch
         yaw of the tool frame, rrl.control.force.DIRECTIONS), or None when no channel of
         the cell's sensor measures it (SensorParams.channels)."""
-        component = DIRECTION_COMPONENT[direction]
+        component = self.direction_components[direction]
         if component not in self.sensor.channel_component:
             return None
         return self.sensor.channel_component.index(component)
@@ -583,7 +603,7 @@ class Controller:
             raise self.fault(
                 "E_PROGRAM",
                 f"FORCE {DIRECTIONS[direction].upper()}: no channel of the sensor measures "
-                f"{COMPONENTS[DIRECTION_COMPONENT[direction]]}; the cell's sensor measures {measured}",
+                f"{COMPONENTS[self.direction_components[direction]]}; the cell's sensor measures {measured}",
             )
         if not self.calibrated:
             return float(self.raw[channel])

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rrl.control.force import DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
+from rrl.control.force import DEFAULT_APPROACH, DIRECTIONS, FORCE_UNITS, Selection, direction_to_twist
 from rrl.errors import RobotFault, Span
 from rrl.lang import ast, values
 from rrl.robot.pose import MM, inverse, matrix_to_pose, move_in_tool, pose_to_matrix, shifted
@@ -76,6 +76,7 @@ class FtrackSummary:
     settled_s: float | None  # None: the forces did not stay within 5 % up to the end
     directions: tuple[DirectionSummary, ...]
     contact_lost: int = 0  # times the tool left the work after its first contact
+    approach: str = DEFAULT_APPROACH  # the active tool's approach axis: what the directions name
 
     def text(self) -> str:
         head = f"FTRACK line {self.line}: {self.start_s:.3f} s to {self.end_s:.3f} s"
@@ -95,14 +96,17 @@ class FtrackSummary:
         return "\n".join(rows)
 
 
-def summarise_ftrack(line: int, motion: motions.ForceTrack, start_s: float, end_s: float) -> FtrackSummary | None:
-    """The force summary of an FTRACK (measured forces); None when it controlled no force."""
+def summarise_ftrack(
+    line: int, motion: motions.ForceTrack, start_s: float, end_s: float, approach: str = DEFAULT_APPROACH
+) -> FtrackSummary | None:
+    """The force summary of an FTRACK (measured forces) with a tool approaching along
+    ``approach``; None when it controlled no force."""
     idx = np.flatnonzero(motion.selection.force_mask)
     if idx.size == 0:
         return None
     stats = motion.stats
     if stats is None or stats.samples == 0:
-        return FtrackSummary(line, start_s, end_s, None, (), motion.contact_losses)
+        return FtrackSummary(line, start_s, end_s, None, (), motion.contact_losses, approach)
     settled = stats.settled_s
     part = settled is not None
     means, rms = stats.means(part), stats.rms_errors(part)
@@ -110,7 +114,7 @@ def summarise_ftrack(line: int, motion: motions.ForceTrack, start_s: float, end_
         DirectionSummary(DIRECTIONS[i], FORCE_UNITS[i], float(motion.values[i]), means[j], rms[j])
         for j, i in enumerate(idx)
     )
-    return FtrackSummary(line, start_s, end_s, settled, dirs, motion.contact_losses)
+    return FtrackSummary(line, start_s, end_s, settled, dirs, motion.contact_losses, approach)
 
 
 @dataclass
@@ -577,7 +581,7 @@ class Interpreter:
             if until_force is not None:
                 self._note_until(s, until_force, motion.force_held_s, motion.force_reading)
         finally:
-            summary = summarise_ftrack(self._step(s.span.line), motion, start, c.time_s)
+            summary = summarise_ftrack(self._step(s.span.line), motion, start, c.time_s, c.physical_tool.approach)
             if summary is not None:
                 self.ftracks.append(summary)
                 if len(self.ftracks) > 2 * FTRACKS_KEPT:
@@ -592,7 +596,7 @@ class Interpreter:
         direction components are droll, dpitch, dyaw."""
         full = offset + [0.0] * (6 - len(offset))
         scaled = np.array(full) * np.array([MM] * 3 + [math.pi / 180.0] * 3)
-        return direction_to_twist(scaled)
+        return direction_to_twist(scaled, self.c.physical_tool.approach)
 
     def context(self) -> values.Context:
         """What the rules of the next statement's values depend on, as the robot is now."""

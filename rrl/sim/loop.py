@@ -8,6 +8,7 @@ designer cannot place is the cell's error, naming the force keys, not a tracebac
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -56,7 +57,8 @@ def build_force_loop(cell: Cell) -> ForceLoop:
 
 def design(cell: Cell) -> tuple[float, np.ndarray]:
     """The root-locus design at the design stiffness: the dimensionless loop gain
-    K_0 = K_f k, and the design stiffness of each direction (N/m, Nm/rad). The
+    K_0 = K_f k, and the design stiffness of each direction (N/m, Nm/rad), the torque
+    directions' from the face of the cell's tool 1 (the mounted tool at the start). The
     default gains are K_0 / k; the adaptation keeps K_f k_hat = K_0."""
     f = cell.force
     try:
@@ -69,7 +71,13 @@ def design(cell: Cell) -> tuple[float, np.ndarray]:
             key="force",
         ) from None
     k_lin = f.design_stiffness_n_per_mm * 1e3  # N/m
-    k_rot = rotational_stiffness_per_n_per_m(tool_face(cell.tools[1])) * k_lin  # Nm/rad
+    face = tool_face(cell.tools[1])
+    if face.is_ball:
+        # A ball has no tilt stiffness (its force passes through its centre): no torque
+        # loop can work on it, and the checker warns at such an FSEL. The rotational
+        # gains only need to be finite: those of a disc of the ball's radius.
+        face = dataclasses.replace(face, shape="disc")
+    k_rot = rotational_stiffness_per_n_per_m(face) * k_lin  # Nm/rad
     return result.design_loop_gain, np.array([k_lin] * 3 + [k_rot] * 3)
 
 

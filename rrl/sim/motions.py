@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rrl.control.force import DIRECTION_COMPONENT, DIRECTIONS, Selection
+from rrl.control.force import DIRECTIONS, Selection
 from rrl.control.settling import SettlingStatistics
 from rrl.robot.pose import MM, PoseInterpolation, move_in_tool, tool_frame_motion
 from rrl.sim.clock import MAIN_PERIOD_S
@@ -273,7 +273,7 @@ class ForceTrack:
         # direction order on floats (one 6-vector per 10 ms: numpy calls cost more than the adds)
         moved = tool_frame_motion(self._previous_pose, c.T_act).tolist()
         travel = self._travel
-        for i, k in enumerate(DIRECTION_COMPONENT):
+        for i, k in enumerate(c.direction_components):  # the active tool's names
             travel[i] += moved[k]
         self._previous_pose = c.T_act
         gains = c.adaptation.update(measured, self._travel, mask)
@@ -295,7 +295,7 @@ class ForceTrack:
         self._watch_contact(c)
         scale = self._advance_ramp()
         twist = [0.0] * 6
-        for i, (k, v) in enumerate(zip(DIRECTION_COMPONENT, self._velocity, strict=True)):
+        for i, (k, v) in enumerate(zip(c.direction_components, self._velocity, strict=True)):
             twist[k] = v * scale + increment[i]
         c.T_cmd = move_in_tool(c.T_cmd, twist)
         c.q_cmd = c.solve(c.T_cmd, fast=True, step=twist)

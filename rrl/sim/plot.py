@@ -187,7 +187,7 @@ def forces_figure(result: RunResult) -> Figure:
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from rrl.control.force import DIRECTION_COMPONENT, DIRECTIONS
+    from rrl.control.force import DIRECTIONS, direction_components
     from rrl.control.settling import BAND  # the settling band (rrl.reproduce uses the same)
     from rrl.sim.clock import MAIN_PERIOD_S
 
@@ -216,8 +216,12 @@ def forces_figure(result: RunResult) -> Figure:
             first_desired = True
             for span in ftracks:
                 summary = _summary_for(span, result.ftracks)
-                for d in summary.directions if summary is not None else ():
-                    if WRENCH[DIRECTION_COMPONENT[DIRECTIONS.index(d.direction)]] != name:
+                if summary is None:
+                    continue
+                components = direction_components(summary.approach)  # the FTRACK's tool's names
+                for d in summary.directions:
+                    component = components[DIRECTIONS.index(d.direction)]
+                    if WRENCH[component] != name:
                         continue
                     if abs(d.desired) > 1e-12:
                         lo, hi = sorted(((1 - BAND) * d.desired, (1 + BAND) * d.desired))

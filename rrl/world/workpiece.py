@@ -6,19 +6,21 @@ Y over ``width_mm``. The profile is a C1 curve through user points (PCHIP), tabu
 once on a uniform 0.05 mm grid (height and slope), so the hot path only interpolates
 linearly in a table and never calls scipy.
 
-The tool face is a disc normal to the tool's approach axis (+y), centred at the TCP and
-sampled by a fixed set of points (a centre and rings). Each point is a unilateral spring
-of stiffness ``k(x) / n_points``: it pushes, never pulls, so a bouncing tool really
-leaves the surface. The spring is compressed by the point's overlap with the surface
-along W's z, and its force acts along the local surface normal with z component
-``k/n * overlap`` (frictionless contact pushes along the normal; the slope adds a
-sideways part). The compliance stands for the sensor, tool and work in series, whose
-deflection at the paper's 1 N/mm is tens of mm at the working force: it acts along the
-work's normal direction, so a step in the surface moves the tool by the step, and a
-slope does not read as a softer surface. The summed wrench is the one the tool
-exerts ON the work, at the TCP, in the tool frame (docs/design.md): pressing along +y
-gives ``fy > 0``; a face tilted against the surface gives torques about the two axes in
-the face plane. docs/world.md derives the numbers.
+The tool face is a disc normal to the tool's approach axis (+y for the paper's tool;
+any tool axis, ToolFace.normal_axis), centred at the TCP and sampled by a fixed set of
+points (a centre and rings), or a ball (``Workpiece._ball_contact``: one contact point).
+Each point of a disc is a unilateral spring of stiffness ``k(x) / n_points``: it
+pushes, never pulls, so a bouncing tool really leaves the surface. The spring is
+compressed by the point's overlap with the surface along W's z, and its force acts
+along the local surface normal with z component ``k/n * overlap`` (frictionless
+contact pushes along the normal; the slope adds a sideways part). The compliance
+stands for the sensor, tool and work in series, whose deflection at the paper's 1 N/mm
+is tens of mm at the working force: it acts along the work's normal direction, so a
+step in the surface moves the tool by the step, and a slope does not read as a softer
+surface. The summed wrench is the one the tool exerts ON the work, at the TCP, in the
+tool frame (docs/design.md): pressing along +y gives ``fy > 0``; a face tilted against
+the surface gives torques about the two axes in the face plane. docs/world.md derives
+the numbers.
 
 A workpiece from CAD (``WorkpieceParams.mesh``, rrl.world.mesh) replaces the profile by
 the height table h(x, y) of the mesh's top surface; the contact is the same rule in two
@@ -44,6 +46,11 @@ MM = 1e-3  # metres per millimetre
 # Spacing of the profile table (mm). Linear interpolation of a PCHIP curve with
 # curvature radius >= a few mm on this grid is exact to well below a micrometre.
 _TABLE_STEP_MM = 0.05
+
+# The ball's contact search (Workpiece._ball_contact): at most this many evaluations of
+# the surface, stopping when the contact point moves less than the tolerance (m).
+_BALL_SEARCH_STEPS = 6
+_BALL_SEARCH_TOLERANCE_M = 1.0e-7
 
 # Sliding speed (m/s) below which Coulomb friction grows linearly from zero instead of
 # jumping: keeps a resting tool from chattering on the sign of a zero velocity.
@@ -146,19 +153,35 @@ def paper_profile() -> SurfaceProfile:
     return SurfaceProfile.from_points(_PAPER_POINTS_MM)
 
 
+#: The shapes of a tool face (the cell's tools.N.face).
+FACE_SHAPES = ("disc", "ball")
+
+
 @dataclass(frozen=True)
 class ToolFace:
-    """A flat disc on the tool, centred at the TCP, normal to tool axis ``normal_axis``.
+    """The tool's face: a flat disc centred at the TCP, or a ball whose lowest point
+    along the approach is the TCP.
 
-    ``radius_mm`` is the disc radius (mm); the disc is sampled by its centre plus
-    ``rings`` concentric rings of ``points_per_ring`` points each (rings at radius
-    ``radius_mm * j / rings``). ``normal_axis`` 1 is the tool y (approach) axis.
+    ``normal_axis`` (0, 1, 2: tool x, y, z) is the approach axis the face looks along
+    and ``approach_sign`` (+1.0 or -1.0) which way along it (the cell's
+    tools.N.approach; 1 and +1.0 is the paper's tool, +y). ``radius_mm`` is the disc's
+    or the ball's radius (mm).
+
+    ``shape`` "disc": the disc lies in the plane through the TCP normal to the approach
+    axis, sampled by its centre plus ``rings`` concentric rings of ``points_per_ring``
+    points each (rings at radius ``radius_mm * j / rings``); a disc is symmetric, so the
+    sign does not change its contact. ``shape`` "ball": a sphere of ``radius_mm``
+    centred at TCP - radius * approach (:meth:`centre_mm`), so that the TCP touches the
+    work as the disc's centre does; its contact is one point (Workpiece, docs/world.md)
+    and its sample point is the TCP.
     """
 
     radius_mm: float = 10.0
     rings: int = 1
     points_per_ring: int = 8
     normal_axis: int = 1
+    shape: str = "disc"
+    approach_sign: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.radius_mm > 0.0:
@@ -167,9 +190,26 @@ class ToolFace:
             raise ValueError("a tool face needs rings >= 0 of at least 3 points")
         if self.normal_axis not in (0, 1, 2):
             raise ValueError("tool face normal_axis is 0, 1 or 2 (tool x, y, z)")
+        if self.shape not in FACE_SHAPES:
+            raise ValueError(f"tool face shape is one of {', '.join(FACE_SHAPES)}")
+        if self.approach_sign not in (1.0, -1.0):
+            raise ValueError("tool face approach_sign is +1 or -1")
+
+    @property
+    def is_ball(self) -> bool:
+        return self.shape == "ball"
+
+    def centre_mm(self) -> np.ndarray:
+        """The ball's centre in the tool frame (mm): TCP - radius * approach."""
+        c = np.zeros(3)
+        c[self.normal_axis] = -self.approach_sign * self.radius_mm
+        return c
 
     def points_mm(self) -> np.ndarray:
-        """Sample points in the tool frame (mm), shape (n_points, 3); the centre first."""
+        """Sample points in the tool frame (mm), shape (n_points, 3); the centre first
+        (a ball: the TCP alone)."""
+        if self.is_ball:
+            return np.zeros((1, 3))
         u, v = (self.normal_axis + 1) % 3, (self.normal_axis + 2) % 3
         pts = [np.zeros(3)]
         for j in range(1, self.rings + 1):
@@ -303,6 +343,9 @@ class Workpiece:
         self._mesh = params.mesh
         if self._mesh is not None:
             self._init_mesh(self._mesh)
+        # a ball: its radius (m) and where its centre sits on the approach axis (0: a disc)
+        self._ball_radius = face.radius_mm * MM if face.is_ball else 0.0
+        self._ball_axis, self._ball_sign = face.normal_axis, face.approach_sign
 
     def _init_mesh(self, mesh: MeshSurface) -> None:
         """The mesh's height table for the hot path: metres, flat float arrays (row i of
@@ -390,6 +433,8 @@ class Workpiece:
         ``velocity``: linear TCP velocity in the base frame (m/s, first 3 entries used);
         only needed for friction, which is zero without it.
         """
+        if self._ball_radius:
+            return self._ball_contact(tcp, velocity)
         if self._mesh is not None:
             return self._mesh_contact(tcp, velocity)
         T_wt = self._in_workpiece(tcp)  # tool frame in W
@@ -544,6 +589,111 @@ class Workpiece:
         if fn == 0.0:
             return Contact(np.zeros(6), 0.0, False, deepest / MM)
         return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM)
+
+    def _surface_at(self, x: float, y: float) -> tuple[float, float, float] | None:
+        """(height m, dh/dx, dh/dy) of the surface at W (x, y) in m, None off the part:
+        the profile's table, or the mesh's bilinear height and gradient tables."""
+        if self._mesh is None:
+            s = (x - self._x0) * self._inv_dx
+            if not 0.0 <= s < self._n_seg or abs(y) > self._half_width:
+                return None
+            i = int(s)
+            r = s - i
+            h0, dh, c0, dc, s0, ds = self._table[i]
+            return h0 + r * dh, (s0 + r * ds) / (c0 + r * dc), 0.0
+        x0, y0, inv, nx1, ny1, ny = self._grid
+        s, t = (x - x0) * inv, (y - y0) * inv
+        if not (0.0 <= s < nx1 and 0.0 <= t < ny1):
+            return None
+        i, j = int(s), int(t)
+        r, q = s - i, t - j
+        g = i * ny + j
+        H, GX, GY = self._mesh_h, self._mesh_gx, self._mesh_gy
+        h00, h01, h10, h11 = H[g], H[g + 1], H[g + ny], H[g + ny + 1]
+        h = h00 + r * (h10 - h00) + q * (h01 - h00 + r * (h11 - h10 - h01 + h00))
+        if h != h:
+            return None  # NaN: a corner of the cell has no surface above it
+        g00, g01, g10, g11 = GX[g], GX[g + 1], GX[g + ny], GX[g + ny + 1]
+        hx = g00 + r * (g10 - g00) + q * (g01 - g00 + r * (g11 - g10 - g01 + g00))
+        g00, g01, g10, g11 = GY[g], GY[g + 1], GY[g + ny], GY[g + ny + 1]
+        hy = g00 + r * (g10 - g00) + q * (g01 - g00 + r * (g11 - g10 - g01 + g00))
+        return h, hx, hy
+
+    def _ball_contact(self, tcp: np.ndarray, velocity: np.ndarray | None) -> Contact:
+        """contact() of a ball face (docs/world.md, "A ball-end tool").
+
+        A sphere touches a smooth surface at one point, where the surface normal passes
+        through its centre c: found by a fixed-point search on the surface's local plane
+        (start below c; the tangent point of the sphere on the plane at rho is
+        c_xy + r (h_x, h_y) / |(-h_x, -h_y, 1)|; a plane needs one step, a surface curved
+        with radius R > r converges as (r/R)^k). The deflection is, as for the disc, along
+        W's z: how far the sphere must rise along W z to clear that local plane,
+        r |n| + h_plane(c_xy) - c_z (the TCP's own overlap on a flat plate), and the
+        whole stiffness k acts on it, so F = k depth. The surface pushes along its normal
+        through c with that force as its z part: no torque about the ball's centre,
+        whatever the tool's orientation; friction acts at the contact point."""
+        T_wt = self._in_workpiece(tcp)
+        r, a, sign = self._ball_radius, self._ball_axis, self._ball_sign
+        # the approach direction in W, and the ball's centre c = TCP - r * approach
+        dx, dy, dz = sign * T_wt[0][a], sign * T_wt[1][a], sign * T_wt[2][a]
+        cx, cy, cz = T_wt[0][3] - r * dx, T_wt[1][3] - r * dy, T_wt[2][3] - r * dz
+        px, py = cx, cy
+        surface = None
+        for _ in range(_BALL_SEARCH_STEPS):
+            surface = self._surface_at(px, py)
+            if surface is None:
+                return Contact(np.zeros(6), 0.0, False, -math.inf)
+            h, hx, hy = surface
+            norm = math.sqrt(1.0 + hx * hx + hy * hy)
+            nxt_x, nxt_y = cx + r * hx / norm, cy + r * hy / norm
+            moved = abs(nxt_x - px) + abs(nxt_y - py)
+            px, py = nxt_x, nxt_y
+            if moved < _BALL_SEARCH_TOLERANCE_M:
+                break
+        assert surface is not None
+        h, hx, hy = surface  # the local plane, at the last point evaluated
+        norm = math.sqrt(1.0 + hx * hx + hy * hy)
+        depth = h + hx * (cx - px) + hy * (cy - py) + r * norm - cz
+        if depth <= 0.0:
+            return Contact(np.zeros(6), 0.0, False, depth / MM)
+        x_contact = cx + r * hx / norm
+        k = self._k0_point if self._g_point == 0.0 else max(self._k0_point + self._g_point * x_contact, 0.0)
+        f = k * depth
+        if f == 0.0:  # no stiffness left here (the gradient): as the disc, no contact
+            return Contact(np.zeros(6), 0.0, False, depth / MM)
+        # the tool pushes the work against the normal (-hx, -hy, 1) with z part f
+        fx, fy, fz = f * hx, f * hy, -f
+        # lever arms from the TCP (W): to the centre, through which the normal force acts
+        lx, ly, lz = -r * dx, -r * dy, -r * dz
+        mx = ly * fz - lz * fy
+        my = lz * fx - lx * fz
+        mz = lx * fy - ly * fx
+        if self._mu > 0.0 and velocity is not None:
+            vx, vy, vz = (self._R_wb @ np.asarray(velocity, dtype=float)[:3]).tolist()
+            nx_, ny_, nz_ = -hx / norm, -hy / norm, 1.0 / norm
+            vn = nx_ * vx + ny_ * vy + nz_ * vz
+            tvx, tvy, tvz = vx - nx_ * vn, vy - ny_ * vn, vz - nz_ * vn  # tangential sliding
+            scale = self._mu * f / max(math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz), _FRICTION_SPEED_EPS_M_S)
+            qx, qy, qz = scale * tvx, scale * tvy, scale * tvz  # the tool drags the work along
+            # at the contact point c - r n
+            kx, ky, kz = lx - r * nx_, ly - r * ny_, lz - r * nz_
+            mx += ky * qz - kz * qy
+            my += kz * qx - kx * qz
+            mz += kx * qy - ky * qx
+            fx, fy, fz = fx + qx, fy + qy, fz + qz
+        # W components into the tool frame: row j of R_wt is W's axis j seen from the tool
+        (a0, a1, a2, _), (e0, e1, e2, _), (b0, b1, b2, _) = T_wt[:3]
+        wrench = np.array(
+            (
+                fx * a0 + fy * e0 + fz * b0,
+                fx * a1 + fy * e1 + fz * b1,
+                fx * a2 + fy * e2 + fz * b2,
+                mx * a0 + my * e0 + mz * b0,
+                mx * a1 + my * e1 + mz * b1,
+                mx * a2 + my * e2 + mz * b2,
+            )
+        )
+        return Contact(wrench, f, True, depth / MM)
 
     def _tool_wrench(
         self,
