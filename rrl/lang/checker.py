@@ -153,11 +153,13 @@ def _face_text(face: str, approach: str) -> str:
     return f"a disc normal to tool {approach.lstrip('-')}"
 
 
-def _press_selection(axis: int, sign: float, *, ball: bool) -> str:
-    """The FSEL that presses along the approach axis (channel 1, its sign) and, for a
-    disc, controls pitch and yaw on channels 2 and 3: ``0 1 0 0 2 3`` for tool +y."""
+def _press_selection(axis: int, *, ball: bool) -> str:
+    """The FSEL that presses along the approach axis (channel 1) and, for a disc,
+    controls pitch and yaw on channels 2 and 3: ``0 1 0 0 2 3`` for tool y. (Along a
+    minus axis the FTRACK force is negative: the force law moves along +axis for a
+    force below the desired one, so the channel keeps its sign.)"""
     selection = ["0"] * 3 + (["0", "0", "0"] if ball else ["0", "2", "3"])
-    selection[axis] = "1" if sign > 0 else "-1"
+    selection[axis] = "1"
     return " ".join(selection)
 
 
@@ -823,14 +825,14 @@ class _Checker:
             if active is not None and k in not_pressable:
                 number, (approach, face) = active
                 name, shown = approach.lstrip("-"), _approach_text(approach)
-                axis, sign = approach_axis(approach)
+                axis, _ = approach_axis(approach)
                 if face == "ball" and k >= 3:
                     self.warning(
                         f"FSEL {not_pressable[k]} cannot work: tool {number} is a ball, whose contact force "
                         "passes through its centre (no torque to push)",
                         span,
                         hint=f"control the force along {name} only and keep roll, pitch and yaw under position "
-                        f"control (FSEL {_press_selection(axis, sign, ball=True)})",
+                        f"control (FSEL {_press_selection(axis, ball=True)})",
                     )
                     continue
                 self.warning(
@@ -839,7 +841,7 @@ class _Checker:
                     hint=f"the tool face is {_face_text(face, approach)} (docs/world.md): control the force "
                     f"along {name}"
                     + ("" if face == "ball" else " and the torques pitch and yaw")
-                    + f" (FSEL {_press_selection(axis, sign, ball=face == 'ball')}), and make tool {name} the "
+                    + f" (FSEL {_press_selection(axis, ball=face == 'ball')}), and make tool {name} the "
                     "approach axis in TCP",
                 )
 
