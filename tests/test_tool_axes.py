@@ -10,12 +10,14 @@ orientation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rrl.cell import load_cell
+from rrl.cli import main
 from rrl.control.force import DIRECTION_COMPONENTS, direction_to_twist, twist_to_direction
 from rrl.errors import ConfigError, Source
 from rrl.lang import check_in_cell, parse
@@ -320,3 +322,43 @@ def test_the_checker_warns_at_torque_control_of_a_ball() -> None:
     # a path where either tool may be active: unknown, no warning either way
     program = "A = 1\nIF A = 1 THEN GOTO 10\nTCP 2 = 0 350 0 0 0 0\n10 FSEL 0 1 0 0 2 3\n"
     assert _warnings(program, **ball) == []
+
+
+# ------------------------------------------------------------------ the example
+
+
+def test_the_ball_deburring_example_runs_as_its_golden_file(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, golden: Callable[[Path, str], None]
+) -> None:
+    """examples/ball_deburr: a ball along tool z over the top of the round bar
+    examples/parts/cylinder.obj, as `rrl run` prints it (the cell beside the program)."""
+    root = PARTS.parents[1]
+    monkeypatch.chdir(root)
+    code = main(["run", "examples/ball_deburr/ball_deburr.rrl"])
+    captured = capsys.readouterr()
+    golden(root / "examples" / "ball_deburr" / "ball_deburr.run.out",
+           captured.out + "--- stderr\n" + captured.err + f"exit status: {code}\n")  # fmt: skip
+    assert code == 0 and "settled at" in captured.out
+
+
+def test_the_ball_follows_the_bar_at_its_deflection() -> None:
+    """On the bar of radius R = 150 mm the ball's lowest point (the TCP, tool z down)
+    sits at h(x) - f/k: the contact's deflection along W z is f/k (F = k depth), and
+    the ball's geometry adds r (|n| - 1) <= 0.15 mm at the path's steepest (slope 0.24)
+    and the bar's 256 facets 0.01 mm. Tolerance 0.25 mm over the settled part."""
+    from rrl.sim.run import run_file
+
+    result = run_file(PARTS.parent / "ball_deburr" / "ball_deburr.rrl")
+    assert result.faults == []
+    (summary,) = result.ftracks
+    assert summary.settled_s is not None
+    log = result.log
+    W = result.cell.workpiece.frame
+    rows = (log["t"] > summary.settled_s) & (log["t"] < summary.end_s) & (log["contact"] > 0)
+    x = log["x"][rows] - W[0, 3] / MM
+    z = log["z"][rows] - W[2, 3] / MM
+    assert x.min() < -20.0 and x.max() > 20.0  # over the top of the bar
+    radius = 150.0
+    surface = np.sqrt(radius**2 - x**2) - radius
+    k = result.cell.workpiece.stiffness_n_per_mm
+    assert np.max(np.abs(z - (surface - log["f_contact"][rows] / k))) < 0.25
