@@ -80,9 +80,12 @@ TOOLS = {
 }  # fmt: skip
 
 
-def _press(approach: str) -> tuple[float, float, float]:
-    """(settled mean force N, settling time after the FTRACK's start s, rms error N)."""
+def _press(approach: str, force_only: bool = False) -> tuple[float, float, float]:
+    """(settled mean force N, settling time after the FTRACK's start s, rms error N);
+    ``force_only``: the FSEL without the torque loops (``0 0 1 0 0 0`` along z)."""
     tcp, back, fsel, ftrack, keys = TOOLS[approach]
+    if force_only:
+        fsel = fsel[:-3] + "0 0"
     result = run_text(PRESS.format(tcp=tcp, back=back, fsel=fsel, ftrack=ftrack), overrides=keys)
     assert result.faults == []
     (summary,) = result.ftracks
@@ -107,6 +110,14 @@ def test_a_tool_along_any_axis_presses_like_the_paper_tool(approach: str, y_pres
     assert abs(rms - y_rms) < 0.15
     # ... and the same settling, within a few 10 ms periods
     assert abs(settle_s - y_settle_s) < 0.1
+
+
+def test_the_issues_z_tool_presses_like_the_paper_tool_with_force_control_alone() -> None:
+    # TCP 1 = 0 0 300 0 0 0, approach z, channels fz mx my, FSEL 0 0 1 0 0 0, FTRACK 10 0 40
+    mean, settle_s, rms = _press("z", force_only=True)
+    y_mean, y_settle_s, y_rms = _press("y", force_only=True)
+    assert abs(mean - 40.0) < 0.3 and abs(mean - y_mean) < 0.3
+    assert abs(rms - y_rms) < 0.15 and abs(settle_s - y_settle_s) < 0.1
 
 
 # ------------------------------------------------------------------ the ball
