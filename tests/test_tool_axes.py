@@ -373,3 +373,18 @@ def test_the_ball_follows_the_bar_at_its_deflection() -> None:
     surface = np.sqrt(radius**2 - x**2) - radius
     k = result.cell.workpiece.stiffness_n_per_mm
     assert np.max(np.abs(z - (surface - log["f_contact"][rows] / k))) < 0.25
+
+
+def test_the_cell_writer_writes_approach_and_face_back(tmp_path: Path) -> None:
+    from rrl.cell import cell_toml
+
+    cell = load_cell(None, [("tools.1.approach", "-z"), ("tools.2.face", "ball"), ("tools.2.face_radius", 3.0)])
+    tools = {int(n): t for n, t in cell.data["tools"].items()}
+    text = cell_toml(cell, dict(cell.locations), tools, tmp_path / "job.rrl")
+    path = tmp_path / "job.cell.toml"
+    path.write_text(text)
+    again = load_cell(path)
+    assert again.tools == cell.tools
+    assert again.tools[1].approach == "-z" and again.tools[2].face == "ball" and again.tools[2].approach == "y"
+    # the paper's tool is written as before the keys existed
+    assert 'approach = "-z"' in text and text.count("approach") == 1 and text.count('face = "ball"') == 1
