@@ -561,6 +561,7 @@ class _Checker:
         # (approach, face) of each tool the cell defines; another number is tool 1's
         self.tools = dict(tools) if tools else {1: _TOOL_KIND_DEFAULT}
         self.active_tools: _ActiveTools | None = None
+        self.index = 0  # the program line being checked (run() moves it)
         self.cell_locations = frozenset(locations)
         self.channels = channels
         self.sensor_range = sensor_range
