@@ -388,3 +388,21 @@ def test_the_cell_writer_writes_approach_and_face_back(tmp_path: Path) -> None:
     assert again.tools[1].approach == "-z" and again.tools[2].face == "ball" and again.tools[2].approach == "y"
     # the paper's tool is written as before the keys existed
     assert 'approach = "-z"' in text and text.count("approach") == 1 and text.count('face = "ball"') == 1
+
+
+@pytest.mark.parametrize(("approach", "axis"), [("y", 1), ("z", 2), ("-x", 0)])
+def test_jog_roll_turns_about_the_active_tools_approach_axis(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, approach: str, axis: int
+) -> None:
+    from rrl.repl.session import TeachSession
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "z.cell.toml").write_text(f'[tools.1]\napproach = "{approach}"\n')
+    session = TeachSession(None, "z.cell.toml")
+    session.start()
+    before = session.controller.T_cmd.copy()
+    assert "error" not in session.execute("JOG ROLL 10")
+    turn = before[:3, :3].T @ session.controller.T_cmd[:3, :3]  # in the tool frame
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(turn) - 1.0) / 2.0))))
+    assert angle == pytest.approx(10.0, abs=1e-6)
+    assert turn[axis, axis] == pytest.approx(1.0, abs=1e-9)  # the approach axis stays put
