@@ -406,3 +406,20 @@ def test_jog_roll_turns_about_the_active_tools_approach_axis(
     angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(turn) - 1.0) / 2.0))))
     assert angle == pytest.approx(10.0, abs=1e-6)
     assert turn[axis, axis] == pytest.approx(1.0, abs=1e-9)  # the approach axis stays put
+
+
+def test_a_sliding_ball_drags_the_work_at_its_contact_point() -> None:
+    """Coulomb friction mu f along the sliding, at the contact point r below the centre:
+    its torque about the centre is (-r z) x (mu f x) = -mu f r y (W axes)."""
+    params = WorkpieceParams(
+        np.eye(4), SurfaceProfile.from_points([(-100.0, 0.0), (100.0, 0.0)]), 2.0, width_mm=200.0, friction=0.3
+    )
+    face = ToolFace(radius_mm=5.0, shape="ball")
+    work = Workpiece(params, face)
+    T = _tool_pose(0.0, 0.0, -4.0, (-90.0, 0.0, 30.0))  # tool y down, 4 mm deep
+    contact = work.contact(T, velocity=np.array([0.01, 0.0, 0.0]))  # 10 mm/s along W x
+    R = T[:3, :3]
+    f = 2.0 * 4.0
+    assert np.allclose(R @ contact.wrench[:3], [0.3 * f, 0.0, -f], atol=1e-12)
+    torque_w = R @ _centre_torque(face, contact.wrench)
+    assert np.allclose(torque_w, [0.0, -0.3 * f * 5.0 * MM, 0.0], atol=1e-12)
