@@ -250,7 +250,7 @@ def test_a_ball_has_no_tilt_stiffness_and_the_loop_design_stays_finite() -> None
 
 def test_tcp_n_mounts_the_cells_tool_n() -> None:
     keys = {"tools.2.face": "ball", "tools.2.face_radius": 4.0, "tools.2.approach": "z",
-            "tools.3.mass": 3.0}  # fmt: skip
+            "tools.3.mass": 3.0, "tools.4.face_radius": 10.0}  # fmt: skip
     result = run_text("TCP 2 = 0 0 300 0 0 0\nDELAY 0.05\n", overrides=keys)
     assert result.faults == []
     from rrl.sim.controller import Controller
@@ -268,6 +268,15 @@ def test_tcp_n_mounts_the_cells_tool_n() -> None:
     assert not c.calibrated  # another load: a tool change, CALIBRATE FS again
     c.set_tool(7, pose_to_matrix((0.0, 350.0, 0.0, 0.0, 0.0, 0.0)))  # not in the cell: tool 1's
     assert c.physical_tool == cell.tools[1]
+    # the torque loops are designed for the mounted face; what the adaptation learned stays
+    k_lin = c.adaptation.k_design[0]
+    c.adaptation.k_hat = c.adaptation.k_design * 2.0  # as if it had found a work twice as stiff
+    c.adaptation.active = True
+    c.set_tool(4, pose_to_matrix((0.0, 350.0, 0.0, 0.0, 0.0, 0.0)))
+    k_rot = rotational_stiffness_per_n_per_m(ToolFace(radius_mm=10.0)) * k_lin
+    assert c.adaptation.k_design[3:] == pytest.approx([k_rot] * 3, rel=1e-12)
+    assert c.force_law.gains[3] / c.force_law.gains[0] == pytest.approx(k_lin / k_rot, rel=1e-12)
+    assert c.adaptation.k_hat == pytest.approx(c.adaptation.k_design * 2.0, rel=1e-12) and c.adaptation.active
 
 
 # ------------------------------------------------------------------ the cell and the checker

@@ -43,7 +43,7 @@ from rrl.robot.pose import MM, matrix_to_pose, pose_to_matrix, tool_frame_motion
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS, TICK_S
 from rrl.sim.frame import FrameStepper
 from rrl.sim.log import LOG_COLUMNS, LogStore, log_arrays
-from rrl.sim.loop import build_force_loop
+from rrl.sim.loop import ForceLoop, build_force_loop, force_loop_for_tool
 from rrl.sim.world import build_sensor, build_workpiece, physical_tool
 from rrl.world.sensor import COMPONENTS
 from rrl.world.workpiece import Contact
@@ -173,7 +173,7 @@ class Controller:
         self.workpiece = build_workpiece(cell, self.physical_tool)
         self.calibrated = False
         self._calibrated_tick = -1  # the tick CALIBRATE FS ended at (force_reading)
-        self.force_law, self.adaptation = build_force_loop(cell)
+        self.force_law, self.adaptation = build_force_loop(cell, self.physical_tool)
         self.adaptive = cell.force.adaptive
 
         self._fired: set[int] = set()  # cell input events already applied
@@ -561,7 +561,8 @@ class Controller:
 
         ``pose`` is the frame; the tool itself (approach, face, mass, centre of gravity)
         is the cell's tools.n (rrl.sim.world.physical_tool). Another face or approach
-        changes the contact face and the direction names from here on; another mass or
+        changes the contact face, the direction names and the torque loops' design (the
+        adaptation's estimate of the work carried over) from here on; another mass or
         centre of gravity is a tool change: the sensor carries the new load, settled at
         this pose, and reads uncalibrated until the next CALIBRATE FS."""
         self.program.tool_number = number
@@ -571,6 +572,9 @@ class Controller:
         if (tool.face, tool.face_radius_mm, tool.approach) != (old.face, old.face_radius_mm, old.approach):
             self.workpiece = build_workpiece(self.cell, tool)
             self.direction_components = direction_components(tool.approach)
+            # the torque loops' design stiffness is the face's (rrl.sim.loop)
+            loop = force_loop_for_tool(self.cell, tool, ForceLoop(self.force_law, self.adaptation))
+            self.force_law, self.adaptation = loop
         self.T_cmd = self.arm.tcp(self.q_cmd, pose)
         self._T_ref, self._J_ref = self.arm.tcp_and_jacobian(self._q_ref, pose)
         self.T_act = self._T_ref

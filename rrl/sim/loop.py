@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rrl.cell import Cell
+from rrl.cell import Cell, Tool
 from rrl.control.adapt import AdaptationSettings, StiffnessAdaptation
 from rrl.control.design import design_force_loop
 from rrl.control.force import HybridForceLaw
@@ -37,8 +37,9 @@ class ForceLoop(NamedTuple):
     adaptation: StiffnessAdaptation
 
 
-def build_force_loop(cell: Cell) -> ForceLoop:
-    loop_gain, k_design = design(cell)
+def build_force_loop(cell: Cell, tool: Tool | None = None) -> ForceLoop:
+    """The force loop for ``tool``'s face (default: the cell's tool 1, mounted at the start)."""
+    loop_gain, k_design = design(cell, tool)
     noise = force_noise(cell)
     f = cell.force
     # Contact is sensed where the force rises clear of the sensor's noise: a threshold
@@ -55,11 +56,26 @@ def build_force_loop(cell: Cell) -> ForceLoop:
     return ForceLoop(law, adaptation)
 
 
-def design(cell: Cell) -> tuple[float, np.ndarray]:
+def force_loop_for_tool(cell: Cell, tool: Tool, old: ForceLoop) -> ForceLoop:
+    """The force loop after TCP n mounted ``tool`` with another face: designed for its
+    face, with what the adaptation has learned about the work carried over (the
+    estimated stiffness of each direction relative to its design value) and its
+    activation kept (CALIBRATE FS switched it on)."""
+    new = build_force_loop(cell, tool)
+    adaptation = new.adaptation
+    adaptation.k_hat = np.clip(
+        adaptation.k_design * (old.adaptation.k_hat / old.adaptation.k_design), adaptation.k_min, adaptation.k_max
+    )
+    adaptation.active = old.adaptation.active
+    adaptation.reset()  # its gains from the carried estimate
+    return new
+
+
+def design(cell: Cell, tool: Tool | None = None) -> tuple[float, np.ndarray]:
     """The root-locus design at the design stiffness: the dimensionless loop gain
     K_0 = K_f k, and the design stiffness of each direction (N/m, Nm/rad), the torque
-    directions' from the face of the cell's tool 1 (the mounted tool at the start). The
-    default gains are K_0 / k; the adaptation keeps K_f k_hat = K_0."""
+    directions' from the face of ``tool`` (default: the cell's tool 1, the tool mounted
+    at the start). The default gains are K_0 / k; the adaptation keeps K_f k_hat = K_0."""
     f = cell.force
     try:
         result = design_force_loop(f.design_stiffness_n_per_mm, f.damping, pi_zero=f.pi_zero)
@@ -71,7 +87,7 @@ def design(cell: Cell) -> tuple[float, np.ndarray]:
             key="force",
         ) from None
     k_lin = f.design_stiffness_n_per_mm * 1e3  # N/m
-    face = tool_face(cell.tools[1])
+    face = tool_face(cell.tools[1] if tool is None else tool)
     if face.is_ball:
         # A ball has no tilt stiffness (its force passes through its centre): no torque
         # loop can work on it, and the checker warns at such an FSEL. The rotational
