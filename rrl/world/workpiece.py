@@ -637,21 +637,20 @@ class Workpiece:
         # the approach direction in W, and the ball's centre c = TCP - r * approach
         dx, dy, dz = sign * T_wt[0][a], sign * T_wt[1][a], sign * T_wt[2][a]
         cx, cy, cz = T_wt[0][3] - r * dx, T_wt[1][3] - r * dy, T_wt[2][3] - r * dz
-        px, py = cx, cy
+        px, py = cx, cy  # where the surface is evaluated
         surface = None
-        for _ in range(_BALL_SEARCH_STEPS):
+        for step in range(_BALL_SEARCH_STEPS):
             surface = self._surface_at(px, py)
             if surface is None:
                 return Contact(np.zeros(6), 0.0, False, -math.inf)
             h, hx, hy = surface
             norm = math.sqrt(1.0 + hx * hx + hy * hy)
             nxt_x, nxt_y = cx + r * hx / norm, cy + r * hy / norm
-            moved = abs(nxt_x - px) + abs(nxt_y - py)
-            px, py = nxt_x, nxt_y
-            if moved < _BALL_SEARCH_TOLERANCE_M:
+            if step == _BALL_SEARCH_STEPS - 1 or abs(nxt_x - px) + abs(nxt_y - py) < _BALL_SEARCH_TOLERANCE_M:
                 break
+            px, py = nxt_x, nxt_y
         assert surface is not None
-        h, hx, hy = surface  # the local plane, at the last point evaluated
+        h, hx, hy = surface  # the local plane, at (px, py), the last point evaluated
         norm = math.sqrt(1.0 + hx * hx + hy * hy)
         depth = h + hx * (cx - px) + hy * (cy - py) + r * norm - cz
         if depth <= 0.0:
