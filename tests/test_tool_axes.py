@@ -432,3 +432,27 @@ def test_a_sliding_ball_drags_the_work_at_its_contact_point() -> None:
     assert np.allclose(R @ contact.wrench[:3], [0.3 * f, 0.0, -f], atol=1e-12)
     torque_w = R @ _centre_torque(face, contact.wrench)
     assert np.allclose(torque_w, [0.0, -0.3 * f * 5.0 * MM, 0.0], atol=1e-12)
+
+
+def test_a_ball_on_the_round_bar_pushes_along_its_radius() -> None:
+    """A ball of r = 5 mm on the bar of R = 150 mm (examples/parts/cylinder.obj, 256
+    facets, 1.4 deg apart): the exact clearance along W z of a ball centred at x = a,
+    R + r - d from the axis is sqrt((R + r)^2 - a^2) - R - z_c, and the force of the
+    ball lifted by it acts along the radius through its centre. The model works on the
+    local plane of the mesh's height table: depth within 0.02 mm, direction within
+    0.8 deg (the facets' normals, interpolated bilinearly, are 1.4 deg apart)."""
+    mesh = load_mesh_surface(PARTS / "cylinder.obj", "cylinder.obj")
+    r, R = 5.0, 150.0
+    work = Workpiece(WorkpieceParams(np.eye(4), mesh=mesh), ToolFace(radius_mm=r, shape="ball"))
+    for a in np.linspace(-70.0, 70.0, 15):
+        for d in (0.5, 3.0, 10.0):
+            cz = math.sqrt((R + r - d) ** 2 - a * a) - R
+            T = _tool_pose(0.0, 0.0, 0.0, (-90.0, 0.0, 0.0))
+            T[:3, 3] = (np.array([a, 0.0, cz]) - T[:3, :3] @ np.array([0.0, -r, 0.0])) * MM
+            contact = work.contact(T)
+            lift = math.sqrt((R + r) ** 2 - a * a) - R - cz
+            assert contact.penetration_mm == pytest.approx(lift, abs=0.02)
+            radius = np.array([a, 0.0, cz + lift + R]) / (R + r)
+            force = T[:3, :3] @ contact.wrench[:3]
+            cosine = -(force @ radius) / np.linalg.norm(force)
+            assert math.degrees(math.acos(min(cosine, 1.0))) < 0.8
