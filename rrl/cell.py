@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import itertools
 import math
 import numbers
@@ -351,6 +352,13 @@ def _type_name(value: Any) -> str:
 
 
 def _default_tree() -> dict[str, Any]:
+    """The built-in cell's keys, a copy the caller may change (merging lays layers into it)."""
+    return copy.deepcopy(_parsed_default_tree())
+
+
+@functools.cache
+def _parsed_default_tree() -> dict[str, Any]:
+    # read and parsed once per process: a sweep loads a cell for every run
     text = resources.files("rrl").joinpath("data/default.cell.toml").read_text(encoding="utf-8")
     return tomllib.loads(text)
 

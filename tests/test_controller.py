@@ -171,9 +171,10 @@ def test_jogging_away_from_a_force_limit_is_allowed() -> None:
 
 
 def test_fast_solve_seeds_from_the_last_step_and_survives_a_bad_prediction() -> None:
+    from rrl.robot.kinematics import Arm
     from rrl.robot.pose import offset_in_tool, pose_error
 
-    c = Controller(default_cell())
+    c = Controller(default_cell(), Arm())  # an arm of its own: the test replaces its ik_step
     tool = c.tool
     path = [offset_in_tool(c.T_cmd, [0.1 * k, 0.0, 0.05 * k, 0.0, 0.01 * k, 0.0]) for k in range(1, 6)]
     for target in path:

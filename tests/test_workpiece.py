@@ -286,23 +286,30 @@ def _profiles() -> list[np.ndarray]:
 @pytest.fixture
 def profile_cache(tmp_path, monkeypatch):
     from rrl import cache
+    from rrl.world import workpiece
 
     directory = tmp_path / "cache"
     monkeypatch.setenv(cache.CACHE_ENV, str(directory))
+    # the process keeps the profiles it made (SurfaceProfile.from_points): start without
+    # them, so these tests see the user's cache
+    workpiece._memo_profile.cache_clear()
     return directory
 
 
 def test_cached_profile_table_is_scipy_pchip_to_the_bit(profile_cache, monkeypatch):
     from rrl import cache
+    from rrl.world import workpiece
 
     for points in _profiles():
         computed = SurfaceProfile.from_points(points)  # cache miss: computed and stored
+        workpiece._memo_profile.cache_clear()  # as a new process would
         loaded = SurfaceProfile.from_points(points)  # from the file
         height, slope = _scipy_table(points, computed.table_x_mm)
         for profile in (computed, loaded):
             assert np.array_equal(profile.table_h_mm, height) and np.array_equal(profile.table_slope, slope)
     assert len(list(profile_cache.glob("profile-*.npz"))) == len(_profiles())
     monkeypatch.setenv(cache.CACHE_ENV, "off")
+    workpiece._memo_profile.cache_clear()
     off = SurfaceProfile.from_points(_profiles()[0])
     assert np.array_equal(off.table_h_mm, _scipy_table(_profiles()[0], off.table_x_mm)[0])
 
@@ -319,10 +326,13 @@ def test_profile_table_cache_is_keyed_by_the_exact_points_and_grid(profile_cache
 
 
 def test_damaged_profile_table_cache_is_computed_again(profile_cache):
+    from rrl.world import workpiece
+
     points = np.array([(0.0, 0.0), (10.0, 1.0), (20.0, 0.5)])
     first = SurfaceProfile.from_points(points)
     (path,) = profile_cache.glob("profile-*.npz")
     path.write_bytes(b"PK\x03\x04 not a zip")
+    workpiece._memo_profile.cache_clear()  # as a new process would
     again = SurfaceProfile.from_points(points)
     assert np.array_equal(again.table_h_mm, first.table_h_mm) and np.array_equal(again.table_slope, first.table_slope)
     assert path.read_bytes()[:4] == b"PK\x03\x04" and path.stat().st_size > 100  # replaced by a whole file

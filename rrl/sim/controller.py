@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from collections.abc import Callable
 from typing import NamedTuple, Protocol
 
@@ -116,6 +117,19 @@ class ProgramState:
         )
 
 
+_ARMS = threading.local()
+
+
+def _thread_arm() -> Arm:
+    """The packaged RIKO 106 for controllers made without an arm, one per thread: an Arm
+    keeps no state between its calls but its scratch buffer (not thread safe), and
+    loading the URDF costs milliseconds that every run of a sweep would pay again."""
+    arm: Arm | None = getattr(_ARMS, "arm", None)
+    if arm is None:
+        arm = _ARMS.arm = Arm()
+    return arm
+
+
 def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
@@ -137,7 +151,7 @@ class Controller:
         start_deg: tuple[float, ...] | None = None,
     ) -> None:
         self.cell = cell
-        self.arm = arm if arm is not None else Arm()
+        self.arm = arm if arm is not None else _thread_arm()
         self.rng = np.random.default_rng(cell.seed)
         joint = paper_joint3(
             coulomb_friction=cell.joints.coulomb_friction_nm, backlash=math.radians(cell.joints.backlash_deg)

@@ -29,6 +29,7 @@ dimensions (``Workpiece._mesh_contact``), and the profile's path is left as it w
 
 from __future__ import annotations
 
+import functools
 import math
 from array import array
 from collections.abc import Sequence
@@ -94,7 +95,19 @@ class SurfaceProfile:
         """Profile through ``[(x_mm, h_mm), ...]`` (x strictly increasing, at least 2 points).
 
         The curve is a PCHIP interpolant: C1, no overshoot, so flat stretches stay flat.
+        The same points give the same (immutable) profile object: a sweep loads its cell
+        for every run, and the profile's tables need not be made again.
         """
+        try:
+            key = (tuple((float(x), float(h)) for x, h in points_mm), float(step_mm))
+        except (TypeError, ValueError):
+            key = None  # not numbers: _profile_from_points says what is wrong
+        if key is None:
+            return _profile_from_points(points_mm, step_mm)
+        return _memo_profile(key)
+
+    @staticmethod
+    def _build(points_mm: Sequence[Sequence[float]], step_mm: float) -> SurfaceProfile:
         pts = np.asarray(points_mm, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
             raise ValueError("a profile needs at least 2 points [x_mm, h_mm]")
@@ -107,6 +120,8 @@ class SurfaceProfile:
         n = math.ceil((pts[-1, 0] - pts[0, 0]) / step_mm) + 1
         x = np.linspace(pts[0, 0], pts[-1, 0], max(n, 2))
         height, slope = _profile_table(pts[:, 0], pts[:, 1], x)
+        for table in (x, height, slope):
+            table.setflags(write=False)  # shared by every user of the memoized profile
         return SurfaceProfile(
             points_mm=tuple((float(a), float(b)) for a, b in pts),
             table_x_mm=x,
@@ -129,6 +144,46 @@ class SurfaceProfile:
     def slope(self, x_mm: float | npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | np.float64:
         """Surface slope dh/dx (mm/mm) at x (mm); vectorised."""
         return np.interp(x_mm, self.table_x_mm, self.table_slope)
+
+    def contact_table(self) -> tuple[float, float, int, list[tuple[float, float, float, float, float, float]]]:
+        """The table Workpiece.contact reads, in metres and plain floats: (x of the first
+        grid point m, 1 / grid step 1/m, number of intervals, per interval the start value
+        and increment of height (m), of cos and of sin of the slope angle). Made once per
+        profile (a few milliseconds for the paper's 4 800 intervals, which every run of a
+        sweep would pay again)."""
+        cached = self.__dict__.get("_contact_table")
+        if cached is not None:
+            return cached
+        tx = self.table_x_mm * MM
+        steps = np.diff(tx)
+        if not np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
+            raise ValueError("the profile table must be on a uniform grid")
+        h = self.table_h_mm * MM
+        cos_a = 1.0 / np.sqrt(1.0 + self.table_slope**2)
+        sin_a = self.table_slope * cos_a
+        rows = list(
+            zip(
+                h[:-1].tolist(),
+                np.diff(h).tolist(),
+                cos_a[:-1].tolist(),
+                np.diff(cos_a).tolist(),
+                sin_a[:-1].tolist(),
+                np.diff(sin_a).tolist(),
+                strict=True,
+            )
+        )
+        table = (float(tx[0]), float(1.0 / steps[0]), len(tx) - 1, rows)
+        object.__setattr__(self, "_contact_table", table)  # frozen: set once, as a cache
+        return table
+
+
+def _profile_from_points(points_mm: Sequence[Sequence[float]], step_mm: float) -> SurfaceProfile:
+    return SurfaceProfile._build(points_mm, step_mm)
+
+
+@functools.lru_cache(maxsize=32)
+def _memo_profile(key: tuple[tuple[tuple[float, float], ...], float]) -> SurfaceProfile:
+    return SurfaceProfile._build(key[0], key[1])
 
 
 def _profile_table(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -311,29 +366,7 @@ class Workpiece:
         self._u_axis = (face.normal_axis + 1) % 3
         self._v_axis = (face.normal_axis + 2) % 3
         self._face_uv = [(float(p[self._u_axis]), float(p[self._v_axis])) for p in pts]
-        prof = params.profile
-        tx = prof.table_x_mm * MM
-        steps = np.diff(tx)
-        if not np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
-            raise ValueError("the profile table must be on a uniform grid")
-        self._x0 = float(tx[0])
-        self._inv_dx = float(1.0 / steps[0])
-        self._n_seg = len(tx) - 1
-        h = prof.table_h_mm * MM
-        cos_a = 1.0 / np.sqrt(1.0 + prof.table_slope**2)
-        sin_a = prof.table_slope * cos_a
-        # per grid interval: start value and increment of height (m), cos and sin
-        self._table = list(
-            zip(
-                h[:-1].tolist(),
-                np.diff(h).tolist(),
-                cos_a[:-1].tolist(),
-                np.diff(cos_a).tolist(),
-                sin_a[:-1].tolist(),
-                np.diff(sin_a).tolist(),
-                strict=True,
-            )
-        )
+        self._x0, self._inv_dx, self._n_seg, self._table = params.profile.contact_table()
         self._half_width = 0.5 * params.width_mm * MM
         # |TCP y| in W up to which no face point can reach beyond the sides
         self._y_clear = self._half_width - face.radius_mm * MM
