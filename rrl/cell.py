@@ -1096,3 +1096,45 @@ def cell_text(cell: Cell, locations: Mapping[str, Iterable[float]], tools: Mappi
             KeyError, AttributeError):  # fmt: skip
         pass  # a layout tomlkit cannot change in place (dotted keys, inline tables): a new file
     return fresh
+
+
+def files_of_cell(
+    path: str | Path | None = None, overrides: Iterable[Override] | Mapping[str, Any] = ()
+) -> list[tuple[str, str, str, Path]]:
+    """The files :func:`load_cell` reads for ``path`` and ``overrides`` besides the cell
+    file, without reading them: ``(key, layer, value, file)`` for each key whose value names
+    a file (``workpiece.mesh``, :meth:`_Builder.mesh`; a new such key is added to
+    ``file_keys``): the layer that gave the value (the cell file's path as given, ``--set``,
+    ...), the value as written, and the path load_cell opens, by load_cell's rule (a
+    relative name is relative to the cell file that gives it, to the working directory for
+    the command line and the API). ``rrl sweep`` sends these files' bytes to its workers.
+    The layers are merged as load_cell merges them (and raise as it does); nothing else is
+    checked."""
+    file_keys = ("workpiece.mesh",)
+    tree = _default_tree()
+    origins = _Origins()
+    origins.note_tree("", tree, _RANK_DEFAULT, DEFAULT_CELL_NAME)
+    template = copy.deepcopy(tree["tools"]["1"])
+    if path is not None:
+        _merge(tree, _read_toml(Path(path)), _RANK_FILE, str(path), origins, template=template)
+    for item in list(overrides.items()) if isinstance(overrides, Mapping) else overrides:
+        if isinstance(item, Setting):
+            key, value, layer = item
+        elif isinstance(item, str):
+            (key, value), layer = parse_override(item, API_LAYER), API_LAYER
+        else:
+            (key, value), layer = item, API_LAYER
+        _merge(tree, _set_dotted(key, _plain(value, layer, key), layer), _RANK_OVERRIDE, layer, origins,
+               template=template)  # fmt: skip
+    found = []
+    for key in file_keys:
+        section, name = key.split(".")
+        value = tree.get(section, {}).get(name)
+        if not isinstance(value, str) or value == "":
+            continue
+        layer = origins.layer(key)
+        file = Path(value)
+        if not file.is_absolute() and layer not in (DEFAULT_CELL_NAME, COMMAND_LINE_LAYER, API_LAYER):
+            file = Path(layer).parent / file
+        found.append((key, layer, value, file))
+    return found

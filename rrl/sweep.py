@@ -8,8 +8,9 @@ seeds 1..N, numbered from 0 in that order (:meth:`SweepDefinition.runs`).
 
 Every run is a pure function of (definition, run): :func:`run_one` turns the texts into
 a run on a fresh controller and the result into a :class:`Row` of fixed-format texts.
-Nothing is read from a file on the worker, so a Dask worker on another machine gives the
-row a local process gives, bit for bit.
+Nothing is read from a file on the worker: the files the cell names (a mesh workpiece,
+rrl.cell.files_of_cell) travel in the definition as bytes, read once by ``rrl sweep``. So
+a Dask worker on another machine gives the row a local process gives, bit for bit.
 
 Runs reach workers through one code path, :class:`distributed.Client`: on an embedded
 ``LocalCluster`` of worker processes, or on the cluster of ``--scheduler``
@@ -24,6 +25,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import csv
+import dataclasses
 import hashlib
 import io
 import itertools
@@ -35,14 +37,15 @@ import shutil
 import signal
 import tempfile
 import threading
-from collections.abc import Callable, Iterable, Iterator, Sequence
+import warnings
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from rrl.cell import Setting, command_line_overrides, load_cell, parse_override
+from rrl.cell import Setting, command_line_overrides, files_of_cell, load_cell, parse_override
 from rrl.errors import ConfigError, RRLError, Source, UsageError, render
 from rrl.files import append_durable, atomic_write, read_user_file
 
@@ -63,6 +66,11 @@ MAX_RUNS = 1_000_000
 
 #: Exit code of a run that hit a defect of rrl (as ``rrl run`` exits 3): still a row.
 EXIT_INTERNAL = 3
+
+#: The ``fault`` of a run whose worker processes died running it, again and again (a
+#: crash, os._exit, out of memory: distributed's KilledWorker), exit EXIT_INTERNAL. Not a
+#: robot fault: the run has no result; ``--resume`` runs it again (docs/sweep.md).
+WORKER_LOST = "E_WORKER_LOST"
 
 #: Format of sweep.json and rows.jsonl; a DIR written by another format is refused.
 JOURNAL_FORMAT = 1
@@ -139,8 +147,26 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class CarriedFile:
+    """A file the cell reads (a mesh), carried to the workers: the cell key, the layer
+    that named it (the cell file's name as the user gave it, ``--set`` or ``--grid``), the
+    value as written, where ``rrl sweep`` read it (for messages) and its bytes."""
+
+    key: str
+    layer: str
+    value: str
+    path: str
+    data: bytes
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.data).hexdigest()
+
+
+@dataclass(frozen=True)
 class SweepDefinition:
-    """What a sweep runs: everything a worker needs, as text (no shared filesystem)."""
+    """What a sweep runs: everything a worker needs, as text and bytes (no shared
+    filesystem)."""
 
     program_name: str
     program_text: str
@@ -149,6 +175,7 @@ class SweepDefinition:
     overrides: tuple[str, ...]  # --set KEY=VALUE, laid over the cell for every run
     grids: tuple[Grid, ...]
     seeds: int
+    files: tuple[CarriedFile, ...] = ()  # the files the cell reads, in every run's layers
 
     @property
     def run_count(self) -> int:
@@ -166,8 +193,10 @@ class SweepDefinition:
         return out
 
     def description(self) -> dict[str, Any]:
-        """What identifies the sweep (DIR/sweep.json): a resumed sweep must have the same."""
-        return {
+        """What identifies the sweep (DIR/sweep.json): a resumed sweep must have the same.
+        ``files`` (the layer, value and SHA-256 of each file the cell reads) only when there
+        are any: a sweep.json written before cells named files stays resumable."""
+        described: dict[str, Any] = {
             "format": JOURNAL_FORMAT,
             "program": self.program_name,
             "program_sha256": _sha256(self.program_text),
@@ -177,6 +206,9 @@ class SweepDefinition:
             "grids": [[g.key, list(g.texts)] for g in self.grids],
             "seeds": self.seeds,
         }
+        if self.files:
+            described["files"] = [[f.layer, f.value, f.sha256] for f in self.files]
+        return described
 
     @property
     def columns(self) -> list[str]:
@@ -219,6 +251,7 @@ def define(
     if definition.run_count > MAX_RUNS:
         raise UsageError(f"the grids and seeds make {definition.run_count} runs; at most {MAX_RUNS}")
     check_grids(definition, cell_path)
+    definition = dataclasses.replace(definition, files=carried_files(definition, cell_path))
     # A syntax error is the same in every cell: said once, before anything runs (exit 1).
     # The check against the cell is each run's (a grid point's cell may fail it).
     from rrl.lang.parser import parse
@@ -254,6 +287,29 @@ def _base_settings(definition: SweepDefinition) -> list[Setting]:
     return command_line_overrides(definition.overrides)
 
 
+#: Largest file a cell may name that travels to the workers; load_cell has read it first
+#: within its own, smaller limit (a mesh: rrl.world.mesh.MAX_MESH_BYTES).
+MAX_CARRIED_BYTES = 1 << 30
+
+
+def carried_files(definition: SweepDefinition, cell_path: Path | None) -> tuple[CarriedFile, ...]:
+    """The files any run's cell reads (rrl.cell.files_of_cell over the cell and ``--set``,
+    and over each grid value on its own: a run's file comes from one of these layers), each
+    read once, here. Called after :func:`check_grids`, so a missing or bad file has had the
+    cell's message already."""
+    base = _base_settings(definition)
+    layers = [base] + [
+        [*base, Setting(grid.key, value, GRID_LAYER)] for grid in definition.grids for value in grid.values
+    ]
+    found: dict[tuple[str, str], CarriedFile] = {}
+    for settings in layers:
+        for key, layer, value, path in files_of_cell(cell_path, settings):
+            if (layer, value) not in found:
+                data = read_user_file(path, f"file of {key}", limit=MAX_CARRIED_BYTES)
+                found[layer, value] = CarriedFile(key, layer, value, str(path), data)
+    return tuple(found.values())
+
+
 # ------------------------------------------------------------------ one run → one row
 
 Row = dict[str, str]
@@ -267,23 +323,56 @@ class RunOutcome:
     row: Row
     message: str = ""
 
+    @property
+    def lost(self) -> bool:
+        """The run's workers died (:func:`worker_lost`): no result; ``--resume`` runs it again."""
+        return self.row.get("fault") == WORKER_LOST
 
-#: Per worker process: cell texts written to a private temporary file, by digest.
-_CELL_FILES: dict[str, Path] = {}
+
+#: Per worker process: cell texts and carried files written to a private temporary
+#: file, by digest of name and contents.
+_PRIVATE_FILES: dict[str, Path] = {}
 
 
-def _cell_file(name: str, text: str) -> Path:
-    """A private temporary copy of the cell text named as the user's file (load_cell
-    reads a path); messages then name the user's path (:func:`_user_message`)."""
-    digest = _sha256(name + "\0" + text)
-    path = _CELL_FILES.get(digest)
+def _private_file(name: str, data: bytes) -> Path:
+    """A private temporary copy of ``data`` named as the user's file (load_cell reads a
+    path; a mesh's format is its suffix); messages then name the user's path
+    (:func:`_user_message`)."""
+    digest = hashlib.sha256(name.encode("utf-8") + b"\0" + data).hexdigest()
+    path = _PRIVATE_FILES.get(digest)
     if path is None or not path.is_file():
         directory = Path(tempfile.mkdtemp(prefix="rrl-sweep-cell-"))
         atexit.register(shutil.rmtree, directory, ignore_errors=True)  # when the worker ends
         path = directory / (Path(name).name or "cell.toml")
-        path.write_text(text, encoding="utf-8")
-        _CELL_FILES[digest] = path
+        path.write_bytes(data)
+        _PRIVATE_FILES[digest] = path
     return path
+
+
+def _cell_file(name: str, text: str) -> Path:
+    return _private_file(name, text.encode("utf-8"))
+
+
+def _carried_settings(
+    definition: SweepDefinition, cell_path: Path | None, settings: Sequence[Setting]
+) -> tuple[list[Setting], dict[str, str]]:
+    """For each file the run's cell reads, a last setting of its key to the private copy
+    of the carried bytes, in the layer that named it (so the cell's checks and messages
+    are those of the user's file); and the copies' paths → the user's paths, for messages.
+    A file the definition lacks is a defect of rrl (RuntimeError: exit 3, never a read of
+    the worker's disk)."""
+    carried = {(f.layer, f.value): f for f in definition.files}
+    extra: list[Setting] = []
+    names: dict[str, str] = {}
+    for key, layer, value, _ in files_of_cell(cell_path, settings):
+        user_layer = definition.cell_name if cell_path is not None and layer == str(cell_path) else layer
+        item = carried.get((str(user_layer), value))
+        if item is None:
+            raise RuntimeError(f"{key} = {value!r} (from {user_layer}) was not carried to the worker")
+        copy = _private_file(value, item.data)
+        extra.append(Setting(key, str(copy), layer))
+        names[str(copy)] = item.path
+    return extra, names
 
 
 def run_one(definition: SweepDefinition, spec: RunSpec) -> RunOutcome:
@@ -301,12 +390,18 @@ def run_one(definition: SweepDefinition, spec: RunSpec) -> RunOutcome:
     settings.append(Setting("seed", spec.seed, SEEDS_LAYER))
     row: Row = {"run": str(spec.run), **dict(spec.settings), "seed": str(spec.seed)}
     cell_path = None
+    names: dict[str, str] = {}
     if definition.cell_name is not None and definition.cell_text is not None:
         cell_path = _cell_file(definition.cell_name, definition.cell_text)
+        names[str(cell_path)] = definition.cell_name
     try:
+        if definition.files:
+            extra, copies = _carried_settings(definition, cell_path, settings)
+            settings += extra
+            names.update(copies)
         result = run_text(Source(definition.program_name, definition.program_text), cell_path, settings)
     except RRLError as error:
-        message = _user_message(render(error), cell_path, definition.cell_name)
+        message = _user_message(render(error), names)
         return RunOutcome(spec.run, {**row, "exit": str(error.exit_code), "fault": ""}, message)
     except Exception as error:  # a defect of rrl: a row, so the sweep goes on
         return RunOutcome(
@@ -318,14 +413,16 @@ def run_one(definition: SweepDefinition, spec: RunSpec) -> RunOutcome:
     row["exit"] = "0" if fault is None else str(fault.exit_code)
     row["fault"] = "" if fault is None else fault.code
     row.update(ftrack_columns(result))
-    message = "" if fault is None else _user_message(render(fault), cell_path, definition.cell_name)
+    message = "" if fault is None else _user_message(render(fault), names)
     return RunOutcome(spec.run, row, message)
 
 
-def _user_message(text: str, cell_path: Path | None, cell_name: str | None) -> str:
+def _user_message(text: str, names: dict[str, str]) -> str:
+    """The first line of a run's message, naming the user's files, not the worker's
+    private copies (``names``: copy → user's path)."""
     first = text.splitlines()[0] if text else ""
-    if cell_path is not None and cell_name is not None:
-        first = first.replace(str(cell_path), cell_name)
+    for copy, user in names.items():
+        first = first.replace(copy, user)
     return first
 
 
@@ -429,8 +526,12 @@ class Journal:
         current = definition.description()
         if not isinstance(stored, dict):
             stored = {}
-        names = {"program_sha256": "the program's text", "cell_sha256": "the cell file's text", "set": "--set"}
-        differ = [names.get(k, k) for k in current if stored.get(k) != current[k]]
+        names = {
+            "program_sha256": "the program's text", "cell_sha256": "the cell file's text", "set": "--set",
+            "files": "the files the cell reads",
+        }  # fmt: skip
+        keys = [*current, *(k for k in stored if k not in current)]
+        differ = [names.get(k, k) for k in keys if stored.get(k) != current.get(k)]
         if differ:
             raise UsageError(
                 f"--resume: {self.directory} holds another sweep ({', '.join(differ)} differ); "
@@ -439,21 +540,24 @@ class Journal:
 
     def _read_rows(self) -> None:
         """The rows of the journal. A line cut short by a killed sweep (or not one of
-        this sweep's runs) is dropped, and the journal rewritten without it."""
+        this sweep's runs) is dropped, and the journal rewritten without it; so is a lost
+        run's line (E_WORKER_LOST) that a later line of the same run replaces."""
         if not self.rows_path.exists():
             return
         data = read_user_file(self.rows_path, "sweep journal", limit=1 << 31).decode("utf-8", errors="replace")
         runs = self.definition.run_count
-        kept, dropped = [], False
+        kept: dict[int, str] = {}
+        dropped = False
         for line in data.splitlines(keepends=True):
             outcome = _parse_line(line, runs)
-            if outcome is None or outcome.run in self.outcomes:
+            if outcome is None or (outcome.run in self.outcomes and not self.outcomes[outcome.run].lost):
                 dropped = True
                 continue
+            dropped = dropped or outcome.run in self.outcomes
             self.outcomes[outcome.run] = outcome
-            kept.append(line)
+            kept[outcome.run] = line
         if dropped:
-            atomic_write(self.rows_path, "".join(kept))
+            atomic_write(self.rows_path, "".join(kept.values()))
 
     def add(self, outcome: RunOutcome) -> None:
         """Append a finished run to the journal (fsynced before this returns)."""
@@ -462,7 +566,8 @@ class Journal:
         self.outcomes[outcome.run] = outcome
 
     def missing(self) -> list[RunSpec]:
-        return [spec for spec in self.definition.runs() if spec.run not in self.outcomes]
+        """The runs without a row, and the lost ones (their workers died: run them again)."""
+        return [s for s in self.definition.runs() if s.run not in self.outcomes or self.outcomes[s.run].lost]
 
     def write_results(self) -> None:
         """DIR/results.csv from every row so far, ordered by ``run``."""
@@ -520,19 +625,12 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-class WorkerLost(RRLError):
-    """The cluster gave up on a run (its workers died too often): the sweep stops, the
-    rows so far are kept (exit 2; ``--resume`` goes on)."""
-
-    exit_code = 2
-
-
 def client(workers: int | None, scheduler: str | None) -> Any:
     """A ``distributed.Client``: on the cluster at ``scheduler``, or on an embedded
     ``LocalCluster`` of ``workers`` processes with one thread each (the simulator is
     Python-bound: processes, not threads). The caller closes it (a context manager)."""
     try:
-        from distributed import Client, LocalCluster
+        from distributed import Client
     except ImportError:  # pragma: no cover - a dependency of rrl
         raise UsageError("rrl sweep needs the Python package 'distributed' (pip install distributed)") from None
     logging.getLogger("distributed").setLevel(logging.ERROR)
@@ -549,19 +647,24 @@ def client(workers: int | None, scheduler: str | None) -> Any:
             remote.close()
             raise
         return remote
-    with _workers_ignore_ctrl_c():
-        cluster = LocalCluster(
-            n_workers=workers or default_workers(),
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",  # the embedded cluster listens on this machine only
-            silence_logs=logging.ERROR,
-            worker_dashboard_address=None,
-            # No dashboard; the scheduler's own HTTP server takes a free port, not 8787
-            # (taken by any other sweep or Dask session on the machine: a warning each time).
-            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-        )
-    return Client(cluster)
+    _workers_ignore_ctrl_c()
+    # The client makes the LocalCluster itself, so closing the client closes the cluster.
+    return _start_interruptibly(lambda: Client(
+        n_workers=workers or default_workers(),
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",  # the embedded cluster listens on this machine only
+        silence_logs=logging.ERROR,
+        worker_dashboard_address=None,
+        # No dashboard; the scheduler's own HTTP server takes a free port, not 8787
+        # (taken by any other sweep or Dask session on the machine: a warning each time).
+        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+    ))  # fmt: skip
+
+
+#: How long Ctrl-C during the embedded cluster's start waits for the start to end, to
+#: stop what it started (a second Ctrl-C stops waiting).
+START_WAIT_S = 30.0
 
 
 #: How long a sweep waits for a cluster's first worker.
@@ -592,20 +695,67 @@ def _check_cluster(remote: Any, scheduler: str) -> None:
         )
 
 
-@contextlib.contextmanager
-def _workers_ignore_ctrl_c() -> Iterator[None]:
-    """Start the worker processes with SIGINT ignored (an ignored signal stays ignored
-    across exec, and Python then installs no KeyboardInterrupt handler): Ctrl-C on a
-    terminal reaches the whole process group, and only ``rrl sweep`` should act on it,
-    stopping the workers itself, instead of every worker printing its traceback."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
+def _workers_ignore_ctrl_c() -> None:
+    """Keep SIGINT from the embedded cluster's worker processes: Ctrl-C on a terminal
+    reaches the whole process group, and only ``rrl sweep`` should act on it, stopping the
+    workers itself, instead of every worker printing its traceback.
+
+    The workers are forked by multiprocessing's fork server (``distributed.worker.
+    multiprocessing-method``), started here, once per process, with SIGINT blocked in this
+    thread: a blocked signal stays blocked across fork and exec, so the fork server and
+    every worker it forks (also those the cluster starts again after a worker died) never
+    receive it. In this process SIGINT keeps its handler: a Ctrl-C during the start is held
+    until it is unblocked, or taken by another thread's handler, and raises
+    KeyboardInterrupt; never lost. (Ignoring SIGINT while the workers start, the other way,
+    loses the user's Ctrl-C.)"""
+    import dask.config
+    from distributed.utils import get_mp_context
+
+    dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
+    get_mp_context()  # distributed's preload of the fork server, before it starts
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from multiprocessing import forkserver, resource_tracker
+
+    # First, unblocked: starting the resource tracker unblocks SIGINT on its way out.
+    resource_tracker.ensure_running()
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        yield
+        forkserver.ensure_running()
     finally:
-        signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
+def _start_interruptibly(start: Callable[[], Any]) -> Any:
+    """``start()`` (the embedded cluster's client) in another thread while this one waits,
+    interruptible: Ctrl-C during the start raises KeyboardInterrupt here at once; the start
+    is then waited for (START_WAIT_S; a second Ctrl-C stops waiting: the workers end with
+    this process), what it made closed, and KeyboardInterrupt raised."""
+    if threading.current_thread() is not threading.main_thread():
+        return start()
+    made: list[Any] = []
+    failed: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            made.append(start())
+        except BaseException as exc:  # handed to the waiting thread
+            failed.append(exc)
+
+    thread = threading.Thread(target=target, name="rrl-sweep-start", daemon=True)
+    thread.start()
+    try:
+        while thread.is_alive():
+            thread.join(0.05)
+    except KeyboardInterrupt:
+        with contextlib.suppress(KeyboardInterrupt):
+            thread.join(START_WAIT_S)
+            for started in made:
+                started.close()
+        raise
+    if failed:
+        raise failed[0]
+    return made[0]
 
 
 def execute(
@@ -615,34 +765,52 @@ def execute(
     on_outcome: Callable[[RunOutcome], None],
 ) -> None:
     """Run ``specs`` on the client's workers, calling ``on_outcome`` in this process as
-    each finishes (in the order they finish). The definition goes to every worker once
-    (scattered); each run is one task. A worker that dies costs the re-run of its tasks
-    on the others (the scheduler's doing); a run whose workers died too often raises
-    WorkerLost, after the outcomes that did come."""
+    each finishes (in the order they finish). The definition goes to each worker once (a
+    task every run depends on); each run is one task. A worker that dies costs the re-run of its tasks
+    on the others (the scheduler's doing); a run whose workers died too often (the
+    scheduler's ``allowed-failures``) is a row, exit EXIT_INTERNAL, fault WORKER_LOST,
+    and the other runs go on."""
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
     if not specs:
         return
-    shared = dask_client.scatter(definition, broadcast=True, hash=False)
     tag = _sha256(json.dumps(definition.description(), sort_keys=True))[:12]
+    # The definition is a task's result, not scattered data: the scheduler keeps the task
+    # and computes it again when every worker that held it has died (scattered data would
+    # be lost then, and every run after it cancelled). Workers fetch it from each other.
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Sending large graph", UserWarning)  # a big mesh: once, on purpose
+        shared = dask_client.submit(_the_definition, definition, key=f"rrl-definition-{tag}", pure=False)
+    by_key = {f"rrl-run-{tag}-{spec.run}": spec for spec in specs}
     futures = [
-        dask_client.submit(run_one, shared, spec, key=f"rrl-run-{tag}-{spec.run}", pure=False, retries=0)
-        for spec in specs
+        dask_client.submit(run_one, shared, spec, key=key, pure=False, retries=0) for key, spec in by_key.items()
     ]
     try:
         for future in as_completed(futures):
             try:
                 outcome = future.result()
             except KilledWorker as exc:
-                raise WorkerLost(
-                    f"run {future.key.rsplit('-', 1)[-1]}: the workers running it died too often ({exc}); "
-                    "the rows so far are kept: --resume goes on"
-                ) from None
+                outcome = worker_lost(by_key[future.key], exc.allowed_failures + 1)
             on_outcome(outcome)
     finally:
         for future in futures:
             future.release()
+
+
+def _the_definition(definition: SweepDefinition) -> SweepDefinition:
+    return definition
+
+
+def worker_lost(spec: RunSpec, deaths: int) -> RunOutcome:
+    """The row of a run whose worker processes died ``deaths`` times running it."""
+    row: Row = {"run": str(spec.run), **dict(spec.settings), "seed": str(spec.seed)}
+    return RunOutcome(
+        spec.run,
+        {**row, "exit": str(EXIT_INTERNAL), "fault": WORKER_LOST},
+        f"{WORKER_LOST}: {deaths} worker processes died running it (a crash, os._exit, out of memory); "
+        "rrl sweep ... --resume runs it again",
+    )
 
 
 def parallel_map(function: Callable[[Any], Any], items: Sequence[Any], dask_client: Any | None) -> list[Any]:

@@ -6,7 +6,9 @@ table and the stability map (docs/sweep.md). The runs and their rows are rrl.swe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -14,8 +16,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from rrl.errors import EXIT_OK, UsageError
-from rrl.sweep import Journal, RunOutcome, SweepDefinition, client, define, execute
+from rrl.errors import EXIT_INTERRUPTED, EXIT_OK, UsageError
+from rrl.sweep import WORKER_LOST, Journal, RunOutcome, SweepDefinition, client, define, execute
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,30 +62,64 @@ def run(args: argparse.Namespace) -> int:
         plot_keys(definition)  # before anything runs
     out = Path(args.out) if args.out else default_out(args.file)
     journal = Journal.open(out, definition, args.resume)
-    earlier = len(journal.outcomes)
     missing = journal.missing()
+    earlier = len(journal.outcomes) - sum(o.lost for o in journal.outcomes.values())
     _terminate_as_interrupt()
+    dask_client = None
     try:
         if missing:
-            with _progress(len(missing)) as bar, client(args.workers, args.scheduler) as dask_client:
+            # The cluster before the bar: no thread of the bar exists while the workers start.
+            dask_client = client(args.workers, args.scheduler)
+            with _progress(len(missing)) as bar:
 
                 def finished(outcome: RunOutcome) -> None:
                     journal.add(outcome)
                     bar.update(1)
 
-                try:
-                    execute(definition, missing, dask_client, finished)
-                except KeyboardInterrupt:
-                    _quiet_cluster_shutdown()
-                    raise
+                execute(definition, missing, dask_client, finished)
+    except KeyboardInterrupt:
+        return _interrupted(definition, journal, dask_client)
     finally:
         journal.write_results()  # what is done so far, also after Ctrl-C
+    dask_client and dask_client.close()
     print(summary(definition, journal, earlier))
     if args.plot:
         path = out / "map.png"
         save_map(definition, journal, path)
         print(f"wrote {path}")
     return EXIT_OK
+
+
+def _interrupted(definition: SweepDefinition, journal: Journal, dask_client: Any) -> int:
+    """Ctrl-C (or SIGTERM) at any moment once DIR is open: results.csv from the rows so far
+    first, then one line saying how to go on, the workers stopped; exit 130. A further
+    Ctrl-C or SIGTERM while the workers stop ends the sweep at once, with the same exit:
+    the rows are fsynced already and the workers end with this process."""
+
+    def now(signum: int, frame: FrameType | None) -> None:
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.flush()
+        os._exit(EXIT_INTERRUPTED)
+
+    signal.signal(signal.SIGINT, now)
+    signal.signal(signal.SIGTERM, now)
+    journal.write_results()
+    done = sum(not o.lost for o in journal.outcomes.values())
+    print(
+        f"rrl: interrupted: {done} of {definition.run_count} runs done, in {journal.directory}; "
+        "the same rrl sweep command with --resume runs the others",
+        file=sys.stderr,
+        flush=True,
+    )
+    _quiet_cluster_shutdown()
+    if dask_client is not None:
+        with contextlib.suppress(Exception):
+            dask_client.close()
+    # Stopped: what is left is the interpreter's exit, where Python puts back the default
+    # action of a signal whose handler is Python's (a Ctrl-C would then kill the process
+    # by SIGINT instead of exit 130); an ignored signal stays ignored.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return EXIT_INTERRUPTED
 
 
 def _quiet_cluster_shutdown() -> None:
@@ -133,6 +169,12 @@ def summary(definition: SweepDefinition, journal: Journal, earlier: int) -> str:
     ]
     if done < definition.run_count:
         lines.append(f"  {definition.run_count - done} runs missing: rrl sweep ... --resume runs them")
+    lost = sum(o.lost for o in outcomes)
+    if lost:
+        lines.append(
+            f"  {lost} runs lost their worker processes ({WORKER_LOST}: they died running them, "
+            "docs/sweep.md): rrl sweep ... --resume runs them again"
+        )
     keys = [g.key for g in definition.grids]
     widths = [max(len(k), *(len(t) for t in g.texts)) for k, g in zip(keys, definition.grids, strict=True)]
     head = "  ".join(k.rjust(w) for k, w in zip(keys, widths, strict=True))

@@ -294,7 +294,8 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_runs(
             proc.communicate()
     assert not _wait_gone(workers), "worker processes outlived the stopped sweep"
     if stop == "ctrl-c":
-        assert proc.returncode == 130 and err == "rrl: interrupted\n"  # no worker's traceback
+        assert proc.returncode == 130, err
+        assert err.startswith("rrl: interrupted: ") and err.count("\n") == 1 and "--resume" in err  # no traceback
         partial = (out / "results.csv").read_text(encoding="utf-8").splitlines()
         assert 3 <= len(partial) < 9  # the rows so far, written on the way out
     done_before = rows.read_text(encoding="utf-8").count("\n")
