@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_sweep_robust import write_mesh_part
 
 from rrl.cli import main
 from rrl.errors import UsageError
@@ -341,13 +342,16 @@ def test_a_sweep_on_a_real_dask_cluster_gives_the_local_rows(
 ) -> None:
     pytest.importorskip("distributed", reason="the cluster test needs distributed's scheduler and workers")
     scheduler_file = tmp_path / "scheduler.json"
+    # The cluster runs in a directory of its own: the workers share no file with the sweep.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
     procs: list[subprocess.Popen[bytes]] = []
     log = open(tmp_path / "cluster.log", "wb")  # noqa: SIM115 - closed in finally
     try:
         procs.append(subprocess.Popen(
             _dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                   "--scheduler-file", str(scheduler_file)),
-            stdout=log, stderr=log, start_new_session=True,
+            stdout=log, stderr=log, start_new_session=True, cwd=elsewhere,
         ))  # fmt: skip
         deadline = time.monotonic() + 90
         while not scheduler_file.exists() and time.monotonic() < deadline and procs[0].poll() is None:
@@ -364,7 +368,7 @@ def test_a_sweep_on_a_real_dask_cluster_gives_the_local_rows(
             procs.append(subprocess.Popen(
                 _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1",
                       "--no-dashboard", "--no-nanny"),
-                stdout=log, stderr=log, start_new_session=True,
+                stdout=log, stderr=log, start_new_session=True, cwd=elsewhere,
             ))  # fmt: skip
         from distributed import Client
 
@@ -377,6 +381,20 @@ def test_a_sweep_on_a_real_dask_cluster_gives_the_local_rows(
         )  # fmt: skip
         assert done.returncode == 0, done.stderr
         assert (out / "results.csv").read_text(encoding="utf-8") == expected_csv(program, reference)
+        # A part from CAD: the cell names a mesh beside it, which the workers cannot read.
+        part = write_mesh_part(tmp_path)
+        mesh_grid = ["workpiece.mesh=parts/plate.stl,parts/tilted.stl"]
+        mesh_out = tmp_path / "mesh-out"
+        done = subprocess.run(
+            [*RRL, "sweep", str(part), *(f"--grid={g}" for g in mesh_grid), "--out", str(mesh_out),
+             "--scheduler", address], cwd=part.parent, capture_output=True, text=True, timeout=180,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        monkeypatch.chdir(part.parent)
+        definition = define(part, mesh_grid)
+        rows = [run_one(definition, spec).row for spec in definition.runs()]
+        assert [r["exit"] for r in rows] == ["0", "2"]  # the tilted part: E_CALIBRATE_CONTACT
+        assert (mesh_out / "results.csv").read_text(encoding="utf-8") == results_csv(definition, rows)
     finally:
         for p in procs:
             if p.poll() is None:

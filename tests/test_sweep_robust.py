@@ -37,19 +37,23 @@ FTRACK 0 30 0 0 0 0 UNTIL TIME 1
 """
 
 
-@pytest.fixture
-def mesh_part(tmp_path: Path) -> Path:
+def write_mesh_part(directory: Path) -> Path:
     """``part/press.rrl`` beside ``part/press.cell.toml``, whose workpiece is the mesh
     ``parts/plate.stl`` (relative to the cell file): the flat plate of examples/parts.
     ``parts/tilted.stl`` rises 5 deg along +x: under location 1 it is above the tool's
     approach, so CALIBRATE FS touches it (E_CALIBRATE_CONTACT)."""
-    part = tmp_path / "part"
+    part = directory / "part"
     (part / "parts").mkdir(parents=True)
     write_mesh(*plate((-40.0, 200.0), 60.0, 20.0), part / "parts" / "plate.stl")
     write_mesh(*plate((-40.0, 200.0), 60.0, 20.0, tilt_deg=5.0), part / "parts" / "tilted.stl")
     (part / "press.rrl").write_text(PRESS, encoding="utf-8")
     (part / "press.cell.toml").write_text('[workpiece]\nmesh = "parts/plate.stl"\n', encoding="utf-8")
     return part / "press.rrl"
+
+
+@pytest.fixture
+def mesh_part(tmp_path: Path) -> Path:
+    return write_mesh_part(tmp_path)
 
 
 def ftrack_figures(program: Path, overrides: list[Setting]) -> tuple[str, str]:
