@@ -341,12 +341,24 @@ def _private_file(name: str, data: bytes) -> Path:
     digest = hashlib.sha256(name.encode("utf-8") + b"\0" + data).hexdigest()
     path = _PRIVATE_FILES.get(digest)
     if path is None or not path.is_file():
-        directory = Path(tempfile.mkdtemp(prefix="rrl-sweep-cell-"))
-        atexit.register(shutil.rmtree, directory, ignore_errors=True)  # when the worker ends
+        directory = Path(tempfile.mkdtemp(prefix="rrl-sweep-cell-", dir=_worker_directory()))
+        atexit.register(shutil.rmtree, directory, ignore_errors=True)  # when this process ends
         path = directory / (Path(name).name or "cell.toml")
         path.write_bytes(data)
         _PRIVATE_FILES[digest] = path
     return path
+
+
+def _worker_directory() -> str | None:
+    """The Dask worker's own scratch directory when this runs on one (distributed removes
+    it, also after a worker that was killed, where an exit handler never runs), else None:
+    the system's temporary directory."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().local_directory)
+    except (ImportError, ValueError):  # not on a worker (a run in this process)
+        return None
 
 
 def _cell_file(name: str, text: str) -> Path:
