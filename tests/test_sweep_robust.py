@@ -184,8 +184,11 @@ def test_a_run_that_kills_its_workers_is_a_row_and_the_sweep_goes_on(tmp_path: P
             rrl.sim.run.run_text = run_text  # type: ignore[assignment]
 
     got: dict[int, RunOutcome] = {}
-    # Two deaths, not the default four, keep the test short; the scheduler is this process's.
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), client(2, None) as dask_client:
+    # Two deaths, not the default four, keep the test short; one task at a time per worker
+    # (not 1.1 per thread) keeps the other runs off a dying worker, whose queued task would
+    # count a death too. The scheduler is this process's: the settings reach it.
+    settings = {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}
+    with dask.config.set(settings), client(2, None) as dask_client:
         dask_client.register_plugin(KillTheProcess())
         execute(definition, definition.runs(), dask_client, lambda o: got.setdefault(o.run, o))
     assert sorted(got) == [0, 1, 2, 3]
