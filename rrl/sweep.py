@@ -37,6 +37,7 @@ import shutil
 import signal
 import tempfile
 import threading
+import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -679,8 +680,12 @@ def client(workers: int | None, scheduler: str | None) -> Any:
 START_WAIT_S = 30.0
 
 
-#: How long a sweep waits for a cluster's first worker.
+#: How long a sweep waits for a cluster's first worker, and for a worker again when all
+#: have died.
 WORKER_WAIT_S = 60.0
+
+#: How often a sweep looks for finished runs: the delay of a row, not of a run.
+RESULT_POLL_S = 0.02
 
 
 def _check_cluster(remote: Any, scheduler: str) -> None:
@@ -798,13 +803,35 @@ def execute(
     futures = [
         dask_client.submit(run_one, shared, spec, key=key, pure=False, retries=0) for key, spec in by_key.items()
     ]
+    ready = as_completed(futures)
+    no_workers_since: float | None = None
+    checked = 0.0
     try:
-        for future in as_completed(futures):
-            try:
-                outcome = future.result()
-            except KilledWorker as exc:
-                outcome = worker_lost(by_key[future.key], exc.allowed_failures + 1)
-            on_outcome(outcome)
+        while not ready.is_empty():
+            batch = ready.next_batch(block=False)
+            for future in batch:
+                try:
+                    outcome = future.result()
+                except KilledWorker as exc:
+                    outcome = worker_lost(by_key[future.key], exc.allowed_failures + 1)
+                on_outcome(outcome)
+            if batch:
+                continue
+            # Nothing finished: a cluster whose last worker died (and none starts again)
+            # would keep the runs waiting for ever. Asked once a second.
+            now = time.monotonic()
+            if now - checked >= 1.0:
+                checked = now
+                if dask_client.scheduler_info()["workers"]:
+                    no_workers_since = None
+                elif no_workers_since is None:
+                    no_workers_since = now
+                elif now - no_workers_since > WORKER_WAIT_S:
+                    raise UsageError(
+                        f"the cluster has had no workers for {WORKER_WAIT_S:g} s (they died or were stopped); "
+                        "the rows so far are kept: start workers, then run the same rrl sweep command with --resume"
+                    )
+            time.sleep(RESULT_POLL_S)
     finally:
         for future in futures:
             future.release()

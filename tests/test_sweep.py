@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_sweep_robust import write_mesh_part
+from test_sweep_robust import killing_plugin, write_mesh_part
 
 from rrl.cli import main
 from rrl.errors import UsageError
@@ -395,6 +395,13 @@ def test_a_sweep_on_a_real_dask_cluster_gives_the_local_rows(
         rows = [run_one(definition, spec).row for spec in definition.runs()]
         assert [r["exit"] for r in rows] == ["0", "2"]  # the tilted part: E_CALIBRATE_CONTACT
         assert (mesh_out / "results.csv").read_text(encoding="utf-8") == results_csv(definition, rows)
+        # A run that kills both workers (no nanny starts them again): the sweep says so
+        # after WORKER_WAIT_S (0.5 s here) instead of waiting for ever.
+        killer = define(program, ["workpiece.stiffness=4"])
+        with rrl.sweep.client(None, address) as remote:
+            remote.register_plugin(killing_plugin())
+            with pytest.raises(UsageError, match=r"no workers for 0\.5 s .* --resume"):
+                rrl.sweep.execute(killer, killer.runs(), remote, lambda o: None)
     finally:
         for p in procs:
             if p.poll() is None:

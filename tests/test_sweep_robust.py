@@ -154,22 +154,14 @@ def test_a_mesh_part_sweeps_on_local_workers(mesh_part: Path, tmp_path: Path, wo
 # ---------------------------------------------------------------- a run that kills its worker
 
 
-def test_a_run_that_kills_its_workers_is_a_row_and_the_sweep_goes_on(tmp_path: Path) -> None:
-    pytest.importorskip("distributed", reason="rrl sweep runs on distributed")
-    import dask.config
+def killing_plugin() -> Any:
+    """A Dask worker plugin (test-only: nothing of it is in rrl) that makes, in every
+    worker it reaches, also those started again, the run of workpiece.stiffness 4 and seed 1
+    end its process at once (os._exit: no exception, no clean-up), as a crash does. Its
+    class is made here, so it travels by value to workers that cannot import the tests."""
     from distributed.diagnostics.plugin import WorkerPlugin
 
-    from rrl.sweep import client, execute
-
-    program = tmp_path / "press.rrl"
-    program.write_text(PRESS, encoding="utf-8")
-    definition = define(program, ["workpiece.stiffness=1,4"], seeds=2)
-    reference = [run_one(definition, spec) for spec in definition.runs()]
-
     class KillTheProcess(WorkerPlugin):
-        """In every worker, also those started again: the run of stiffness 4, seed 1
-        ends its process at once (os._exit: no exception, no clean-up), as a crash does."""
-
         def setup(self, worker: Any) -> None:
             import rrl.sim.run
 
@@ -183,13 +175,27 @@ def test_a_run_that_kills_its_workers_is_a_row_and_the_sweep_goes_on(tmp_path: P
 
             rrl.sim.run.run_text = run_text  # type: ignore[assignment]
 
+    return KillTheProcess()
+
+
+def test_a_run_that_kills_its_workers_is_a_row_and_the_sweep_goes_on(tmp_path: Path) -> None:
+    pytest.importorskip("distributed", reason="rrl sweep runs on distributed")
+    import dask.config
+
+    from rrl.sweep import client, execute
+
+    program = tmp_path / "press.rrl"
+    program.write_text(PRESS, encoding="utf-8")
+    definition = define(program, ["workpiece.stiffness=1,4"], seeds=2)
+    reference = [run_one(definition, spec) for spec in definition.runs()]
+
     got: dict[int, RunOutcome] = {}
     # Two deaths, not the default four, keep the test short; one task at a time per worker
     # (not 1.1 per thread) keeps the other runs off a dying worker, whose queued task would
     # count a death too. The scheduler is this process's: the settings reach it.
     settings = {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}
     with dask.config.set(settings), client(2, None) as dask_client:
-        dask_client.register_plugin(KillTheProcess())
+        dask_client.register_plugin(killing_plugin())
         execute(definition, definition.runs(), dask_client, lambda o: got.setdefault(o.run, o))
     assert sorted(got) == [0, 1, 2, 3]
     lost = got[2]
