@@ -661,6 +661,7 @@ def client(workers: int | None, scheduler: str | None) -> Any:
             raise
         return remote
     _workers_ignore_ctrl_c()
+    _quiet_embedded_cluster()
     # The client makes the LocalCluster itself, so closing the client closes the cluster.
     return _start_interruptibly(lambda: Client(
         n_workers=workers or default_workers(),
@@ -673,6 +674,28 @@ def client(workers: int | None, scheduler: str | None) -> Any:
         # (taken by any other sweep or Dask session on the machine: a warning each time).
         scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
     ))  # fmt: skip
+
+
+#: Dask settings of the embedded cluster: its bookkeeping is CPU the runs' two cores do
+#: not have. The workers' statistical profiler samples the running task every 10 ms; the
+#: system and memory monitors of every server read the process state 2 and 10 times a
+#: second, the event-loop health tick 50 times (benchmarks/bench_sweep.py: the sweep
+#: process's own CPU per run halves without them, docs/performance.md). Only the
+#: embedded cluster: a --scheduler cluster keeps its owner's settings.
+EMBEDDED_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "5s",
+    "distributed.admin.tick.interval": "1s",
+}
+
+
+def _quiet_embedded_cluster() -> None:
+    """EMBEDDED_CLUSTER_CONFIG for this process's clusters (the nannies hand their
+    configuration to the workers they start)."""
+    import dask.config
+
+    dask.config.set(EMBEDDED_CLUSTER_CONFIG)
 
 
 #: How long Ctrl-C during the embedded cluster's start waits for the start to end, to

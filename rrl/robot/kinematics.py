@@ -357,7 +357,7 @@ class Arm:
             # sigma_min >= 1 / ||J^-1||_F (Frobenius norm >= spectral norm): a cheap proof
             # of being far from a singularity; the SVD is needed only close to one.
             scaled = J_inv / self._row_scale if JACOBIAN_LENGTH_SCALE_M != 1.0 else J_inv
-            flat = scaled.ravel()
+            flat = scaled.ravel("K")  # J^-1 is a column block of LAPACK's (Fortran) output: no copy
             if flat.dot(flat) * SINGULAR_SIGMA_MIN**2 <= 1.0:
                 return IKResult(q, True, None, "", J_inv)
         sigma = self._sigma_min_of(J)
