@@ -725,10 +725,7 @@ class _Builder:
                                  f"workpiece.mesh (from {self.origins.layer(key)}) and {other} (from "
                                  f"{self.origins.layer(other)}) both shape the workpiece: a mesh has its own "
                                  f"surface and extent; give one of them")  # fmt: skip
-        layer = self.origins.layer(key)
-        path = Path(value)
-        if not path.is_absolute() and layer not in (DEFAULT_CELL_NAME, COMMAND_LINE_LAYER, API_LAYER):
-            path = Path(layer).parent / path
+        path = _named_file(value, self.origins.layer(key))
         try:
             return load_mesh_surface(path, value)
         except UsageError as exc:
@@ -885,14 +882,21 @@ def load_cell(path: str | Path | None = None, overrides: Iterable[Override] | Ma
     all come here (through :func:`cell_for_program`). Raises ConfigError (exit 1) for a
     bad value, naming its layer, key and allowed range; UsageError (exit 2) for a file
     that cannot be read."""
+    tree, origins = _layered_tree(path, overrides)
+    return _Builder(tree, origins).build(DEFAULT_CELL_NAME if path is None else str(path))
+
+
+def _layered_tree(
+    path: str | Path | None, overrides: Iterable[Override] | Mapping[str, Any]
+) -> tuple[dict[str, Any], _Origins]:
+    """The layers of :func:`load_cell` merged into one tree of plain values, and which
+    layer gave each key; nothing built or range-checked yet."""
     tree = _default_tree()
     origins = _Origins()
     origins.note_tree("", tree, _RANK_DEFAULT, DEFAULT_CELL_NAME)
     template = copy.deepcopy(tree["tools"]["1"])
-    name = DEFAULT_CELL_NAME
     if path is not None:
-        name = str(path)
-        _merge(tree, _read_toml(Path(path)), _RANK_FILE, name, origins, template=template)
+        _merge(tree, _read_toml(Path(path)), _RANK_FILE, str(path), origins, template=template)
     items = list(overrides.items()) if isinstance(overrides, Mapping) else overrides
     for item in items:
         if isinstance(item, Setting):
@@ -907,7 +911,7 @@ def load_cell(path: str | Path | None = None, overrides: Iterable[Override] | Ma
                              "with a dotted key, e.g. ('workpiece.stiffness', 4)")  # fmt: skip
         plain = _plain(value, layer, key)
         _merge(tree, _set_dotted(key, plain, layer), _RANK_OVERRIDE, layer, origins, template=template)
-    return _Builder(tree, origins).build(name)
+    return tree, origins
 
 
 def cell_path_for(program: str | Path | None, cell: str | Path | None = None) -> Path | None:
@@ -1150,21 +1154,7 @@ def files_of_cell(
     The layers are merged as load_cell merges them (and raise as it does); nothing else is
     checked."""
     file_keys = ("workpiece.mesh",)
-    tree = _default_tree()
-    origins = _Origins()
-    origins.note_tree("", tree, _RANK_DEFAULT, DEFAULT_CELL_NAME)
-    template = copy.deepcopy(tree["tools"]["1"])
-    if path is not None:
-        _merge(tree, _read_toml(Path(path)), _RANK_FILE, str(path), origins, template=template)
-    for item in list(overrides.items()) if isinstance(overrides, Mapping) else overrides:
-        if isinstance(item, Setting):
-            key, value, layer = item
-        elif isinstance(item, str):
-            (key, value), layer = parse_override(item, API_LAYER), API_LAYER
-        else:
-            (key, value), layer = item, API_LAYER
-        _merge(tree, _set_dotted(key, _plain(value, layer, key), layer), _RANK_OVERRIDE, layer, origins,
-               template=template)  # fmt: skip
+    tree, origins = _layered_tree(path, overrides)
     found = []
     for key in file_keys:
         section, name = key.split(".")
@@ -1172,8 +1162,14 @@ def files_of_cell(
         if not isinstance(value, str) or value == "":
             continue
         layer = origins.layer(key)
-        file = Path(value)
-        if not file.is_absolute() and layer not in (DEFAULT_CELL_NAME, COMMAND_LINE_LAYER, API_LAYER):
-            file = Path(layer).parent / file
-        found.append((key, layer, value, file))
+        found.append((key, layer, value, _named_file(value, layer)))
     return found
+
+
+def _named_file(value: str, layer: str) -> Path:
+    """The file a cell key's value names: a relative name is relative to the cell file of
+    the layer that gives it, to the working directory for --set and overrides=."""
+    path = Path(value)
+    if not path.is_absolute() and layer not in (DEFAULT_CELL_NAME, COMMAND_LINE_LAYER, API_LAYER):
+        path = Path(layer).parent / path
+    return path
