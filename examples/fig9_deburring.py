@@ -32,7 +32,7 @@ def main() -> None:
     (summary,) = result.ftracks
     settled = summary.settled_s
     after = rows["t"] >= settled
-    slope, corr, span = shape_tracking(rows, settled)
+    slope, corr, span = shape_tracking(result, settled)
     speed = np.polyfit(rows["t"][after], rows["x"][after], 1)[0]
     print("Fig. 9: deburring, programs/deburr.rrl on the built-in cell (1 N/mm)")
     print(

@@ -12,7 +12,6 @@ tool does to the work. ``sensor_*`` figures give the same on the measured force.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -171,20 +170,19 @@ def deburr(
 
 
 def shape_tracking(
-    rows: Mapping[str, np.ndarray], settled_abs_s: float, face_radius_mm: float | None = None
+    result: rrl.RunResult, settled_abs_s: float, line: int = DEBURR_FTRACK_LINE
 ) -> tuple[float, float, float]:
     """(slope, correlation, surface span mm) of the TCP height against the surface height
-    under the tool face (mean over the face), after ``settled_abs_s``: 1:1 is tracking."""
-    from rrl.sim.world import tool_face
-    from rrl.world.workpiece import paper_profile
+    under the tool face, over the rows of the FTRACK on ``line`` after ``settled_abs_s``:
+    1:1 is tracking. Heights along the workpiece normal, of the run's own workpiece (the
+    profile or mesh of its cell, where its cell puts it) under its tool's face, as the
+    ``--plot`` height panel draws them (rrl.sim.plot.heights_in_workpiece)."""
+    from rrl.sim.plot import heights_in_workpiece
 
-    cell = default_cell()
-    radius = cell.tools[1].face_radius_mm if face_radius_mm is None else face_radius_mm
-    window = rows["t"] > settled_abs_s
-    x, z = rows["x"][window], rows["z"][window]
-    face_x = dataclasses.replace(tool_face(cell.tools[1]), radius_mm=radius).points_mm()[:, 0]
-    work_x = x - cell.workpiece.pose[0]
-    surface = paper_profile().height_mm(work_x[:, None] + face_x[None, :]).mean(axis=1)
+    tcp, surface = heights_in_workpiece(result)
+    log = result.log
+    window = (log["line"] == line) & (log["t"] > settled_abs_s) & np.isfinite(surface)
+    z, surface = tcp[window], surface[window]
     n = 50  # 0.5 s running mean: the force noise
     if len(z) <= 2 * n + 2:
         return math.nan, math.nan, 0.0

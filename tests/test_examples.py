@@ -114,7 +114,7 @@ def test_fig9_height_panel_shows_the_shape_change_on_a_millimetre_scale() -> Non
     fig = fig9.figure(result, rows, settled)
     (ax,) = [a for a in fig.axes if a.get_gid() == "height"]
     lo, hi = ax.get_ylim()
-    _, _, span = shape_tracking(rows, settled)
+    _, _, span = shape_tracking(result, settled)
     assert span > 1.5  # the face-averaged shape change, 1.9 mm
     assert span < hi - lo < 3 * span  # visible: not on the approach's 80 mm scale
     tcp, surface = (line.get_ydata() for line in ax.get_lines()[:2])

@@ -121,12 +121,12 @@ def test_friction_substeps_converge() -> None:
 
 
 def test_fig9_deburring_holds_70N_and_tracks_the_shape() -> None:
-    result, rows, m = deburr(1.0, True, overrides={"signals.input": [{"signal": 0, "workpiece_x": 95.0}]})
+    result, _, m = deburr(1.0, True, overrides={"signals.input": [{"signal": 0, "workpiece_x": 95.0}]})
     assert result.ok
     settled = result.ftracks[0].settled_s
     assert m.mean_after_settle == pytest.approx(70.0, rel=0.05)
     assert m.liftoffs_after_settle == 0
-    slope, corr, span = shape_tracking(rows, settled)
+    slope, corr, span = shape_tracking(result, settled)
     assert span > 1.5 and slope == pytest.approx(1.0, abs=0.15) and corr > 0.95
 
 
