@@ -456,3 +456,19 @@ def test_a_ball_on_the_round_bar_pushes_along_its_radius() -> None:
             force = T[:3, :3] @ contact.wrench[:3]
             cosine = -(force @ radius) / np.linalg.norm(force)
             assert math.degrees(math.acos(min(cosine, 1.0))) < 0.8
+
+
+def test_the_sessions_run_checks_with_the_tool_its_robot_holds(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """RUN in the teach session starts with the tool the robot holds (TCP 2 typed at the
+    prompt stays active), so the check reads the program's directions for that tool: FSEL
+    along z is right for a z tool 2 and wrong for the paper's tool 1."""
+    from rrl.repl.session import TeachSession
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "z.cell.toml").write_text('[tools.2]\npose = [0, 0, 300, 0, 0, 0]\napproach = "z"\n')
+    session = TeachSession(None, "z.cell.toml")
+    session.start()
+    session.execute("10 FSEL 0 0 1 0 0 0")
+    assert "presses along tool +y only" in session.execute("RUN")  # tool 1, the paper's
+    session.execute("TCP 2 = 0 0 300 0 0 0")
+    assert "presses along" not in session.execute("RUN")  # tool 2, along z

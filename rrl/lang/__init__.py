@@ -29,10 +29,14 @@ if TYPE_CHECKING:
 __all__ = ["check", "check_file", "check_in_cell", "parse", "parse_line", "read_source"]
 
 
-def check_in_cell(program: Program, cell: Cell, *, locations: Collection[str] | None = None) -> list[Diagnostic]:
+def check_in_cell(
+    program: Program, cell: Cell, *, locations: Collection[str] | None = None, start_tool: int = 1
+) -> list[Diagnostic]:
     """The diagnostics of ``program`` run in ``cell``: the locations it may move to (the
     cell's, or ``locations`` when the caller knows more, as the teach session knows those
-    taught at its prompt), the cell's A/D channel count and its sensor range (N, Nm)."""
+    taught at its prompt), the cell's A/D channel count, its sensor range (N, Nm) and its
+    tools, with ``start_tool`` active at the start (the teach session's robot may hold
+    another tool than a run's tool 1)."""
     sensor = cell.sensor
     return check(
         program,
@@ -41,6 +45,7 @@ def check_in_cell(program: Program, cell: Cell, *, locations: Collection[str] | 
         sensor_range=(sensor.range_n, sensor.range_nm),
         sensor_channels=tuple(sensor.channels),
         tools={number: (tool.approach, tool.face) for number, tool in cell.tools.items()},
+        start_tool=start_tool,
     )
 
 

@@ -164,15 +164,16 @@ def _press_selection(axis: int, *, ball: bool) -> str:
 
 
 class _ActiveTools:
-    """For each statement, the tool numbers that can be active when it runs (tool 1 at
-    the start; TCP n makes tool n active): a forward may-analysis, as _Configs."""
+    """For each statement, the tool numbers that can be active when it runs (``start``,
+    tool 1 unless the caller knows another, at the start; TCP n makes tool n active): a
+    forward may-analysis, as _Configs."""
 
-    def __init__(self, program: ast.Program, successors: list[tuple[int, ...]]) -> None:
+    def __init__(self, program: ast.Program, successors: list[tuple[int, ...]], start: int = 1) -> None:
         n = len(program.lines)
         self.sets: list[frozenset[int] | None] = [None] * (n + 1)
         if not n:
             return
-        self.sets[0] = frozenset({1})
+        self.sets[0] = frozenset({start})
         changed = True
         while changed:
             changed = False
@@ -556,8 +557,10 @@ class _Checker:
         sensor_range: tuple[float, float] | None,
         sensor_channels: tuple[str, ...] | None = None,
         tools: Mapping[int, tuple[str, str]] | None = None,
+        start_tool: int = 1,
     ) -> None:
         self.program = program
+        self.start_tool = start_tool
         # (approach, face) of each tool the cell defines; another number is tool 1's
         self.tools = dict(tools) if tools else {1: _TOOL_KIND_DEFAULT}
         self.active_tools: _ActiveTools | None = None
@@ -578,7 +581,7 @@ class _Checker:
     def active_tool(self) -> tuple[int, tuple[str, str]] | None:
         """The tool active at the statement being checked and its kind, when every path
         to it has tools of one kind (the lowest such number); None when it is unknown."""
-        numbers = frozenset({1})
+        numbers = frozenset({self.start_tool})
         if self.active_tools is not None:
             found = self.active_tools.sets[self.index]
             if found is None:
@@ -615,7 +618,7 @@ class _Checker:
                 hint="end the main program with END before its subroutines",
             )
         if any(isinstance(line.statement, ast.Tcp) for line in program.lines):
-            self.active_tools = _ActiveTools(program, facts.successors)
+            self.active_tools = _ActiveTools(program, facts.successors, self.start_tool)
         configs = None
         if any(isinstance(line.statement, ast.Ftrack) for line in program.lines):
             configs = _Configs(program, facts.successors)
@@ -928,6 +931,7 @@ def check(
     sensor_range: tuple[float, float] | None = None,
     sensor_channels: tuple[str, ...] | None = None,
     tools: Mapping[int, tuple[str, str]] | None = None,
+    start_tool: int = 1,
 ) -> list[Diagnostic]:
     """Semantic errors and warnings of a program, sorted by position.
 
@@ -938,6 +942,8 @@ def check(
     component each channel measures (``fy``, ``mx`` ...), against which the directions
     FORCE reads are checked (None: not checked here; the run checks them); ``tools``:
     (approach, face) of each tool of the cell (``("y", "disc")``: the paper's tool), by
-    which the TCP, FSEL and FORCE directions are checked (None: tool 1 is the paper's).
+    which the TCP, FSEL and FORCE directions are checked (None: tool 1 is the paper's);
+    ``start_tool``: the tool active when the program starts (1 for a run; the teach
+    session's RUN starts with the tool its robot holds).
     """
-    return _Checker(program, locations, channels, sensor_range, sensor_channels, tools).run()
+    return _Checker(program, locations, channels, sensor_range, sensor_channels, tools, start_tool).run()

@@ -220,7 +220,9 @@ def _checked_program(session: TeachSession, out: Output) -> tuple[ast.Program, S
     source = session.buffer_source()
     program = parse(source)
     # The session's locations: the cell's and those taught at the prompt.
-    diagnostics = check_in_cell(program, session.cell, locations=session.controller.locations)
+    diagnostics = check_in_cell(
+        program, session.cell, locations=session.controller.locations, start_tool=session.controller.program.tool_number
+    )
     for diag in diagnostics:
         out.add(render_diagnostic(diag, source))
     if any(d.severity == "error" for d in diagnostics):
