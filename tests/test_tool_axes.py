@@ -472,3 +472,24 @@ def test_the_sessions_run_checks_with_the_tool_its_robot_holds(tmp_path: Path, m
     assert "presses along tool +y only" in session.execute("RUN")  # tool 1, the paper's
     session.execute("TCP 2 = 0 0 300 0 0 0")
     assert "presses along" not in session.execute("RUN")  # tool 2, along z
+
+
+def test_fsel_names_channels_that_measure_the_directions_force() -> None:
+    """FSEL's value is the channel the loop reads as the direction's force: a channel of
+    another component is a warning that names the right one (or says none measures it)."""
+    swapped = {"sensor.channels": ["mx", "fy", "mz"]}
+    assert _warnings("FSEL 0 2 0 0 1 3\n", **swapped) == []
+    assert _warnings("FSEL 0 1 0 0 2 3\n", **swapped) == [
+        "FSEL y reads channel 1, which measures mx, not fy: the loop would control y with a force it does not act on",
+        "FSEL pitch reads channel 2, which measures fy, not mx: "
+        "the loop would control pitch with a force it does not act on",
+    ]
+    (diag,) = check_in_cell(parse(Source("t.rrl", "FSEL 0 1 0 0 0 0\n")), load_cell(None, list(swapped.items())))
+    assert diag.hint is not None and diag.hint.endswith("y needs channel 2")
+    # the paper's wiring on the built-in sensor (fy mx mz) is right
+    assert _warnings("FSEL 0 1 0 0 2 3\n") == []
+    # a z tool's sensor (fz mx my) for the paper's y tool: no channel measures fy
+    (missing,) = check_in_cell(
+        parse(Source("t.rrl", "FSEL 0 1 0 0 0 0\n")), load_cell(None, [("sensor.channels", ["fz", "mx", "my"])])
+    )
+    assert missing.hint is not None and missing.hint.endswith("none measures fy")

@@ -825,6 +825,8 @@ class _Checker:
                 )
             elif channel in seen:
                 self.warning(f"FSEL channel {channel} is selected for two directions", span)
+            elif k not in not_pressable:  # (a direction the tool cannot press is warned below)
+                self.fsel_wiring(k, channel, span, active)
             seen.setdefault(channel, k)
             if active is not None and k in not_pressable:
                 number, (approach, face) = active
@@ -848,6 +850,27 @@ class _Checker:
                     + f" (FSEL {_press_selection(axis, ball=face == 'ball')}), and make tool {name} the "
                     "approach axis in TCP",
                 )
+
+    def fsel_wiring(self, direction: int, channel: int, span: Span, active: tuple[int, tuple[str, str]] | None) -> None:
+        """FSEL's value in a direction names the A/D channel the loop reads as that
+        direction's force: a channel that measures another component (cell key
+        sensor.channels) makes the loop push one way on a force felt another."""
+        measured = self.sensor_channels
+        if measured is None or active is None or channel > len(measured):
+            return
+        wanted = _WRENCH_COMPONENTS[DIRECTION_COMPONENTS[active[1][0]][direction]]
+        if measured[channel - 1] == wanted:
+            return
+        name = DIRECTIONS[direction]
+        right = (
+            f"{name} needs channel {measured.index(wanted) + 1}" if wanted in measured else f"none measures {wanted}"
+        )
+        self.warning(
+            f"FSEL {name} reads channel {channel}, which measures {measured[channel - 1]}, not {wanted}: "
+            f"the loop would control {name} with a force it does not act on",
+            span,
+            hint=f"the sensor's channels measure {' '.join(measured)} (cell key sensor.channels); {right}",
+        )
 
     # ------------------------------------------------------------ control flow
 
