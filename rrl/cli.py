@@ -80,17 +80,20 @@ def report(error: RRLError) -> None:
 # ---------------------------------------------------------------- rrl check
 
 
-def add_cell_arguments(parser: argparse.ArgumentParser, program: str, *, overrides: str | None = None) -> None:
+def add_cell_arguments(
+    parser: argparse.ArgumentParser, program: str, *, overrides: str | None = None, where: str = ""
+) -> None:
     """``--cell`` and, when ``overrides`` gives its help's example, ``--set``: the one
     declaration of the options that choose a command's cell (docs/cell.md, "Which cell
-    a run uses"). ``program``: how the command's help names its program argument."""
+    a run uses"). ``program``: how the command's help names its program argument;
+    ``where``: where the override applies, in its help (" in every run")."""
     parser.add_argument(
         "--cell", metavar="CELL", help=f"cell file (default: {program}'s .cell.toml beside it, else the built-in cell)"
     )
     if overrides is not None:
         parser.add_argument(
             "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
-            help=f"override a cell key, e.g. --set {overrides} (repeatable)",
+            help=f"override a cell key{where}, e.g. --set {overrides} (repeatable)",
         )  # fmt: skip
 
 

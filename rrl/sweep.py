@@ -35,11 +35,12 @@ import math
 import os
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -638,10 +639,12 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def client(workers: int | None, scheduler: str | None) -> Any:
+def client(workers: int | None, scheduler: str | None, worker_log: Path | None = None) -> Any:
     """A ``distributed.Client``: on the cluster at ``scheduler``, or on an embedded
     ``LocalCluster`` of ``workers`` processes with one thread each (the simulator is
-    Python-bound: processes, not threads). The caller closes it (a context manager)."""
+    Python-bound: processes, not threads). The caller closes it (a context manager).
+    ``worker_log``: where the embedded workers' standard error goes (``rrl sweep``: DIR/
+    workers.log), else to this process's."""
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover - a dependency of rrl
@@ -660,7 +663,7 @@ def client(workers: int | None, scheduler: str | None) -> Any:
             remote.close()
             raise
         return remote
-    _workers_ignore_ctrl_c()
+    _workers_ignore_ctrl_c(worker_log)
     _quiet_embedded_cluster()
     # The client makes the LocalCluster itself, so closing the client closes the cluster.
     return _start_interruptibly(lambda: Client(
@@ -675,6 +678,9 @@ def client(workers: int | None, scheduler: str | None) -> Any:
         scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
     ))  # fmt: skip
 
+
+#: The file in DIR that receives the embedded workers' standard error (docs/sweep.md).
+WORKER_LOG = "workers.log"
 
 #: Dask settings of the embedded cluster: its bookkeeping is CPU the runs' two cores do
 #: not have. The workers' statistical profiler samples the running task every 10 ms; the
@@ -735,7 +741,7 @@ def _check_cluster(remote: Any, scheduler: str) -> None:
         )
 
 
-def _workers_ignore_ctrl_c() -> None:
+def _workers_ignore_ctrl_c(worker_log: Path | None = None) -> None:
     """Keep SIGINT from the embedded cluster's worker processes: Ctrl-C on a terminal
     reaches the whole process group, and only ``rrl sweep`` should act on it, stopping the
     workers itself, instead of every worker printing its traceback.
@@ -761,9 +767,30 @@ def _workers_ignore_ctrl_c() -> None:
     resource_tracker.ensure_running()
     blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        forkserver.ensure_running()
+        with _stderr_to(worker_log):  # the fork server's, and so every worker's
+            forkserver.ensure_running()
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
+@contextlib.contextmanager
+def _stderr_to(path: Path | None) -> Iterator[None]:
+    """File descriptor 2 appended to ``path`` while the block runs (the processes it
+    starts keep it), then this process's own again; nothing changes for None. A worker
+    that a Ctrl-C interrupts while it starts may print a traceback: it belongs in the
+    sweep's log, not on the user's terminal."""
+    if path is None:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(path, "ab") as log:
+            os.dup2(log.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _start_interruptibly(start: Callable[[], Any]) -> Any:

@@ -16,8 +16,9 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from rrl.cli import add_cell_arguments
 from rrl.errors import EXIT_INTERRUPTED, EXIT_OK, UsageError
-from rrl.sweep import WORKER_LOST, Journal, RunOutcome, SweepDefinition, client, define, execute
+from rrl.sweep import WORKER_LOG, WORKER_LOST, Journal, RunOutcome, SweepDefinition, client, define, execute
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,13 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="finish the sweep in DIR: run only the missing runs")
     parser.add_argument("--plot", action="store_true", help="draw DIR/map.png (needs exactly two numeric grid keys)")
-    parser.add_argument(
-        "--cell", metavar="CELL", help="cell file (default: PROGRAM's .cell.toml beside it, else the built-in cell)"
-    )
-    parser.add_argument(
-        "--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
-        help="override a cell key in every run, e.g. --set force.adaptive=false (repeatable)",
-    )  # fmt: skip
+    add_cell_arguments(parser, "PROGRAM", overrides="force.adaptive=false", where=" in every run")
 
 
 def default_out(program: str) -> Path:
@@ -69,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if missing:
             # The cluster before the bar: no thread of the bar exists while the workers start.
-            dask_client = client(args.workers, args.scheduler)
+            dask_client = client(args.workers, args.scheduler, out / WORKER_LOG)
             with _progress(len(missing)) as bar:
 
                 def finished(outcome: RunOutcome) -> None:

@@ -290,6 +290,7 @@ def test_ctrl_c_while_the_workers_start_ends_the_sweep(tmp_path: Path, presses: 
     if presses == 1:
         assert err == first + "\n"  # nothing from the workers
     assert (out / "results.csv").read_text(encoding="utf-8").startswith("run,workpiece.stiffness,seed,exit,fault\n")
+    assert (out / "workers.log").is_file()  # where a worker caught starting writes, if it does
     deadline = time.monotonic() + 30
     while _alive(seen) and time.monotonic() < deadline:
         time.sleep(0.1)
