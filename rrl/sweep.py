@@ -574,10 +574,14 @@ class Journal:
             atomic_write(self.rows_path, "".join(kept.values()))
 
     def add(self, outcome: RunOutcome) -> None:
-        """Append a finished run to the journal (fsynced before this returns)."""
+        """Append a finished run to the journal (fsynced before this returns). The row is
+        kept in memory first: a Ctrl-C that lands between the two (KeyboardInterrupt comes
+        between any two bytecodes) then leaves results.csv with every row rows.jsonl has,
+        at worst one more, which --resume runs again; the other order lost a finished
+        run's row from results.csv."""
         line = json.dumps({"run": outcome.run, "row": outcome.row, "message": outcome.message}, sort_keys=True)
-        append_durable(self.rows_path, line + "\n", "sweep journal")
         self.outcomes[outcome.run] = outcome
+        append_durable(self.rows_path, line + "\n", "sweep journal")
 
     def missing(self) -> list[RunSpec]:
         """The runs without a row, and the lost ones (their workers died: run them again)."""
