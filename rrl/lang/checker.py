@@ -30,10 +30,12 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Collection, Iterator, Mapping
+from typing import TypeVar
 
 from rrl.control.force import DEFAULT_APPROACH, DIRECTION_COMPONENTS, DIRECTIONS, approach_axis
 from rrl.errors import Diagnostic, Span
 from rrl.lang import ast, values
+from rrl.world.sensor import COMPONENTS  # the sensor's names of the wrench components
 
 __all__ = ["check"]
 
@@ -163,33 +165,51 @@ def _press_selection(axis: int, *, ball: bool) -> str:
     return " ".join(selection)
 
 
+_S = TypeVar("_S")  # the value of a forward analysis at a statement
+
+
+def _forward(
+    program: ast.Program,
+    successors: list[tuple[int, ...]],
+    start: _S,
+    transfer: Callable[[ast.Statement, _S], _S],
+    join: Callable[[_S, _S], _S],
+) -> list[_S | None]:
+    """A forward may-analysis: per statement, the value that can hold when it runs, from
+    ``start`` at the first; ``transfer`` gives it after a statement, ``join`` merges two
+    paths (None: unreachable). One pass per nesting level of backward GOTOs, as _Facts."""
+    n = len(program.lines)
+    sets: list[_S | None] = [None] * (n + 1)
+    if not n:
+        return sets
+    sets[0] = start
+    changed = True
+    while changed:
+        changed = False
+        for i in range(n):
+            before = sets[i]
+            if before is None:
+                continue
+            after = transfer(program.lines[i].statement, before)
+            for j in successors[i]:
+                old = sets[j]
+                new = after if old is None else join(old, after)
+                if new is not old and new != old:
+                    sets[j] = new
+                    if j <= i:
+                        changed = True
+    return sets
+
+
 class _ActiveTools:
     """For each statement, the tool numbers that can be active when it runs (``start``,
-    tool 1 unless the caller knows another, at the start; TCP n makes tool n active): a
-    forward may-analysis, as _Configs."""
+    tool 1 unless the caller knows another, at the start; TCP n makes tool n active)."""
 
     def __init__(self, program: ast.Program, successors: list[tuple[int, ...]], start: int = 1) -> None:
-        n = len(program.lines)
-        self.sets: list[frozenset[int] | None] = [None] * (n + 1)
-        if not n:
-            return
-        self.sets[0] = frozenset({start})
-        changed = True
-        while changed:
-            changed = False
-            for i in range(n):
-                before = self.sets[i]
-                if before is None:
-                    continue
-                stmt = program.lines[i].statement
-                after = frozenset({stmt.tool}) if isinstance(stmt, ast.Tcp) else before
-                for j in successors[i]:
-                    old = self.sets[j]
-                    new = after if old is None else old | after
-                    if new != old:
-                        self.sets[j] = new
-                        if j <= i:
-                            changed = True
+        def transfer(stmt: ast.Statement, tools: frozenset[int]) -> frozenset[int]:
+            return frozenset({stmt.tool}) if isinstance(stmt, ast.Tcp) else tools
+
+        self.sets = _forward(program, successors, frozenset({start}), transfer, frozenset.union)
 
 
 def _walk(expr: ast.Expr) -> Iterator[ast.Expr]:
@@ -485,33 +505,17 @@ class _Configs:
     that would exceed _MAX_CONFIGS becomes _UNTRACKED."""
 
     def __init__(self, program: ast.Program, successors: list[tuple[int, ...]]) -> None:
-        n = len(program.lines)
-        self.sets: list[frozenset[_Config] | None] = [None] * (n + 1)  # None: unreachable
-        if not n:
-            return
-        self.sets[0] = frozenset({(None, values.DEFAULT_MAXSP)})
-        changed = True
-        while changed:  # one pass per nesting level of backward GOTOs, as _Facts
-            changed = False
-            for i in range(n):
-                before = self.sets[i]
-                if before is None:
-                    continue
-                after = before if before is _UNTRACKED else self.transfer(program.lines[i].statement, before)
-                for j in successors[i]:
-                    old = self.sets[j]
-                    if old is None:
-                        new = after
-                    elif old is _UNTRACKED or after is _UNTRACKED:
-                        new = _UNTRACKED
-                    else:
-                        new = old | after
-                        if len(new) > _MAX_CONFIGS:
-                            new = _UNTRACKED
-                    if new is not old and new != old:
-                        self.sets[j] = new
-                        if j <= i:
-                            changed = True
+        def transfer(stmt: ast.Statement, configs: frozenset[_Config]) -> frozenset[_Config]:
+            return configs if configs is _UNTRACKED else self.transfer(stmt, configs)
+
+        def join(old: frozenset[_Config], new: frozenset[_Config]) -> frozenset[_Config]:
+            if old is _UNTRACKED or new is _UNTRACKED:
+                return _UNTRACKED
+            both = old | new
+            return _UNTRACKED if len(both) > _MAX_CONFIGS else both
+
+        start: frozenset[_Config] = frozenset({(None, values.DEFAULT_MAXSP)})
+        self.sets = _forward(program, successors, start, transfer, join)  # None: unreachable
 
     @staticmethod
     def transfer(stmt: ast.Statement, configs: frozenset[_Config]) -> frozenset[_Config]:
@@ -529,11 +533,6 @@ class _Configs:
         """The pairs that can be in force before statement i (None: not tracked)."""
         found = self.sets[i]
         return None if found is _UNTRACKED else found
-
-
-# The sensor components FORCE(d) and UNTIL FORCE read, by wrench component (the
-# direction's component for the active tool: rrl.control.force.DIRECTION_COMPONENTS).
-_WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 
 
 def _force_readings(stmt: ast.Statement, exprs: tuple[ast.Expr, ...]) -> Iterator[tuple[str, int, Span, Span]]:
@@ -768,7 +767,7 @@ class _Checker:
             return
         components = DIRECTION_COMPONENTS[active[1][0]]
         for _, direction, word, _ in _force_readings(stmt, exprs):
-            component = _WRENCH_COMPONENTS[components[direction]]
+            component = COMPONENTS[components[direction]]
             if component not in measured:
                 self.error(
                     f"FORCE {self.spelling(word)}: no channel of the sensor measures {component}; "
@@ -858,7 +857,7 @@ class _Checker:
         measured = self.sensor_channels
         if measured is None or active is None or channel > len(measured):
             return
-        wanted = _WRENCH_COMPONENTS[DIRECTION_COMPONENTS[active[1][0]][direction]]
+        wanted = COMPONENTS[DIRECTION_COMPONENTS[active[1][0]][direction]]
         if measured[channel - 1] == wanted:
             return
         name = DIRECTIONS[direction]
