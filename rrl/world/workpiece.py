@@ -101,9 +101,7 @@ class SurfaceProfile:
         try:
             key = (tuple((float(x), float(h)) for x, h in points_mm), float(step_mm))
         except (TypeError, ValueError):
-            key = None  # not numbers: _profile_from_points says what is wrong
-        if key is None:
-            return _profile_from_points(points_mm, step_mm)
+            return SurfaceProfile._build(points_mm, step_mm)  # not numbers: it says what is wrong
         return _memo_profile(key)
 
     @staticmethod
@@ -145,15 +143,13 @@ class SurfaceProfile:
         """Surface slope dh/dx (mm/mm) at x (mm); vectorised."""
         return np.interp(x_mm, self.table_x_mm, self.table_slope)
 
+    @functools.cached_property
     def contact_table(self) -> tuple[float, float, int, list[tuple[float, float, float, float, float, float]]]:
         """The table Workpiece.contact reads, in metres and plain floats: (x of the first
         grid point m, 1 / grid step 1/m, number of intervals, per interval the start value
         and increment of height (m), of cos and of sin of the slope angle). Made once per
         profile (a few milliseconds for the paper's 4 800 intervals, which every run of a
         sweep would pay again)."""
-        cached = self.__dict__.get("_contact_table")
-        if cached is not None:
-            return cached
         tx = self.table_x_mm * MM
         steps = np.diff(tx)
         if not np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
@@ -172,13 +168,7 @@ class SurfaceProfile:
                 strict=True,
             )
         )
-        table = (float(tx[0]), float(1.0 / steps[0]), len(tx) - 1, rows)
-        object.__setattr__(self, "_contact_table", table)  # frozen: set once, as a cache
-        return table
-
-
-def _profile_from_points(points_mm: Sequence[Sequence[float]], step_mm: float) -> SurfaceProfile:
-    return SurfaceProfile._build(points_mm, step_mm)
+        return float(tx[0]), float(1.0 / steps[0]), len(tx) - 1, rows
 
 
 @functools.lru_cache(maxsize=32)
@@ -326,6 +316,26 @@ class WorkpieceParams:
             raise ValueError("friction coefficient must be >= 0")
 
 
+def _bilinear(table: array, g: int, ny: int, r: float, q: float) -> float:
+    """A mesh table's value at fraction (r, q) of the cell whose first corner is index
+    ``g`` (rows of ``ny``): the bilinear blend of its four corners. (The mesh contact's
+    inner loop writes the same blend out, for speed.)"""
+    v00, v01, v10, v11 = table[g], table[g + 1], table[g + ny], table[g + ny + 1]
+    return v00 + r * (v10 - v00) + q * (v01 - v00 + r * (v11 - v10 - v01 + v00))
+
+
+def _drag(mu_f: float, hx: float, hy: float, vx: float, vy: float, vz: float) -> tuple[float, float, float]:
+    """Coulomb friction on a surface of slopes (hx, hy): the force (W components) with
+    which a tool sliding at (vx, vy, vz) drags the work, ``mu_f`` (mu times the normal
+    force) along the sliding's part tangent to the surface, normal n ~ (-hx, -hy, 1)."""
+    norm = math.sqrt(1.0 + hx * hx + hy * hy)
+    nx, ny, nz = -hx / norm, -hy / norm, 1.0 / norm
+    vn = nx * vx + ny * vy + nz * vz
+    tvx, tvy, tvz = vx - nx * vn, vy - ny * vn, vz - nz * vn  # tangential sliding
+    scale = mu_f / max(math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz), _FRICTION_SPEED_EPS_M_S)
+    return scale * tvx, scale * tvy, scale * tvz
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Contact:
     """The contact state for one tool pose.
@@ -366,7 +376,7 @@ class Workpiece:
         self._u_axis = (face.normal_axis + 1) % 3
         self._v_axis = (face.normal_axis + 2) % 3
         self._face_uv = [(float(p[self._u_axis]), float(p[self._v_axis])) for p in pts]
-        self._x0, self._inv_dx, self._n_seg, self._table = params.profile.contact_table()
+        self._x0, self._inv_dx, self._n_seg, self._table = params.profile.contact_table
         self._half_width = 0.5 * params.width_mm * MM
         # |TCP y| in W up to which no face point can reach beyond the sides
         self._y_clear = self._half_width - face.radius_mm * MM
@@ -601,14 +611,10 @@ class Workpiece:
             # pushes the work the other way
             px, py, pz = f * hx, f * hy, -f
             if friction:
-                norm = math.sqrt(1.0 + hx * hx + hy * hy)
-                nx_, ny_, nz_ = -hx / norm, -hy / norm, 1.0 / norm
-                vn = nx_ * vx + ny_ * vy + nz_ * vz
-                tvx, tvy, tvz = vx - nx_ * vn, vy - ny_ * vn, vz - nz_ * vn  # tangential sliding
-                scale = mu * f / max(math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz), _FRICTION_SPEED_EPS_M_S)
-                px += scale * tvx
-                py += scale * tvy
-                pz += scale * tvz
+                qx, qy, qz = _drag(mu * f, hx, hy, vx, vy, vz)
+                px += qx
+                py += qy
+                pz += qz
             fn += f
             fx += px
             fy += py
@@ -641,16 +647,10 @@ class Workpiece:
         i, j = int(s), int(t)
         r, q = s - i, t - j
         g = i * ny + j
-        H, GX, GY = self._mesh_h, self._mesh_gx, self._mesh_gy
-        h00, h01, h10, h11 = H[g], H[g + 1], H[g + ny], H[g + ny + 1]
-        h = h00 + r * (h10 - h00) + q * (h01 - h00 + r * (h11 - h10 - h01 + h00))
+        h = _bilinear(self._mesh_h, g, ny, r, q)
         if h != h:
             return None  # NaN: a corner of the cell has no surface above it
-        g00, g01, g10, g11 = GX[g], GX[g + 1], GX[g + ny], GX[g + ny + 1]
-        hx = g00 + r * (g10 - g00) + q * (g01 - g00 + r * (g11 - g10 - g01 + g00))
-        g00, g01, g10, g11 = GY[g], GY[g + 1], GY[g + ny], GY[g + ny + 1]
-        hy = g00 + r * (g10 - g00) + q * (g01 - g00 + r * (g11 - g10 - g01 + g00))
-        return h, hx, hy
+        return h, _bilinear(self._mesh_gx, g, ny, r, q), _bilinear(self._mesh_gy, g, ny, r, q)
 
     def _ball_contact(self, tcp: np.ndarray, velocity: np.ndarray | None) -> Contact:
         """contact() of a ball face (docs/world.md, "A ball-end tool").
@@ -702,13 +702,9 @@ class Workpiece:
         mz = lx * fy - ly * fx
         if self._mu > 0.0 and velocity is not None:
             vx, vy, vz = (self._R_wb @ np.asarray(velocity, dtype=float)[:3]).tolist()
-            nx_, ny_, nz_ = -hx / norm, -hy / norm, 1.0 / norm
-            vn = nx_ * vx + ny_ * vy + nz_ * vz
-            tvx, tvy, tvz = vx - nx_ * vn, vy - ny_ * vn, vz - nz_ * vn  # tangential sliding
-            scale = self._mu * f / max(math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz), _FRICTION_SPEED_EPS_M_S)
-            qx, qy, qz = scale * tvx, scale * tvy, scale * tvz  # the tool drags the work along
-            # at the contact point c - r n
-            kx, ky, kz = lx - r * nx_, ly - r * ny_, lz - r * nz_
+            qx, qy, qz = _drag(self._mu * f, hx, hy, vx, vy, vz)
+            # at the contact point c - r n, n = (-hx, -hy, 1) / norm
+            kx, ky, kz = lx - r * (-hx / norm), ly - r * (-hy / norm), lz - r * (1.0 / norm)
             mx += ky * qz - kz * qy
             my += kz * qx - kx * qz
             mz += kx * qy - ky * qx
