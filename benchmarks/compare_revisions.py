@@ -7,7 +7,8 @@ out into a temporary git worktree and timed in a fresh subprocess that imports r
 that tree (not the installed one), the subprocesses alternating ``--rounds`` times. Each
 subprocess runs the press of benchmarks/bench_sweep.py (``PRESS_5S``: 5 s of robot time,
 a 2 s FTRACK) ``--runs`` times after one warm-up run, as ``rrl sweep`` runs it
-(``rrl.sweep.run_one``), three times over, and reports its best time per run.
+(``rrl.sweep.run_one``), three times over, and reports its best time per run (the
+benchmarks' one timer, ``machine.best_time``).
 
 Prints per revision the best and the median of the rounds, and the ratio.
 
@@ -29,7 +30,7 @@ REPO = HERE.parent
 
 # Runs in the subprocess: rrl from the tree given as argv[1], the press from this folder.
 _CHILD = r"""
-import sys, tempfile, time
+import sys, tempfile
 sys.meta_path = [f for f in sys.meta_path if "editable" not in repr(f).lower()]  # not the installed rrl
 sys.path.insert(0, sys.argv[1])
 sys.path.insert(1, sys.argv[2])
@@ -37,18 +38,13 @@ import rrl
 assert rrl.__file__.startswith(sys.argv[1]), rrl.__file__
 from pathlib import Path
 from bench_sweep import sweep_definition
+from machine import best_time
 from rrl.sweep import run_one
 runs = int(sys.argv[3])
 definition = sweep_definition(Path(tempfile.mkdtemp()), runs)
 specs = definition.runs()[:runs]
 run_one(definition, specs[0])
-best = float("inf")
-for _ in range(3):
-    start = time.perf_counter()
-    for spec in specs:
-        run_one(definition, spec)
-    best = min(best, (time.perf_counter() - start) / len(specs))
-print(best)
+print(best_time(lambda: [run_one(definition, spec) for spec in specs], 3) / len(specs))
 """
 
 

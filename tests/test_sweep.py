@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_sweep_robust import killing_plugin, write_mesh_part
+from test_sweep_robust import PRESS, killing_plugin, write_mesh_part
 
 from rrl.cli import main
 from rrl.errors import UsageError
@@ -27,15 +27,9 @@ from rrl.sweep import Journal, RunOutcome, define, parse_grid, results_csv, run_
 ROOT = Path(__file__).resolve().parents[1]
 RRL = [sys.executable, "-m", "rrl"]
 
-# A short press (1.65 s approach, a 1 s FTRACK). At 40 N/mm the fixed gain designed for
-# 1 N/mm is far past the root-locus boundary (3.4 N/mm) and the press faults; a sensor
-# range of 20 N puts the 30 N FTRACK out of range: the check fails (exit 1).
-PRESS = """\
-APPRO TO 1 FOR 0 -2 0
-CALIBRATE FS
-FSEL 0 1 0 0 0 0
-FTRACK 0 30 0 0 0 0 UNTIL TIME 1
-"""
+# PRESS is a short press (1.65 s approach, a 1 s FTRACK of 30 N). At 40 N/mm the fixed
+# gain designed for 1 N/mm is far past the root-locus boundary (3.4 N/mm) and the press
+# faults; a sensor range of 20 N puts the 30 N FTRACK out of range: the check fails (exit 1).
 GRIDS = ["workpiece.stiffness=1,40", "sensor.range=300,20"]
 SETTINGS = ["force.adaptive=false"]
 SEEDS = 2

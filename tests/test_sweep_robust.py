@@ -28,7 +28,7 @@ from rrl.world.mesh_shapes import plate, write_mesh
 ROOT = Path(__file__).resolve().parents[1]
 RRL = [sys.executable, "-m", "rrl"]
 
-# The short press of tests/test_sweep.py: a 1 s FTRACK of 30 N onto the part.
+# A short press, also tests/test_sweep.py's: a 1 s FTRACK of 30 N onto the part.
 PRESS = """\
 APPRO TO 1 FOR 0 -2 0
 CALIBRATE FS
