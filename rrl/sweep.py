@@ -689,9 +689,9 @@ WORKER_LOG = "workers.log"
 #: Dask settings of the embedded cluster: its bookkeeping is CPU the runs' two cores do
 #: not have. The workers' statistical profiler samples the running task every 10 ms; the
 #: system and memory monitors of every server read the process state 2 and 10 times a
-#: second, the event-loop health tick 50 times (benchmarks/bench_sweep.py: the sweep
-#: process's own CPU per run halves without them, docs/performance.md). Only the
-#: embedded cluster: a --scheduler cluster keeps its owner's settings.
+#: second, the event-loop health tick 50 times (benchmarks/bench_sweep.py prints the
+#: CPU of the workers and of the sweep's own process per run, docs/performance.md). Only
+#: the embedded cluster: a --scheduler cluster keeps its owner's settings.
 EMBEDDED_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.system-monitor.interval": "5s",
