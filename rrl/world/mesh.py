@@ -14,9 +14,10 @@ a 20 mm plate is its bottom or a side, and the force would turn round.
 The height field is rasterised once per load on a uniform grid (``GRID_STEP_MM``,
 coarser for a part so large that it would need more than ``MAX_GRID_SAMPLES``
 samples), each facet that faces up cut by the grid's columns, vectorised over facets.
-It is not cached: the default part's table (231 601 samples, 5.6 MB) is larger than an
-entry of the user's cache (rrl.cache), and for large meshes reading and checking the
-file costs more than the rasterisation. The contact then interpolates bilinearly in
+It is not kept in the user's cache on disk: the default part's table (231 601 samples,
+5.6 MB) is larger than an entry of rrl.cache, and for large meshes reading and checking
+the file costs more than the rasterisation. Within a process, load_mesh_surface keeps
+the last few surfaces by the file's content (a sweep loads its cell for every run). The contact then interpolates bilinearly in
 that table, as the profile interpolates linearly in its own: its cost does not depend
 on the number of triangles.
 
@@ -27,14 +28,19 @@ and tells closed (watertight) meshes from open ones; the rasterisation is our ow
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import io
 import math
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from rrl.files import read_user_file
+
+MM = 1e-3  # metres per millimetre
 
 #: Spacing of the height table (mm). Bilinear interpolation reproduces a plane exactly
 #: and a curved facet mesh to curvature * step^2 / 8 (0.03 um on a 250 mm radius).
@@ -113,7 +119,22 @@ class MeshSurface:
             raise MeshFileError(f"is too small: it covers no cell of the {step:g} mm height table, so no tool "
                                 "point could touch it; the mesh is in mm (a part exported in m is 1000 times "
                                 "too small)")  # fmt: skip
+        for table in (height, gx, gy):
+            table.setflags(write=False)  # a loaded surface may be shared (load_mesh_surface)
         return cls(source, len(tri), x0, y0, step, height, gx, gy)
+
+    @functools.cached_property
+    def contact_tables(self) -> tuple[tuple[float, float, float, int, int, int], array, array, array]:
+        """What Workpiece's mesh contact reads, in metres and flat float arrays (row i is
+        W x = x0 + i step): (x0 m, y0 m, 1 / step 1/m, nx - 1, ny - 1, ny), the heights
+        (m) and the two gradients. Made once per surface: several megabytes of copies a
+        run would otherwise make again."""
+        nx, ny = self.shape
+        grid = (self.x0_mm * MM, self.y0_mm * MM, 1.0 / (self.step_mm * MM), nx - 1, ny - 1, ny)
+        tables = array("d"), array("d"), array("d")
+        for table, values in zip(tables, (self.height_mm_table * MM, self.gradient_x, self.gradient_y), strict=True):
+            table.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
+        return (grid, *tables)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -286,4 +307,19 @@ def load_mesh_surface(path: str | Path, name: str | None = None) -> MeshSurface:
     that is not a usable mesh (read_mesh_triangles)."""
     shown = name or str(path)
     data = read_user_file(path, "mesh file", limit=MAX_MESH_BYTES)
-    return MeshSurface.from_triangles(read_mesh_triangles(data, str(path)), shown)
+    # The same bytes give the same surface: a sweep loads its cell, and so its mesh, for
+    # every run, and reading and rasterising a part costs as much as a short run.
+    key = (hashlib.sha256(data).digest(), str(path), shown)
+    surface = _LOADED.get(key)
+    if surface is None:
+        surface = MeshSurface.from_triangles(read_mesh_triangles(data, str(path)), shown)
+        if len(_LOADED) >= _LOADED_MAX:
+            _LOADED.pop(next(iter(_LOADED)))  # the oldest
+        _LOADED[key] = surface
+    return surface
+
+
+#: The surfaces load_mesh_surface made in this process, by (content, path, name); a few:
+#: each holds tables of up to MAX_GRID_SAMPLES samples.
+_LOADED: dict[tuple[bytes, str, str], MeshSurface] = {}
+_LOADED_MAX = 4

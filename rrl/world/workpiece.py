@@ -393,12 +393,7 @@ class Workpiece:
     def _init_mesh(self, mesh: MeshSurface) -> None:
         """The mesh's height table for the hot path: metres, flat float arrays (row i of
         the table is W x = x0 + i step), read by index like the profile's table."""
-        nx, ny = mesh.shape
-        self._grid = (mesh.x0_mm * MM, mesh.y0_mm * MM, 1.0 / (mesh.step_mm * MM), nx - 1, ny - 1, ny)
-        self._mesh_h, self._mesh_gx, self._mesh_gy = array("d"), array("d"), array("d")
-        self._mesh_h.frombytes(np.ascontiguousarray(mesh.height_mm_table * MM, dtype=float).tobytes())
-        self._mesh_gx.frombytes(np.ascontiguousarray(mesh.gradient_x, dtype=float).tobytes())
-        self._mesh_gy.frombytes(np.ascontiguousarray(mesh.gradient_y, dtype=float).tobytes())
+        self._grid, self._mesh_h, self._mesh_gx, self._mesh_gy = mesh.contact_tables
 
     @property
     def length_mm(self) -> float:
