@@ -17,9 +17,9 @@ samples), each facet that faces up cut by the grid's columns, vectorised over fa
 It is not kept in the user's cache on disk: the default part's table (231 601 samples,
 5.6 MB) is larger than an entry of rrl.cache, and for large meshes reading and checking
 the file costs more than the rasterisation. Within a process, load_mesh_surface keeps
-the last few surfaces by the file's content (a sweep loads its cell for every run). The contact then interpolates bilinearly in
-that table, as the profile interpolates linearly in its own: its cost does not depend
-on the number of triangles.
+the last few surfaces by the file's content (a sweep loads its cell for every run). The
+contact then interpolates bilinearly in that table, as the profile interpolates linearly
+in its own: its cost does not depend on the number of triangles.
 
 Loading uses trimesh: it reads the three formats, merges the vertices an STL repeats,
 and tells closed (watertight) meshes from open ones; the rasterisation is our own
