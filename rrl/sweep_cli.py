@@ -18,7 +18,17 @@ from typing import Any
 
 from rrl.cli import add_cell_arguments
 from rrl.errors import EXIT_INTERRUPTED, EXIT_OK, UsageError
-from rrl.sweep import WORKER_LOG, WORKER_LOST, Journal, RunOutcome, SweepDefinition, client, define, execute
+from rrl.sweep import (
+    EXIT_INTERNAL,
+    WORKER_LOG,
+    WORKER_LOST,
+    Journal,
+    RunOutcome,
+    SweepDefinition,
+    client,
+    define,
+    execute,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -82,7 +92,17 @@ def run(args: argparse.Namespace) -> int:
         path = out / "map.png"
         save_map(definition, journal, path)
         print(f"wrote {path}")
-    return EXIT_OK
+    return sweep_exit(journal)
+
+
+def sweep_exit(journal: Journal) -> int:
+    """The sweep's exit once every run has a row: 0, whatever the programs and the robot
+    did in them (exits 1 and 2 are what a sweep studies); EXIT_INTERNAL (3) when some row
+    has exit 3, a run without a result: rrl failed in it, or its workers died
+    (E_WORKER_LOST, which ``--resume`` runs again). A script that runs sweeps then knows
+    the table has holes without reading it."""
+    holes = sum(o.row.get("exit") == str(EXIT_INTERNAL) for o in journal.outcomes.values())
+    return EXIT_INTERNAL if holes else EXIT_OK
 
 
 def _interrupted(definition: SweepDefinition, journal: Journal, dask_client: Any) -> int:

@@ -219,6 +219,29 @@ def test_a_line_cut_short_in_the_journal_is_run_again(program: Path, tmp_path: P
     assert journal.rows_path.read_text(encoding="utf-8").endswith("}\n")  # the broken tail is gone
 
 
+def test_a_sweep_with_runs_without_a_result_exits_3(
+    program: Path, tmp_path: Path, reference: list, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Every run has a row, but one is a defect of rrl (exit 3): the sweep exits 3, not 0,
+    after its table; faults and errors of the programs (exits 1 and 2) leave it at 0."""
+    definition = define(program, GRIDS, seeds=SEEDS, overrides=SETTINGS)
+    assert {o.row["exit"] for o in reference} == {"0", "1", "2"}  # the runs' own exits
+    out = tmp_path / "d"
+    journal = Journal.open(out, definition, resume=False)
+    for outcome in reference:
+        journal.add(outcome)
+    assert main(sweep_args(program, out, "--resume")) == 0  # nothing missing: the table alone
+    assert "0 run now, 8 before" in capsys.readouterr().out
+
+    defect = RunOutcome(0, {**reference[0].row, "exit": "3", "fault": ""}, "internal error: ValueError: x")
+    holed = tmp_path / "holed"
+    journal = Journal.open(holed, definition, resume=False)
+    for outcome in [defect, *reference[1:]]:
+        journal.add(outcome)
+    assert main(sweep_args(program, holed, "--resume")) == 3
+    assert "run 0: exit 3: internal error: ValueError: x" in capsys.readouterr().out
+
+
 def test_the_map_colours_each_grid_point_by_its_worst_seed(program: Path, tmp_path: Path, reference: list) -> None:
     pytest.importorskip("matplotlib")
     from rrl.sweep_cli import outcome_code, save_map
