@@ -243,7 +243,7 @@ def test_restarted_in_contact_with_another_tool_starts_with_that_tools_contact()
 def _log_row(i: int) -> tuple:
     T = np.eye(4)
     T[0, 3] = i * 1e-3
-    return (i * MAIN_TICKS, 1, T, np.full(6, float(i)), np.array([float(i), 0.0, 0.0]), float(i), True, np.zeros(6))
+    return (i * MAIN_TICKS, 1, 1, T, np.full(6, float(i)), np.array([float(i), 0.0, 0.0]), float(i), True, np.zeros(6))
 
 
 def test_log_store_is_bounded_and_covers_the_whole_run() -> None:
@@ -268,10 +268,12 @@ def test_log_store_is_bounded_and_covers_the_whole_run() -> None:
         ticks = rows[:, 0] / MAIN_TICKS
         assert ticks[0] == 0 and samples - 1 - ticks[-1] < store.interval  # start to end
         assert np.all(np.diff(ticks) == store.interval)  # evenly spaced, 10 ms x 2^k
-        np.testing.assert_array_equal(rows[:, 14], ticks)  # the row is the sample's own
+        np.testing.assert_array_equal(rows[:, 15], ticks)  # the row is the sample's own
     assert long.interval == 4 * short.interval
-    # memory is the store's bound, not the run's length: 2048 rows of 34 floats
-    assert peak_long < 1.3 * peak_short and peak_long < 2 * 2_048 * 34 * 8 + 256 * 2_000
+    # memory is the store's bound, not the run's length: while it packs, two copies of its
+    # 2048 + 256 rows of `width` floats, and 256 pending rows of references
+    bound = 2 * (2_048 + 256) * long.width * 8 + 256 * 2_000
+    assert peak_long < 1.3 * peak_short and peak_long < bound
 
 
 def test_long_delay_logs_the_whole_run_within_the_bound(monkeypatch: pytest.MonkeyPatch) -> None:

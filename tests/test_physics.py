@@ -65,7 +65,7 @@ def test_deburring_tracks_the_shape_change(deburr: rrl.RunResult) -> None:
 
 
 def test_deburring_log_has_no_nan_and_the_documented_columns(deburr: rrl.RunResult) -> None:
-    expected = ["t", "line", "x", "y", "z", "roll", "pitch", "yaw"] + [f"q{i}" for i in range(1, 7)]
+    expected = ["t", "line", "tool", "x", "y", "z", "roll", "pitch", "yaw"] + [f"q{i}" for i in range(1, 7)]
     expected += ["fx", "fy", "fz", "mx", "my", "mz", "f_contact", "contact"]
     expected += ["kf_x", "kf_y", "kf_z", "kf_roll", "kf_pitch", "kf_yaw"]
     assert list(deburr.log) == expected

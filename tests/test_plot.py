@@ -210,3 +210,39 @@ def test_height_panel_of_an_ftrack_ended_by_a_fault_starts_at_the_first_contact(
     assert tcp.get_xdata()[0] == pytest.approx(first_contact, abs=1e-9)
     assert len(tcp.get_xdata()) > 10
     assert np.count_nonzero(in_ftrack & (log["contact"] > 0)) > 10
+
+
+def test_the_height_panel_takes_each_rows_face_from_its_tool() -> None:
+    """Tool 1 (the paper's disc, normal to tool y), then tool 2 of the cell: a 40 mm disc
+    along tool z, turned 90 degrees about it, so that tool 1's face would lie across the
+    part (every point at the TCP's workpiece x) where tool 2's spans x ± 40 mm, over the
+    profile's bump (workpiece x 60 to 140 mm). Each row's surface is the mean of the
+    profile under its own tool's face, worked out here point by point."""
+    from rrl.robot.pose import rpy_to_matrix
+    from rrl.sim.world import tool_face
+
+    program = "APPRO TO 1 FOR 0 -20 0\nTCP 2 = 0 0 300 0 0 0\nAPPRO TO 2 FOR 0 0 -20\nDELAY 0.1\n"
+    keys = {
+        "tools.2.pose": [0, 0, 300, 0, 0, 0], "tools.2.approach": "z", "tools.2.face_radius": 40.0,
+        "locations.2": [550, 0, 305, 180, 0, 90],  # workpiece x 100 mm
+    }  # fmt: skip
+    result = rrl.run(program, overrides=keys)
+    assert result.ok, result.faults
+    tools = result.log["tool"]
+    assert set(tools) == {1.0, 2.0} and np.all(np.diff(tools) >= 0)  # tool 1, then tool 2
+    _, surface = heights_in_workpiece(result)
+    W = result.cell.workpiece.frame
+    profile = result.cell.workpiece.profile
+    for number in (1, 2):
+        face = tool_face(result.cell.tools[number]).points_mm()
+        for i in np.flatnonzero(tools == number)[::7]:
+            angles = np.radians([result.log[a][i] for a in ("roll", "pitch", "yaw")])
+            tcp = np.array([result.log[a][i] for a in ("x", "y", "z")])
+            x_w = [float((tcp + rpy_to_matrix(*angles) @ p - W[:3, 3] * 1e3) @ W[:3, 0]) for p in face]
+            over = [x for x in x_w if profile.x_min_mm <= x <= profile.x_max_mm]
+            expected = np.mean([float(profile.height_mm(x)) for x in over]) if over else np.nan
+            assert surface[i] == pytest.approx(expected, abs=1e-9, nan_ok=True)  # NaN: no point over the part
+    # tool 2 over the bump: its face's mean is not the height at its TCP (1.0 mm there),
+    # which tool 1's face across the part would give
+    last = np.flatnonzero(tools == 2)[-1]
+    assert abs(surface[last] - float(profile.height_mm(100.0))) > 0.2

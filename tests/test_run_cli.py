@@ -35,6 +35,7 @@ def test_log_and_plot_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     for column in [
         "t",
         "line",
+        "tool",
         "x",
         "y",
         "z",

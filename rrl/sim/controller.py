@@ -523,7 +523,7 @@ class Controller:
         # Raw state only: poses, units and the wrench layout are converted once, for all
         # rows together, in log_arrays (keeps the 10 ms loop short).
         self.log_rows.append(
-            (self.tick, self.line, self.T_act, self._q_ref, self.channels,
+            (self.tick, self.line, self.program.tool_number, self.T_act, self._q_ref, self.channels,
              self.contact.normal_force_n, self.contact.in_contact, self.force_law.gains_in_use())
         )  # fmt: skip
 

@@ -16,7 +16,7 @@ from rrl.robot.pose import MM, matrix_to_rpy_many
 from rrl.sim.clock import TICK_S
 
 LOG_COLUMNS: tuple[str, ...] = (
-    "t", "line",
+    "t", "line", "tool",
     "x", "y", "z", "roll", "pitch", "yaw",
     "q1", "q2", "q3", "q4", "q5", "q6",
     "fx", "fy", "fz", "mx", "my", "mz",
@@ -44,7 +44,7 @@ class LogStore:
 
     def __init__(self, n_channels: int, max_rows: int | None = None, chunk_rows: int | None = None) -> None:
         self.n_channels = n_channels
-        self.width = 2 + 12 + 6 + n_channels + 2 + 6  # tick line | R p | q | channels | f contact | gains
+        self.width = 3 + 12 + 6 + n_channels + 2 + 6  # tick line tool | R p | q | channels | f contact | gains
         self.max_rows = self.MAX_ROWS if max_rows is None else max_rows
         self.chunk_rows = min(self.CHUNK_ROWS if chunk_rows is None else chunk_rows, self.max_rows // 2)
         self.clear()
@@ -83,16 +83,17 @@ class LogStore:
             self.interval *= 2
 
     def _rows_to_array(self, rows: list[tuple]) -> np.ndarray:
-        ticks, lines, poses, qs, channels, f_contact, contact, gains = zip(*rows, strict=True)
+        ticks, lines, tools, poses, qs, channels, f_contact, contact, gains = zip(*rows, strict=True)
         out = np.empty((len(rows), self.width))
         T = np.array(poses)
         out[:, 0] = ticks
         out[:, 1] = lines
-        out[:, 2:11] = T[:, :3, :3].reshape(len(rows), 9)
-        out[:, 11:14] = T[:, :3, 3]
-        out[:, 14:20] = np.array(qs)
-        c = 20 + self.n_channels
-        out[:, 20:c] = np.array(channels)
+        out[:, 2] = tools
+        out[:, 3:12] = T[:, :3, :3].reshape(len(rows), 9)
+        out[:, 12:15] = T[:, :3, 3]
+        out[:, 15:21] = np.array(qs)
+        c = 21 + self.n_channels
+        out[:, 21:c] = np.array(channels)
         out[:, c] = f_contact
         out[:, c + 1] = contact
         out[:, c + 2 :] = np.array(gains)
@@ -116,17 +117,18 @@ def log_arrays(store: LogStore, channel_component: Sequence[int]) -> dict[str, n
     out: dict[str, np.ndarray] = {}
     out["t"] = rows[:, 0] * TICK_S
     out["line"] = rows[:, 1].copy()
-    rpy = np.degrees(matrix_to_rpy_many(rows[:, 2:11].reshape(n, 3, 3)))
+    out["tool"] = rows[:, 2].copy()
+    rpy = np.degrees(matrix_to_rpy_many(rows[:, 3:12].reshape(n, 3, 3)))
     for i, name in enumerate(("x", "y", "z")):
-        out[name] = rows[:, 11 + i] / MM
+        out[name] = rows[:, 12 + i] / MM
     for i, name in enumerate(("roll", "pitch", "yaw")):
         out[name] = rpy[:, i]
-    q = np.degrees(rows[:, 14:20])
+    q = np.degrees(rows[:, 15:21])
     for j in range(6):
         out[f"q{j + 1}"] = q[:, j]
-    c = 20 + store.n_channels
+    c = 21 + store.n_channels
     wrench = np.zeros((n, 6))
-    wrench[:, list(channel_component)] = rows[:, 20:c]
+    wrench[:, list(channel_component)] = rows[:, 21:c]
     for i, name in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
         out[name] = wrench[:, i]
     out["f_contact"] = rows[:, c].copy()

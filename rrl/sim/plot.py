@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 
     from rrl.sim.interpreter import FtrackSummary
     from rrl.sim.run import RunResult
+    from rrl.world.workpiece import Workpiece
 
 WRENCH = ("fx", "fy", "fz", "mx", "my", "mz")
 _LABELS = {"fx": "fx (N)", "fy": "fy (N)", "fz": "fz (N)", "mx": "mx (Nm)", "my": "my (Nm)", "mz": "mz (Nm)"}
@@ -124,23 +125,34 @@ def heights_in_workpiece(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
     """Per log row: the TCP's height along the workpiece normal (W z, mm) and the
     surface height under the tool face (mean of h over the face's sample points, mm;
     NaN where no face point is over the part): of the profile, or of the mesh's top
-    surface (rrl.world.mesh) along the path. The face and the workpiece are the
-    cell's, built as the controller builds them (rrl.sim.world)."""
-    from rrl.robot.pose import rpy_to_matrix
-    from rrl.sim.world import build_workpiece
+    surface (rrl.world.mesh) along the path. Each row's face is that of the tool its
+    ``tool`` column names, the cell's workpiece under it, as the controller builds them
+    (rrl.sim.world)."""
+    from rrl.sim.world import build_workpiece, physical_tool
 
     log = result.log
-    workpiece = build_workpiece(result.cell, result.cell.tools[1])
     if len(log["t"]) == 0:
         return np.zeros(0), np.zeros(0)
-    R = np.moveaxis(rpy_to_matrix(*np.radians([log["roll"], log["pitch"], log["yaw"]])), -1, 0)  # (n, 3, 3)
-    p = np.stack([log["x"], log["y"], log["z"]], axis=1)  # mm, base frame
+    surface = np.full(len(log["t"]), np.nan)
+    tools = log["tool"].astype(int)
+    for number in np.unique(tools):
+        rows = tools == number
+        workpiece = build_workpiece(result.cell, physical_tool(result.cell, int(number)))
+        surface[rows] = _surface_under_face(log, rows, workpiece)
+    return tcp_in_workpiece_mm(result)[:, 2], surface
+
+
+def _surface_under_face(log: dict[str, np.ndarray], rows: np.ndarray, workpiece: Workpiece) -> np.ndarray:
+    """heights_in_workpiece's surface for the log ``rows`` logged with ``workpiece``'s face."""
+    from rrl.robot.pose import rpy_to_matrix
+
+    angles = np.radians([log["roll"][rows], log["pitch"][rows], log["yaw"][rows]])
+    R = np.moveaxis(rpy_to_matrix(*angles), -1, 0)  # (n, 3, 3)
+    p = np.stack([log["x"][rows], log["y"][rows], log["z"][rows]], axis=1)  # mm, base frame
     face = workpiece.face.points_mm()  # (m, 3), tool frame
     points = p[:, None, :] + np.einsum("nij,mj->nmi", R, face)  # (n, m, 3), base frame
     W = workpiece.params.frame
-    o = W[:3, 3] * 1e3  # mm
-    tcp_w = tcp_in_workpiece_mm(result)
-    pts_w = (points - o) @ W[:3, :3]
+    pts_w = (points - W[:3, 3] * 1e3) @ W[:3, :3]
     x = pts_w[:, :, 0]
     mesh = workpiece.params.mesh
     if mesh is not None:  # the mesh's section under the path: its height table at each face point
@@ -152,8 +164,8 @@ def heights_in_workpiece(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
         over = (x >= profile.x_min_mm) & (x <= profile.x_max_mm)
         h = np.where(over, profile.height_mm(x), 0.0)
     counts = over.sum(axis=1)
-    surface = np.where(counts > 0, h.sum(axis=1) / np.maximum(counts, 1), np.nan)
-    return tcp_w[:, 2], surface
+    surface: np.ndarray = np.where(counts > 0, h.sum(axis=1) / np.maximum(counts, 1), np.nan)
+    return surface
 
 
 def _limits(values: Sequence[np.ndarray], unit: str) -> tuple[float, float]:

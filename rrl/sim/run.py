@@ -254,7 +254,7 @@ def write_log_csv(result: RunResult, path: str | Path) -> None:
     Written atomically (rrl.files.replacing): a full disk or a crash leaves the old log
     as it was, never a truncated one. Raises UsageError if it cannot be written. Check
     the name before the run with rrl.files.output_target."""
-    formats = {"t": "{:.4f}", "line": "{:.0f}", "contact": "{:.0f}"}
+    formats = {"t": "{:.4f}", "line": "{:.0f}", "tool": "{:.0f}", "contact": "{:.0f}"}
     cols = [result.log[name] for name in LOG_COLUMNS]
     fmt = [formats.get(name, "{:.4f}") for name in LOG_COLUMNS]
     with replacing(Path(path), "log", suffix=".csv.tmp") as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as out:
