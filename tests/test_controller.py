@@ -341,3 +341,30 @@ def test_put_location_sets_and_forgets_a_program_location() -> None:
     assert "P9" not in c.locations
     c.put_location("P9", None)  # forgetting an unknown location is no error
     assert "P9" not in c.locations
+
+
+@pytest.mark.parametrize(
+    "change, code, words",
+    [
+        (lambda q, limits: q.__setitem__(2, np.nan), "E_DIVERGED", "the commanded joint set point is not finite"),
+        (lambda q, limits: q.__setitem__(1, limits.upper_rad[1] + 1e-6), "E_JOINT_LIMIT", "joint 2 would reach"),
+        (lambda q, limits: q.__setitem__(0, limits.lower_rad[0] - 1e-6), "E_JOINT_LIMIT", "joint 1 would reach"),
+        (lambda q, limits: q.__setitem__(5, q[5] + 1.01 * limits.velocity_rad_s[5] * MAIN_PERIOD_S), "E_SPEED_LIMIT",
+         "joint 6 would move at"),
+        (lambda q, limits: q.__setitem__(3, q[3] - 1.01 * limits.velocity_rad_s[3] * MAIN_PERIOD_S), "E_SPEED_LIMIT",
+         "joint 4 would move at"),
+    ],
+)  # fmt: skip
+def test_a_set_point_past_a_joint_check_is_refused_with_its_fault(change, code: str, words: str) -> None:
+    """The end of a main-CPU period checks the new set point in one pass over the joints;
+    each kind of bad set point still gets its own fault, and a joint exactly at its
+    speed limit passes (a joint move at 100 %)."""
+    c = Controller(default_cell())
+    c.q_cmd = np.array(c._previous_setpoint) + c.arm.limits.velocity_rad_s * MAIN_PERIOD_S  # at the limit
+    c._main_cpu_end()
+    q = c.q_cmd.copy()
+    change(q, c.arm.limits)
+    c.q_cmd = q
+    with pytest.raises(RobotFault) as info:
+        c._main_cpu_end()
+    assert info.value.code == code and words in info.value.message

@@ -31,7 +31,7 @@ import dataclasses
 import math
 import threading
 from collections.abc import Callable
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, NoReturn, Protocol
 
 import numpy as np
 
@@ -164,6 +164,8 @@ class Controller:
         self._frames = FrameStepper(self.servos)
         # largest joint step per 10 ms set point (rad), with room for rounding
         self._joint_speed_limits = (self.arm.limits.velocity_rad_s * MAIN_PERIOD_S * (1.0 + 1e-9)).tolist()
+        self._lower_rad = self.arm.limits.lower_rad.tolist()
+        self._upper_rad = self.arm.limits.upper_rad.tolist()
         self.q_cmd = q_start.copy()
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_start.copy(), q_start.copy(), q_start.copy()]
@@ -459,6 +461,31 @@ class Controller:
     def _main_cpu_end(self) -> None:
         q_new = self.q_cmd
         q_list = q_new.tolist()
+        # One pass over the joints for the three checks of the set point (a NaN fails every
+        # comparison); only a set point that fails it goes through them one by one, for
+        # the fault and its message.
+        for x, lo, hi, previous, step in zip(
+            q_list, self._lower_rad, self._upper_rad, self._previous_setpoint, self._joint_speed_limits, strict=True
+        ):
+            if not (lo <= x <= hi and -step <= x - previous <= step):
+                self._refuse_set_point(q_new, q_list)
+        # Servo lag: the TCP's distance from the set point the axis computer follows now
+        # (the 20 ms pipeline to that set point is not lag).
+        lag = self._J_ref[:3].dot(self._axis_q - self._q_ref)  # ndarray.dot: less call overhead than @
+        lag_mm = math.sqrt(lag.dot(lag)) / MM  # np.linalg.norm's own sum, without its overhead
+        if lag_mm > self.cell.controller.max_tracking_error_mm:
+            raise self.fault(
+                "E_SPEED_LIMIT",
+                f"the robot lags {lag_mm:.1f} mm behind its set point "
+                f"(cell limit controller.max_tracking_error = {self.cell.controller.max_tracking_error_mm:g} mm)",
+            )
+        self._setpoints = [self._setpoints[1], self._setpoints[2], q_new.copy()]
+        self._previous_setpoint = q_list
+        self._log()
+
+    def _refuse_set_point(self, q_new: np.ndarray, q_list: list[float]) -> NoReturn:
+        """The fault of a set point that failed _main_cpu_end's pass: not finite, beyond
+        a joint limit, or too fast for a joint, checked in that order."""
         if not all(map(math.isfinite, q_list)):
             raise self.fault("E_DIVERGED", "the commanded joint set point is not finite")
         violation = None if self.arm.within_limits(q_list) else self.arm.limit_violation(q_new)
@@ -477,19 +504,7 @@ class Controller:
                     f"joint {j + 1} would move at {math.degrees(speed):.0f} deg/s, "
                     f"its limit is {math.degrees(limit):.0f} deg/s",
                 )
-        # Servo lag: the TCP's distance from the set point the axis computer follows now
-        # (the 20 ms pipeline to that set point is not lag).
-        lag = self._J_ref[:3].dot(self._axis_q - self._q_ref)  # ndarray.dot: less call overhead than @
-        lag_mm = math.sqrt(lag.dot(lag)) / MM  # np.linalg.norm's own sum, without its overhead
-        if lag_mm > self.cell.controller.max_tracking_error_mm:
-            raise self.fault(
-                "E_SPEED_LIMIT",
-                f"the robot lags {lag_mm:.1f} mm behind its set point "
-                f"(cell limit controller.max_tracking_error = {self.cell.controller.max_tracking_error_mm:g} mm)",
-            )
-        self._setpoints = [self._setpoints[1], self._setpoints[2], q_new.copy()]
-        self._previous_setpoint = q_list
-        self._log()
+        raise AssertionError("a set point that failed the joint checks passed them one by one")
 
     def restarted(self, cell: Cell | None = None) -> Controller:
         """The same robot after a controlled stop: a new controller in ``cell`` (default:
