@@ -126,6 +126,7 @@ def main() -> None:
               f"{per_run / ref:13.4f} {1000 * per_run:12.1f}")  # fmt: skip
         per_worker: dict[int, float] = {}
         total: dict[int, float] = {}
+        in_refs: dict[int, tuple[float, float]] = {}  # (start, per run) in references
         cpu_lines = []
         for workers in counts:
             before = reference_s()
@@ -134,6 +135,7 @@ def main() -> None:
             assert done == args.runs
             per_worker[workers] = runs_s / done
             total[workers] = start_s + runs_s
+            in_refs[workers] = (start_s / ref, runs_s / done / ref)
             print(f"{'workers=' + str(workers):<12} {start_s:8.2f} {runs_s:8.2f} {runs_s / done:10.4f} {ref:12.3f} "
                   f"{runs_s / done / ref:13.4f} {start_s + 1000 * runs_s / done:12.1f}")  # fmt: skip
             cpu_lines.append(
@@ -142,6 +144,15 @@ def main() -> None:
             )
         for line in cpu_lines:
             print(line)
+        if 2 in in_refs:
+            # The target in the machine's own unit: 1000 runs take start + 1000 x per run
+            # references, so they fit in 60 s while a reference takes at most this long.
+            start_refs, run_refs = in_refs[2]
+            projected = start_refs + 1000 * run_refs
+            print(
+                f"1000 runs on 2 workers: {projected:.1f} references; within 60 s while the machine "
+                f"reference is below {60.0 / projected:.3f} s"
+            )
         if 1 in per_worker and 2 in per_worker:
             print(
                 f"2 workers against 1: {per_worker[1] / per_worker[2]:.2f}x as fast over the runs, "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -336,3 +337,38 @@ def test_damaged_profile_table_cache_is_computed_again(profile_cache):
     again = SurfaceProfile.from_points(points)
     assert np.array_equal(again.table_h_mm, first.table_h_mm) and np.array_equal(again.table_slope, first.table_slope)
     assert path.read_bytes()[:4] == b"PK\x03\x04" and path.stat().st_size > 100  # replaced by a whole file
+
+
+def _poses_around_the_part(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    """Tool poses pointing down, tilted up to 40 degrees, from 20 mm into the paper
+    profile to 60 mm above its highest point, along and beyond it and across its sides."""
+    poses = []
+    for _ in range(n):
+        R = R_DOWN @ rot_x(math.radians(rng.uniform(-40, 40))) @ rot_z(math.radians(rng.uniform(-40, 40)))
+        poses.append(pose(R @ rot_y(rng.uniform(-math.pi, math.pi)), rng.uniform([-80, -50, -20], [260, 50, 65])))
+    return poses
+
+
+@pytest.mark.parametrize("part", ["profile", "mesh"])
+def test_a_face_clear_of_the_part_is_the_points_loop_without_its_points(part: str, monkeypatch) -> None:
+    """Workpiece.contact skips the face's points where the face is above the part's highest
+    point: the same contact as the loop over them (which never found a point in contact
+    there), its penetration worked out when asked, bit for bit; near the part it loops."""
+    from rrl.world.mesh import load_mesh_surface
+
+    mesh = None
+    if part == "mesh":
+        mesh = load_mesh_surface(Path(__file__).resolve().parents[1] / "examples" / "parts" / "paper_profile.stl")
+    wp = make(paper_profile(), k=2.0, mesh=mesh, friction=0.3)
+    poses = _poses_around_the_part(np.random.default_rng(7), 600)
+    velocity = np.array([0.02, -0.01, 0.005])
+    fast = [wp.contact(T, velocity) for T in poses]
+    skipped = [wp._clear(wp._in_workpiece(T)) for T in poses]
+    monkeypatch.setattr(Workpiece, "_clear", lambda self, T_wt: False)
+    plain = [wp.contact(T, velocity) for T in poses]
+    assert 150 < sum(skipped) < 500  # both ways taken, often
+    assert sum(c.in_contact for c in plain) > 50
+    for a, b, skip in zip(fast, plain, skipped, strict=True):
+        assert not (skip and b.in_contact)
+        assert (a.in_contact, a.normal_force_n) == (b.in_contact, b.normal_force_n)
+        assert np.array_equal(a.wrench, b.wrench) and a.penetration_mm == b.penetration_mm

@@ -136,6 +136,13 @@ class MeshSurface:
             table.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
         return (grid, *tables)
 
+    @functools.cached_property
+    def top_m(self) -> float:
+        """The surface's highest point (m; -inf for a table without surface): where a face
+        above it cannot touch (Workpiece's free-space shortcut). Once per surface."""
+        finite = self.height_mm_table[np.isfinite(self.height_mm_table)]
+        return float(finite.max()) * MM if finite.size else -math.inf
+
     @property
     def shape(self) -> tuple[int, int]:
         nx, ny = self.height_mm_table.shape

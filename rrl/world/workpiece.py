@@ -32,7 +32,7 @@ from __future__ import annotations
 import functools
 import math
 from array import array
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,6 +56,10 @@ _BALL_SEARCH_TOLERANCE_M = 1.0e-7
 # Sliding speed (m/s) below which Coulomb friction grows linearly from zero instead of
 # jumping: keeps a resting tool from chattering on the sign of a zero velocity.
 _FRICTION_SPEED_EPS_M_S = 1.0e-4
+
+# Workpiece._clear: how far above the part's highest point the face must be to skip its
+# points (m): far below the contact's own scale, far above the points' rounding.
+_CLEAR_MARGIN_M = 1e-9
 
 # Deburring path of paper_profile(): it starts at x = 0 and the shape changes between
 # these x (mm), i.e. t = 5 s .. 9 s at 10 mm/s (paper, Fig. 9).
@@ -344,12 +348,20 @@ class Contact:
     frame (N, Nm). ``normal_force_n``: the contact force along W's z, the sum of the point
     springs (N, >= 0). ``penetration_mm``: deepest overlap along W's z (mm); negative is
     the gap when clear, ``-inf`` when no face point is over the workpiece.
+
+    ``depth``: that overlap, or for a face found clear of the whole part without looking
+    at its points (Workpiece.contact) the function that works it out: the 10 ms loop
+    never asks, so it costs nothing there.
     """
 
     wrench: np.ndarray
     normal_force_n: float
     in_contact: bool
-    penetration_mm: float
+    depth: float | Callable[[], float]
+
+    @property
+    def penetration_mm(self) -> float:
+        return self.depth() if callable(self.depth) else self.depth
 
 
 class Workpiece:
@@ -376,7 +388,13 @@ class Workpiece:
         self._u_axis = (face.normal_axis + 1) % 3
         self._v_axis = (face.normal_axis + 2) % 3
         self._face_uv = [(float(p[self._u_axis]), float(p[self._v_axis])) for p in pts]
+        # how far a face point lies from the TCP (m): no point is lower than the TCP by
+        # more than this times the face plane's tilt (Workpiece._clear)
+        self._reach = max(math.hypot(pu, pv) for pu, pv in self._face_uv)
         self._x0, self._inv_dx, self._n_seg, self._table = params.profile.contact_table
+        # the part's highest point (m): the interpolation between two grid heights stays
+        # within them (to rounding, far inside _CLEAR_MARGIN_M)
+        self._top = float(np.max(params.profile.table_h_mm)) * MM
         self._half_width = 0.5 * params.width_mm * MM
         # |TCP y| in W up to which no face point can reach beyond the sides
         self._y_clear = self._half_width - face.radius_mm * MM
@@ -394,6 +412,7 @@ class Workpiece:
         """The mesh's height table for the hot path: metres, flat float arrays (row i of
         the table is W x = x0 + i step), read by index like the profile's table."""
         self._grid, self._mesh_h, self._mesh_gx, self._mesh_gy = mesh.contact_tables
+        self._top = mesh.top_m
 
     @property
     def length_mm(self) -> float:
@@ -473,9 +492,31 @@ class Workpiece:
         """
         if self._ball_radius:
             return self._ball_contact(tcp, velocity)
-        if self._mesh is not None:
-            return self._mesh_contact(tcp, velocity)
         T_wt = self._in_workpiece(tcp)  # tool frame in W
+        if self._clear(T_wt):  # in free space, most of a program: the points need no look
+            return Contact(np.zeros(6), 0.0, False, functools.partial(self._gap_mm, T_wt))
+        if self._mesh is not None:
+            return self._mesh_contact(T_wt, velocity)
+        return self._profile_contact(T_wt, velocity)
+
+    def _clear(self, T_wt: list[list[float]]) -> bool:
+        """Whether the whole face is above the part's highest point: every face point
+        lies within ``_reach`` of the TCP in the face plane, so none is lower (W z) than
+        the TCP by more than ``_reach`` times the plane's slope; clear by a nanometre,
+        beyond any rounding of the points' own sums. The contact then has no force, as
+        the points' loop would find."""
+        u, v = self._u_axis, self._v_axis
+        az_u, az_v, tz = T_wt[2][u], T_wt[2][v], T_wt[2][3]
+        return tz - self._reach * math.sqrt(az_u * az_u + az_v * az_v) > self._top + _CLEAR_MARGIN_M
+
+    def _gap_mm(self, T_wt: list[list[float]]) -> float:
+        """The penetration (negative: the gap) of a face found clear, from its points."""
+        if self._mesh is not None:
+            return self._mesh_contact(T_wt, None).penetration_mm
+        return self._profile_contact(T_wt, None).penetration_mm
+
+    def _profile_contact(self, T_wt: list[list[float]], velocity: np.ndarray | None) -> Contact:
+        """contact() on the profile, from the tool frame in W: the points' loop."""
         u, v = self._u_axis, self._v_axis
         ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]  # W x of a face point
         ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
@@ -557,14 +598,13 @@ class Workpiece:
                 return False  # NaN: a corner of the cell has no surface above it
         return True
 
-    def _mesh_contact(self, tcp: np.ndarray, velocity: np.ndarray | None) -> Contact:
+    def _mesh_contact(self, T_wt: list[list[float]], velocity: np.ndarray | None) -> Contact:
         """contact() on a mesh: the profile's model on the mesh's height table h(x, y).
 
         Per face point: the overlap along W's z with the bilinear height under it, the
         spring force k/n times it, pushing along the local normal n ~ (-h_x, -h_y, 1)
         with that force as its z part (the profile's rule in two dimensions); friction
-        along the tangential sliding direction."""
-        T_wt = self._in_workpiece(tcp)  # tool frame in W
+        along the tangential sliding direction. ``T_wt``: the tool frame in W."""
         u, v = self._u_axis, self._v_axis
         ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
         ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
