@@ -178,12 +178,12 @@ def test_saturation_clips_and_flags():
     s = sensor(**IDEAL)
     s.reset(wrench(fy=420.0), R_DOWN)
     r = s.sample()
-    assert r[0] == 300.0 and s.saturated(r) == 0
+    assert r[0] == 300.0 and s.saturated(r) == 0 and s.saturated_channel == 0
     s.reset(wrench(fy=-70.0, mz=-25.0), R_DOWN)
     r = s.sample()
-    assert r[2] == -20.0 and s.saturated(r) == 2
+    assert r[2] == -20.0 and s.saturated(r) == 2 and s.saturated_channel == 2
     s.reset(wrench(fy=299.0, my=19.9), R_DOWN)
-    assert s.saturated(s.sample()) is None
+    assert s.saturated(s.sample()) is None and s.saturated_channel is None
 
 
 def test_determinism_with_a_fixed_seed():

@@ -217,7 +217,7 @@ class Controller:
         self.channels = np.zeros(self.sensor.n_channels)  # calibrated readings, N / Nm
         self.raw = self.sensor.sample()
         self._force_limit_n = max(cell.force.max_contact_force_n, self.contact.normal_force_n)
-        self._saturated_at_start = self.sensor.saturated(self.raw) is not None
+        self._saturated_at_start = self.sensor.saturated_channel is not None
 
     # ------------------------------------------------------------ the program's state
 
@@ -432,7 +432,7 @@ class Controller:
         self.T_act = T
         raw = self.sensor.sample()
         self.raw = raw
-        channel = self.sensor.saturated(raw)
+        channel = self.sensor.saturated_channel
         if channel is None:
             self._saturated_at_start = False
         elif not self._saturated_at_start:

@@ -157,6 +157,8 @@ class ForceSensor:
             for i in range(n)
         ]
         self._saturation_limits = (self._range * (1.0 - _SATURATION_MARGIN)).tolist()
+        #: the first channel at its range limit in the last sample(), or None
+        self.saturated_channel: int | None = None
         self._state = [0.0] * n  # analog filter output, N / Nm
         self._input = [0.0] * n  # filter input of the last reset / advance, N / Nm
         self._zero = np.zeros(n)
@@ -223,7 +225,8 @@ class ForceSensor:
     # -- A/D ----------------------------------------------------------------------------
 
     def sample(self) -> np.ndarray:
-        """A/D reading of every channel (N, Nm): raw, with offset, noise, steps, range."""
+        """A/D reading of every channel (N, Nm): raw, with offset, noise, steps, range.
+        Also sets :attr:`saturated_channel` for this reading."""
         if self._noise_next == len(self._noise_rows):
             self._noise_rows = self._rng.standard_normal((_NOISE_BLOCK, self.n_channels)).tolist()
             self._noise_next = 0
@@ -236,11 +239,12 @@ class ForceSensor:
             if step > 0.0:
                 v = math.floor(v / step + 0.5) * step  # nearest count, halves upward
             out.append(min(max(v, -full_scale), full_scale))
+        self.saturated_channel = self.saturated(out)
         return np.array(out)
 
-    def saturated(self, reading: np.ndarray) -> int | None:
+    def saturated(self, reading: np.ndarray | Sequence[float]) -> int | None:
         """Index of the first channel at its range limit, or None."""
-        values = reading.tolist() if isinstance(reading, np.ndarray) else list(reading)
+        values = reading.tolist() if isinstance(reading, np.ndarray) else reading
         # strict=False: every 10 ms; a reading has the channel count (sample's output)
         for i, (v, limit) in enumerate(zip(values, self._saturation_limits, strict=False)):
             if v >= limit or v <= -limit:
