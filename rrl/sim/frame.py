@@ -13,9 +13,11 @@ instead of a dozen Python-level steps; the result is the same to rounding
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from rrl.control.servo import JointServos
+from rrl.control.servo import JointServos, ServoParams
 from rrl.sim.clock import AXIS_TICKS, MAIN_PERIOD_S, MAIN_TICKS
 
 _ROW = 9  # servo row (7) + q_a + q_b
@@ -43,27 +45,43 @@ def _step(step7: np.ndarray) -> np.ndarray:
     return m
 
 
+@functools.lru_cache(maxsize=16)
+def _period_maps(
+    params: ServoParams, tick_s: float, max_ticks: int
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """The (9, 9) map of a period for each start phase (tick % AXIS_TICKS), and their
+    servo-row columns alone (what :meth:`FrameStepper.advance` multiplies by), for the
+    servos of these parameters: their law and step matrices are functions of them
+    (JointServos). Made once per process and parameters, read-only: every controller of
+    a run, a sweep or a session would build the same maps again (a millisecond each)."""
+    servos = JointServos(params, 1, tick_s, max_ticks)
+    law = servos.position_law
+    steps = servos.step_matrices
+    maps = []
+    for start in range(AXIS_TICKS):  # tick % AXIS_TICKS at the start of the period
+        m = np.eye(_ROW)
+        t = 0
+        while t < MAIN_TICKS:
+            if (start + t) % AXIS_TICKS == 0:
+                m = m @ _command(t / MAIN_TICKS, law)
+            nxt = min(t + AXIS_TICKS - (start + t) % AXIS_TICKS, MAIN_TICKS)
+            m = m @ _step(steps[nxt - t])
+            t = nxt
+        maps.append(m)
+    # only the servo row's 7 columns of the result are kept: multiply by those alone,
+    # straight into the servo state
+    maps7 = [np.ascontiguousarray(m[:, :7]) for m in maps]
+    for m in maps + maps7:
+        m.flags.writeable = False
+    return tuple(maps), tuple(maps7)
+
+
 class FrameStepper:
     """Advances JointServos over whole main-CPU periods."""
 
     def __init__(self, servos: JointServos) -> None:
         self.servos = servos
-        law = servos.position_law
-        steps = servos.step_matrices
-        self._maps: list[np.ndarray] = []
-        for start in range(AXIS_TICKS):  # tick % AXIS_TICKS at the start of the period
-            m = np.eye(_ROW)
-            t = 0
-            while t < MAIN_TICKS:
-                if (start + t) % AXIS_TICKS == 0:
-                    m = m @ _command(t / MAIN_TICKS, law)
-                nxt = min(t + AXIS_TICKS - (start + t) % AXIS_TICKS, MAIN_TICKS)
-                m = m @ _step(steps[nxt - t])
-                t = nxt
-            self._maps.append(m)
-        # only the servo row's 7 columns of the result are kept: multiply by those alone,
-        # straight into the servo state
-        self._maps7 = [np.ascontiguousarray(m[:, :7]) for m in self._maps]
+        self._maps, self._maps7 = _period_maps(servos.params, servos.tick_s, servos.max_ticks)
         self._row = np.zeros((servos.n_joints, _ROW))
 
     def advance(self, start_tick: int, q_a: np.ndarray, q_b: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
