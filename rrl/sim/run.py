@@ -8,6 +8,7 @@ both ``rrl run`` and the teach session's RUN print.
 
 from __future__ import annotations
 
+import functools
 import signal
 import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -64,10 +65,18 @@ class RunResult:
         return "\n".join(rows)
 
 
+@functools.lru_cache(maxsize=8)
+def _parsed(source: Source) -> ast.Program:
+    """``parse(source)``, once per process for the same name and text: the runs of a sweep
+    run one text again and again (a Program is immutable; a text with syntax errors is
+    parsed again each time, and raises)."""
+    return parse(source)
+
+
 def load_program(source: Source, cell: Cell) -> ast.Program:
     """Parse and check against ``cell`` (rrl.lang.check_in_cell); raise SourceError with
     every error (warnings are dropped here)."""
-    program = parse(source)
+    program = _parsed(source)
     diagnostics = check_in_cell(program, cell)
     if any(d.severity == "error" for d in diagnostics):
         raise SourceError(source, diagnostics)
