@@ -12,7 +12,12 @@ benchmarks' one timer, ``machine.best_time``).
 
 Prints per revision the best and the median of the rounds, and the ratio.
 
-Run: python benchmarks/compare_revisions.py OLD [NEW] [--rounds 3] [--runs 6]
+``--instructions``: instead of timing, count the machine instructions of the runs
+(valgrind's callgrind, counting only while the runs run: the warm-up, the imports and the
+start-up are left out): the same count whatever else the machine does, so one
+measurement per revision compares them; cache misses and the like are not in it.
+
+Run: python benchmarks/compare_revisions.py OLD [NEW] [--rounds 3] [--runs 6] [--instructions]
 (NEW defaults to the working tree as it is.)
 """
 
@@ -48,6 +53,31 @@ print(best_time(lambda: [run_one(definition, spec) for spec in specs], 3) / len(
 """
 
 
+# The same runs, counted: callgrind starts with counting off and callgrind_control turns it
+# on for the runs alone.
+_COUNTED_CHILD = _CHILD.replace(
+    "print(best_time(lambda: [run_one(definition, spec) for spec in specs], 3) / len(specs))",
+    """import os, subprocess
+subprocess.run(["callgrind_control", "-i", "on", str(os.getpid())], check=True, capture_output=True)
+for spec in specs:
+    run_one(definition, spec)
+subprocess.run(["callgrind_control", "-i", "off", str(os.getpid())], check=True, capture_output=True)""",
+)
+
+
+def count_tree(tree: Path, runs: int, directory: Path) -> float:
+    """Machine instructions per run of the press in ``tree`` (callgrind)."""
+    out = subprocess.run(
+        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={directory / 'cg.out'}",
+         sys.executable, "-c", _COUNTED_CHILD, str(tree), str(HERE), str(runs)],
+        capture_output=True, text=True, check=False, env={"PATH": "/usr/bin:/bin", "RRL_CACHE": "off"},
+    )  # fmt: skip
+    collected = [line for line in out.stderr.splitlines() if "Collected :" in line]
+    if out.returncode != 0 or not collected:
+        raise SystemExit(f"{tree}: the counted run failed:\n{out.stderr[-3000:]}")
+    return int(collected[-1].split()[-1]) / runs
+
+
 def time_tree(tree: Path, runs: int) -> float:
     out = subprocess.run(
         [sys.executable, "-c", _CHILD, str(tree), str(HERE), str(runs)],
@@ -67,6 +97,7 @@ def main() -> None:
     parser.add_argument("new", nargs="?", help="another revision (default: the working tree)")
     parser.add_argument("--rounds", type=int, default=3, help="alternations (default 3)")
     parser.add_argument("--runs", type=int, default=6, help="runs per timing (default 6)")
+    parser.add_argument("--instructions", action="store_true", help="count instructions (callgrind), once per tree")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="rrl-compare-") as tmp:
         trees: dict[str, Path] = {}
@@ -78,6 +109,13 @@ def main() -> None:
             subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-q", "--detach", str(path), rev], check=True)
             trees[f"{label} ({rev})"] = path
         try:
+            if args.instructions:
+                counts = {name: count_tree(tree, args.runs, Path(tmp)) for name, tree in trees.items()}
+                for name, count in counts.items():
+                    print(f"{name:<40} {count / 1e6:9.2f} million instructions per run")
+                old_c, new_c = counts.values()
+                print(f"new against old: {new_c / old_c:.4f} of the instructions ({100 * (new_c / old_c - 1):+.2f} %)")
+                return
             times: dict[str, list[float]] = {name: [] for name in trees}
             for _ in range(args.rounds):
                 for name, tree in trees.items():
