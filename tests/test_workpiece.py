@@ -372,3 +372,30 @@ def test_a_face_clear_of_the_part_is_the_points_loop_without_its_points(part: st
         assert not (skip and b.in_contact)
         assert (a.in_contact, a.normal_force_n) == (b.in_contact, b.normal_force_n)
         assert np.array_equal(a.wrench, b.wrench) and a.penetration_mm == b.penetration_mm
+        assert a.face_over_part == b.face_over_part
+
+
+@pytest.mark.parametrize("part", ["profile", "mesh", "ball"])
+def test_the_contact_says_whether_the_whole_face_is_over_the_part(part: str) -> None:
+    """Contact.face_over_part and Workpiece.face_over_part: every face point has the part
+    under it, checked here the plain way, point by point in numpy: within the profile's
+    ends and sides, or where the mesh has a surface."""
+    from rrl.world.mesh import load_mesh_surface
+
+    mesh = None
+    if part == "mesh":
+        mesh = load_mesh_surface(Path(__file__).resolve().parents[1] / "examples" / "parts" / "paper_profile.stl")
+    face = ToolFace(shape="ball") if part == "ball" else ToolFace()
+    profile = paper_profile()
+    wp = make(profile, k=2.0, mesh=mesh, face=face, width_mm=60.0)
+    over = []
+    for T in _poses_around_the_part(np.random.default_rng(11), 400):
+        points = (T[:3, :3] @ (face.points_mm() * MM).T).T + T[:3, 3]  # W = base here
+        x_mm, y_mm = points[:, 0] / MM, points[:, 1] / MM
+        if mesh is None:
+            expected = bool(np.all((x_mm >= profile.x_min_mm) & (x_mm < profile.x_max_mm) & (np.abs(y_mm) <= 30.0)))
+        else:
+            expected = bool(np.all(np.isfinite(mesh.height_mm(x_mm, y_mm))))
+        assert wp.contact(T).face_over_part == wp.face_over_part(T) == expected
+        over.append(expected)
+    assert 50 < sum(over) < 350  # both answers, often

@@ -339,7 +339,7 @@ class ForceTrack:
             return  # a torque cannot tell free space from contact
         free = c.force_law.free_space
         sensed = not all(free[i] for i in self._translational)
-        if sensed and c.workpiece.face_over_part(c.T_act):
+        if sensed and c.contact.face_over_part:  # the contact at T_act looked at the face's points
             self._held = True
             self._free_s = 0.0
             self._last_contact_pose = c.T_act

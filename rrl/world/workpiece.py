@@ -349,19 +349,27 @@ class Contact:
     springs (N, >= 0). ``penetration_mm``: deepest overlap along W's z (mm); negative is
     the gap when clear, ``-inf`` when no face point is over the workpiece.
 
-    ``depth``: that overlap, or for a face found clear of the whole part without looking
-    at its points (Workpiece.contact) the function that works it out: the 10 ms loop
-    never asks, so it costs nothing there.
+    ``face_over_part``: whether every face point has the part under it
+    (Workpiece.face_over_part), found by the same look at the points.
+
+    ``depth`` and ``over``: those two, or for a face whose points the contact did not
+    look at (found clear of the whole part, or a ball) the functions that work them out:
+    the 10 ms loop asks for ``face_over_part`` only in contact and never for the depth.
     """
 
     wrench: np.ndarray
     normal_force_n: float
     in_contact: bool
     depth: float | Callable[[], float]
+    over: bool | Callable[[], bool]
 
     @property
     def penetration_mm(self) -> float:
         return self.depth() if callable(self.depth) else self.depth
+
+    @property
+    def face_over_part(self) -> bool:
+        return self.over() if callable(self.over) else self.over
 
 
 class Workpiece:
@@ -458,21 +466,15 @@ class Workpiece:
         """Whether the whole tool face lies over the part (every face point within its
         ends along X and its sides across): where the pressure on the face can be
         centred on the TCP. Overhanging an end or a side, it cannot, and the zero-torque
-        loops tilt the tool over the edge without end."""
-        T_wt = self._in_workpiece(tcp)
+        loops tilt the tool over the edge without end. The contact at ``tcp`` finds the
+        same (Contact.face_over_part): a point is over the part where the contact looks
+        up the surface under it."""
+        return self._face_over_part_wt(self._in_workpiece(tcp))
+
+    def _face_over_part_wt(self, T_wt: list[list[float]]) -> bool:
         if self._mesh is not None:
-            return self._mesh_face_over_part(T_wt)
-        u, v = self._u_axis, self._v_axis
-        ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
-        ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
-        x_min, x_max = self._x0, self._x0 + self._n_seg / self._inv_dx
-        half_width = self._half_width
-        for pu, pv in self._face_uv:
-            if not x_min <= ax_u * pu + ax_v * pv + tx <= x_max:
-                return False
-            if abs(ay_u * pu + ay_v * pv + ty) > half_width:
-                return False
-        return True
+            return self._mesh_contact(T_wt, None).face_over_part
+        return self._profile_contact(T_wt, None).face_over_part
 
     def _in_workpiece(self, tcp: np.ndarray) -> list[list[float]]:
         """Rows 0..2 of T_wb @ tcp (the tool frame in W) as floats: 36 multiply-adds on
@@ -494,7 +496,10 @@ class Workpiece:
             return self._ball_contact(tcp, velocity)
         T_wt = self._in_workpiece(tcp)  # tool frame in W
         if self._clear(T_wt):  # in free space, most of a program: the points need no look
-            return Contact(np.zeros(6), 0.0, False, functools.partial(self._gap_mm, T_wt))
+            return Contact(
+                np.zeros(6), 0.0, False, functools.partial(self._gap_mm, T_wt),
+                functools.partial(self._face_over_part_wt, T_wt),
+            )  # fmt: skip
         if self._mesh is not None:
             return self._mesh_contact(T_wt, velocity)
         return self._profile_contact(T_wt, velocity)
@@ -534,12 +539,15 @@ class Workpiece:
         xu = xv = yu = yv = zu = zv = 0.0
         # Whether some face point can be beyond the sides: else skip the y test.
         near_side = abs(ty) > self._y_clear
+        over = True  # every point over the part so far
         for pu, pv in self._face_uv:
             x = ax_u * pu + ax_v * pv + tx
             s = (x - x0) * inv_dx
             if not 0.0 <= s < n_seg:
+                over = False
                 continue  # beyond the ends of the workpiece
             if near_side and abs(ay_u * pu + ay_v * pv + ty) > half_width:
+                over = False
                 continue
             i = int(s)
             r = s - i
@@ -578,25 +586,8 @@ class Workpiece:
             zu += pz * pu
             zv += pz * pv
         if fn == 0.0:
-            return Contact(np.zeros(6), 0.0, False, deepest / MM)
-        return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM)
-
-    def _mesh_face_over_part(self, T_wt: list[list[float]]) -> bool:
-        """face_over_part on a mesh: every face point has surface under it."""
-        u, v = self._u_axis, self._v_axis
-        ax_u, ax_v, tx = T_wt[0][u], T_wt[0][v], T_wt[0][3]
-        ay_u, ay_v, ty = T_wt[1][u], T_wt[1][v], T_wt[1][3]
-        x0, y0, inv, nx1, ny1, ny = self._grid
-        H = self._mesh_h
-        for pu, pv in self._face_uv:
-            s = (ax_u * pu + ax_v * pv + tx - x0) * inv
-            t = (ay_u * pu + ay_v * pv + ty - y0) * inv
-            if not (0.0 <= s < nx1 and 0.0 <= t < ny1):
-                return False
-            g = int(s) * ny + int(t)
-            if H[g] != H[g] or H[g + 1] != H[g + 1] or H[g + ny] != H[g + ny] or H[g + ny + 1] != H[g + ny + 1]:
-                return False  # NaN: a corner of the cell has no surface above it
-        return True
+            return Contact(np.zeros(6), 0.0, False, deepest / MM, over)
+        return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM, over)
 
     def _mesh_contact(self, T_wt: list[list[float]], velocity: np.ndarray | None) -> Contact:
         """contact() on a mesh: the profile's model on the mesh's height table h(x, y).
@@ -619,11 +610,13 @@ class Workpiece:
         deepest = -math.inf
         fx = fy = fz = fn = 0.0
         xu = xv = yu = yv = zu = zv = 0.0
+        over = True  # every point over the part so far
         for pu, pv in self._face_uv:
             x = ax_u * pu + ax_v * pv + tx
             s = (x - x0) * inv
             t = (ay_u * pu + ay_v * pv + ty - y0) * inv
             if not (0.0 <= s < nx1 and 0.0 <= t < ny1):
+                over = False
                 continue  # beyond the mesh's extent
             i, j = int(s), int(t)
             r, q = s - i, t - j
@@ -631,6 +624,7 @@ class Workpiece:
             h00, h01, h10, h11 = H[g], H[g + 1], H[g + ny], H[g + ny + 1]
             h = h00 + r * (h10 - h00) + q * (h01 - h00 + r * (h11 - h10 - h01 + h00))
             if h != h:
+                over = False
                 continue  # NaN: a corner of the cell has no surface above it (off the part)
             depth = h - (az_u * pu + az_v * pv + tz)  # along W's z, as on the profile
             if depth > deepest:
@@ -661,8 +655,8 @@ class Workpiece:
             zu += pz * pu
             zv += pz * pv
         if fn == 0.0:
-            return Contact(np.zeros(6), 0.0, False, deepest / MM)
-        return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM)
+            return Contact(np.zeros(6), 0.0, False, deepest / MM, over)
+        return Contact(self._tool_wrench(T_wt, fx, fy, fz, xu, xv, yu, yv, zu, zv), fn, True, deepest / MM, over)
 
     def _surface_at(self, x: float, y: float) -> tuple[float, float, float] | None:
         """(height m, dh/dx, dh/dy) of the surface at W (x, y) in m, None off the part:
@@ -701,6 +695,7 @@ class Workpiece:
         through c with that force as its z part: no torque about the ball's centre,
         whatever the tool's orientation; friction acts at the contact point."""
         T_wt = self._in_workpiece(tcp)
+        over = functools.partial(self._face_over_part_wt, T_wt)  # the points' rule, when asked
         r, a, sign = self._ball_radius, self._ball_axis, self._ball_sign
         # the approach direction in W, and the ball's centre c = TCP - r * approach
         dx, dy, dz = sign * T_wt[0][a], sign * T_wt[1][a], sign * T_wt[2][a]
@@ -710,7 +705,7 @@ class Workpiece:
         for step in range(_BALL_SEARCH_STEPS):
             surface = self._surface_at(px, py)
             if surface is None:
-                return Contact(np.zeros(6), 0.0, False, -math.inf)
+                return Contact(np.zeros(6), 0.0, False, -math.inf, over)
             h, hx, hy = surface
             norm = math.sqrt(1.0 + hx * hx + hy * hy)
             nxt_x, nxt_y = cx + r * hx / norm, cy + r * hy / norm
@@ -722,12 +717,12 @@ class Workpiece:
         norm = math.sqrt(1.0 + hx * hx + hy * hy)
         depth = h + hx * (cx - px) + hy * (cy - py) + r * norm - cz
         if depth <= 0.0:
-            return Contact(np.zeros(6), 0.0, False, depth / MM)
+            return Contact(np.zeros(6), 0.0, False, depth / MM, over)
         x_contact = cx + r * hx / norm
         k = self._k0_point if self._g_point == 0.0 else max(self._k0_point + self._g_point * x_contact, 0.0)
         f = k * depth
         if f == 0.0:  # no stiffness left here (the gradient): as the disc, no contact
-            return Contact(np.zeros(6), 0.0, False, depth / MM)
+            return Contact(np.zeros(6), 0.0, False, depth / MM, over)
         # the tool pushes the work against the normal (-hx, -hy, 1) with z part f
         fx, fy, fz = f * hx, f * hy, -f
         # lever arms from the TCP (W): to the centre, through which the normal force acts
@@ -756,7 +751,7 @@ class Workpiece:
                 mx * a2 + my * e2 + mz * b2,
             )
         )
-        return Contact(wrench, f, True, depth / MM)
+        return Contact(wrench, f, True, depth / MM, over)
 
     def _tool_wrench(
         self,
