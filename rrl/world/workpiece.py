@@ -469,12 +469,10 @@ class Workpiece:
         loops tilt the tool over the edge without end. The contact at ``tcp`` finds the
         same (Contact.face_over_part): a point is over the part where the contact looks
         up the surface under it."""
-        return self._face_over_part_wt(self._in_workpiece(tcp))
+        return self._face_over_part_of(self._in_workpiece(tcp))
 
-    def _face_over_part_wt(self, T_wt: list[list[float]]) -> bool:
-        if self._mesh is not None:
-            return self._mesh_contact(T_wt, None).face_over_part
-        return self._profile_contact(T_wt, None).face_over_part
+    def _face_over_part_of(self, T_wt: list[list[float]]) -> bool:
+        return self._points_contact(T_wt, None).face_over_part
 
     def _in_workpiece(self, tcp: np.ndarray) -> list[list[float]]:
         """Rows 0..2 of T_wb @ tcp (the tool frame in W) as floats: 36 multiply-adds on
@@ -496,10 +494,13 @@ class Workpiece:
             return self._ball_contact(tcp, velocity)
         T_wt = self._in_workpiece(tcp)  # tool frame in W
         if self._clear(T_wt):  # in free space, most of a program: the points need no look
-            return Contact(
-                np.zeros(6), 0.0, False, functools.partial(self._gap_mm, T_wt),
-                functools.partial(self._face_over_part_wt, T_wt),
-            )  # fmt: skip
+            looked = functools.partial(self._points_contact, T_wt, None)
+            return Contact(np.zeros(6), 0.0, False, lambda: looked().penetration_mm, lambda: looked().face_over_part)
+        return self._points_contact(T_wt, velocity)
+
+    def _points_contact(self, T_wt: list[list[float]], velocity: np.ndarray | None) -> Contact:
+        """The contact from a look at each face point: the mesh's loop or the profile's
+        (``T_wt``: the tool frame in W)."""
         if self._mesh is not None:
             return self._mesh_contact(T_wt, velocity)
         return self._profile_contact(T_wt, velocity)
@@ -513,12 +514,6 @@ class Workpiece:
         u, v = self._u_axis, self._v_axis
         az_u, az_v, tz = T_wt[2][u], T_wt[2][v], T_wt[2][3]
         return tz - self._reach * math.sqrt(az_u * az_u + az_v * az_v) > self._top + _CLEAR_MARGIN_M
-
-    def _gap_mm(self, T_wt: list[list[float]]) -> float:
-        """The penetration (negative: the gap) of a face found clear, from its points."""
-        if self._mesh is not None:
-            return self._mesh_contact(T_wt, None).penetration_mm
-        return self._profile_contact(T_wt, None).penetration_mm
 
     def _profile_contact(self, T_wt: list[list[float]], velocity: np.ndarray | None) -> Contact:
         """contact() on the profile, from the tool frame in W: the points' loop."""
@@ -695,7 +690,7 @@ class Workpiece:
         through c with that force as its z part: no torque about the ball's centre,
         whatever the tool's orientation; friction acts at the contact point."""
         T_wt = self._in_workpiece(tcp)
-        over = functools.partial(self._face_over_part_wt, T_wt)  # the points' rule, when asked
+        over = functools.partial(self._face_over_part_of, T_wt)  # the points' rule, when asked
         r, a, sign = self._ball_radius, self._ball_axis, self._ball_sign
         # the approach direction in W, and the ball's centre c = TCP - r * approach
         dx, dy, dz = sign * T_wt[0][a], sign * T_wt[1][a], sign * T_wt[2][a]
