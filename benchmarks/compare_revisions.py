@@ -33,8 +33,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 
-# Runs in the subprocess: rrl from the tree given as argv[1], the press from this folder.
-_CHILD = r"""
+# Runs in the subprocess: rrl from the tree given as argv[1], the press from this folder;
+# then one of the two measurements below.
+_SETUP = r"""
 import sys, tempfile
 sys.meta_path = [f for f in sys.meta_path if "editable" not in repr(f).lower()]  # not the installed rrl
 sys.path.insert(0, sys.argv[1])
@@ -49,19 +50,24 @@ runs = int(sys.argv[3])
 definition = sweep_definition(Path(tempfile.mkdtemp()), runs)
 specs = definition.runs()[:runs]
 run_one(definition, specs[0])
+"""
+_CHILD = (
+    _SETUP
+    + r"""
 print(best_time(lambda: [run_one(definition, spec) for spec in specs], 3) / len(specs))
 """
-
-
+)
 # The same runs, counted: callgrind starts with counting off and callgrind_control turns it
 # on for the runs alone.
-_COUNTED_CHILD = _CHILD.replace(
-    "print(best_time(lambda: [run_one(definition, spec) for spec in specs], 3) / len(specs))",
-    """import os, subprocess
+_COUNTED_CHILD = (
+    _SETUP
+    + r"""
+import os, subprocess
 subprocess.run(["callgrind_control", "-i", "on", str(os.getpid())], check=True, capture_output=True)
 for spec in specs:
     run_one(definition, spec)
-subprocess.run(["callgrind_control", "-i", "off", str(os.getpid())], check=True, capture_output=True)""",
+subprocess.run(["callgrind_control", "-i", "off", str(os.getpid())], check=True, capture_output=True)
+"""
 )
 
 
