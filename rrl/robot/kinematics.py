@@ -161,8 +161,9 @@ class Arm:
         self.home_q: np.ndarray = np.radians(HOME_Q_DEG)
         self._row_scale = np.array([1.0 / JACOBIAN_LENGTH_SCALE_M] * 3 + [1.0] * 3)
         self._newton_rhs = np.hstack([np.zeros((6, 1)), np.eye(6)])
-        self._lower_list = self.limits.lower_rad.tolist()
-        self._upper_list = self.limits.upper_rad.tolist()
+        #: the position limits as lists of floats (rad), for checks on plain floats
+        self.lower_list_rad: list[float] = self.limits.lower_rad.tolist()
+        self.upper_list_rad: list[float] = self.limits.upper_rad.tolist()
         self._measure_reach()
 
     # --- geometry ---------------------------------------------------------------------
@@ -258,7 +259,7 @@ class Arm:
         # A Python loop over 6 floats is faster here than numpy's vectorised compare; strict=False:
         # called every 10 ms, and q has the 6 joints (the motions build it).
         values = q if isinstance(q, list) else np.asarray(q).tolist()
-        for lo, x, hi in zip(self._lower_list, values, self._upper_list, strict=False):
+        for lo, x, hi in zip(self.lower_list_rad, values, self.upper_list_rad, strict=False):
             if x < lo or x > hi:
                 return False
         return True

@@ -164,8 +164,6 @@ class Controller:
         self._frames = FrameStepper(self.servos)
         # largest joint step per 10 ms set point (rad), with room for rounding
         self._joint_speed_limits = (self.arm.limits.velocity_rad_s * MAIN_PERIOD_S * (1.0 + 1e-9)).tolist()
-        self._lower_rad = self.arm.limits.lower_rad.tolist()
-        self._upper_rad = self.arm.limits.upper_rad.tolist()
         self.q_cmd = q_start.copy()
         # Set points in the shared RAM: q_{m-2}, q_{m-1}, q_m after main tick m.
         self._setpoints = [q_start.copy(), q_start.copy(), q_start.copy()]
@@ -464,8 +462,9 @@ class Controller:
         # One pass over the joints for the three checks of the set point (a NaN fails every
         # comparison); only a set point that fails it goes through them one by one, for
         # the fault and its message.
+        lower, upper = self.arm.lower_list_rad, self.arm.upper_list_rad
         for x, lo, hi, previous, step in zip(
-            q_list, self._lower_rad, self._upper_rad, self._previous_setpoint, self._joint_speed_limits, strict=True
+            q_list, lower, upper, self._previous_setpoint, self._joint_speed_limits, strict=True
         ):
             if not (lo <= x <= hi and -step <= x - previous <= step):
                 self._refuse_set_point(q_new, q_list)
